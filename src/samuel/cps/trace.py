@@ -1,0 +1,47 @@
+"""What the performance module records of a plan's episodes, for credit and the operators.
+
+One ``Trace`` per evaluated plan. Rule numbers index ``plan.rules``; settings and readings
+are indices (see ``samuel.lang.sensors``). The per-step arrays are filled up to
+``steps[e]`` for episode ``e``; the rest is padding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+RUNNING, SUCCESS, FAILURE, TIMEOUT = 0, 1, 2, 3
+"""Episode status codes returned by a world model's step (TIMEOUT: the step cap was hit)."""
+
+
+@dataclass
+class Trace:
+    """The episodes of one plan's evaluation.
+
+    payoffs[e]: critic's payoff; status[e]: how episode e ended; steps[e]: decisions taken;
+    readings[e, t, s]: sensor s at decision t; actions[e, t, c]: setting chosen for
+    control c; winners[e, t, c]: the strongest active rule for control c (-1 when no rule
+    recommended it and the setting was drawn at random); partial[e, t]: no rule matched
+    fully at decision t. ``readings`` etc. are None when evaluation ran without recording.
+    """
+
+    payoffs: np.ndarray
+    status: np.ndarray
+    steps: np.ndarray
+    readings: np.ndarray | None = None
+    actions: np.ndarray | None = None
+    winners: np.ndarray | None = None
+    partial: np.ndarray | None = None
+
+    @property
+    def successes(self) -> np.ndarray:
+        """Indices of the episodes that ended in success."""
+        return np.flatnonzero(self.status == SUCCESS)
+
+    def fitness(self) -> float:
+        """Average payoff over the episodes (paper section 2.3.2.2)."""
+        return float(self.payoffs.mean()) if len(self.payoffs) else 0.0
+
+    def success_rate(self) -> float:
+        return float((self.status == SUCCESS).mean()) if len(self.status) else 0.0

@@ -1,0 +1,123 @@
+"""The Domain protocol: sensors, controls, a batched compiled world model and its critic.
+
+A domain's world model is four numba ``njit`` functions with fixed names in one module
+(``Domain.world_module``); the CPS kernel is built around them (``samuel.cps.runner``):
+
+- ``world_reset(params, state, rng)``: random initial conditions into ``state``;
+- ``world_sense(params, state, rng, readings)``: sensor readings (value indices, noise
+  included) into ``readings``, one per sensor in ``Domain.sensors`` order;
+- ``world_step(params, state, action, rng) -> status``: apply one setting index per control
+  and advance; returns RUNNING (0), SUCCESS (1), FAILURE (2) or TIMEOUT (3);
+- ``world_payoff(params, state, status) -> float``: the critic, at episode end.
+
+``params`` is a float64 array made from the domain options, ``state`` a float64 array of
+``state_size``, ``rng`` a ``samuel.cps.rng`` state. Nothing else crosses the boundary, so
+no Python object is touched per step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from samuel.errors import DomainError, did_you_mean
+from samuel.lang.sensors import Control, Sensor
+
+
+@dataclass(frozen=True)
+class Option:
+    """A domain option (``--set KEY=VALUE``): its type, default, bounds and meaning."""
+
+    default: int | float
+    help: str
+    lo: float | None = None
+    hi: float | None = None
+
+    def parse(self, key: str, raw: object) -> int | float:
+        kind = type(self.default)
+        try:
+            if isinstance(raw, str):
+                value = kind(float(raw)) if kind is int and raw.strip().lstrip("-").isdigit() \
+                    else kind(raw)
+            elif isinstance(raw, bool):
+                raise TypeError
+            else:
+                value = kind(raw)
+                if kind is int and value != raw:
+                    raise TypeError
+        except (TypeError, ValueError):
+            raise DomainError(f"option {key}: expected {kind.__name__}, got {raw!r}") from None
+        if self.lo is not None and value < self.lo or self.hi is not None and value > self.hi:
+            raise DomainError(f"option {key}={value} is out of range "
+                              f"[{self.lo} .. {self.hi}]")
+        return value
+
+
+class Domain:
+    """Base of every domain: subclasses set the class attributes and ``params``."""
+
+    name: ClassVar[str] = ""
+    summary: ClassVar[str] = ""
+    OPTIONS: ClassVar[dict[str, Option]] = {}
+    world_module: ClassVar[str] = ""
+    payoff_range: ClassVar[tuple[float, float]] = (0.0, 1.0)
+    success_label: ClassVar[str] = "success"
+    initial_plan: ClassVar[str | None] = None
+    """File name under ``samuel/plans`` of the domain's shipped initial rules, if any."""
+
+    sensors: tuple[Sensor, ...]
+    controls: tuple[Control, ...]
+    max_steps: int
+    state_size: int
+
+    def __init__(self, **options: Any) -> None:
+        self.options = self.resolve(options)
+        self.setup()
+
+    @classmethod
+    def resolve(cls, options: dict[str, Any]) -> dict[str, int | float]:
+        """Defaults overridden by ``options``; an unknown key or bad value raises DomainError."""
+        out = {k: o.default for k, o in cls.OPTIONS.items()}
+        for key, raw in options.items():
+            if key not in cls.OPTIONS:
+                hint = did_you_mean(key, list(cls.OPTIONS))
+                known = ", ".join(cls.OPTIONS) or "none"
+                raise DomainError(f"domain {cls.name} has no option {key!r}{hint} "
+                                  f"(options: {known})")
+            out[key] = cls.OPTIONS[key].parse(key, raw)
+        return out
+
+    def setup(self) -> None:
+        """Derive sensors, controls, sizes from ``self.options`` (subclasses override)."""
+
+    def params(self) -> np.ndarray:
+        """The float64 parameter vector the world model reads."""
+        raise NotImplementedError
+
+    def initial_plan_path(self) -> Path | None:
+        if self.initial_plan is None:
+            return None
+        return Path(__file__).resolve().parent.parent / "plans" / self.initial_plan
+
+    def initial_mean(self) -> float:
+        """Starting mean payoff of new and seeded rules: mid-range of the payoff (SPEC 3)."""
+        lo, hi = self.payoff_range
+        return lo + 0.5 * (hi - lo)
+
+    def sensor_index(self, name: str) -> int:
+        return [s.name for s in self.sensors].index(name)
+
+    def control_index(self, name: str) -> int:
+        return [c.name for c in self.controls].index(name)
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "summary": self.summary,
+            "sensors": [(s.name, s.kind) for s in self.sensors],
+            "controls": [(c.name, list(c.settings)) for c in self.controls],
+            "options": {k: o.default for k, o in self.OPTIONS.items()},
+        }

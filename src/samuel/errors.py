@@ -1,0 +1,64 @@
+"""The package's exception root, so callers can catch every samuel error with one clause."""
+
+from __future__ import annotations
+
+
+class SamuelError(Exception):
+    """Root of every error samuel raises on purpose (bad input, bad state)."""
+
+
+class RuleSyntaxError(SamuelError, ValueError):
+    """A plan file that does not parse, or names a sensor, control or value it may not.
+
+    The message names the file, line and column, shows the line with a caret under the
+    column, and, for a misspelt name, the closest valid one.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        filename: str = "<plan>",
+        line: int | None = None,
+        column: int | None = None,
+        source: str | None = None,
+    ) -> None:
+        self.reason = message
+        self.filename = filename
+        self.line = line
+        self.column = column
+        text = message
+        if line is not None:
+            where = f"{filename}:{line}:{column or 1}"
+            text = f"{where}: {message}"
+            if source is not None:
+                lines = source.splitlines()
+                if 1 <= line <= len(lines):
+                    shown = lines[line - 1].expandtabs(1)
+                    caret = " " * max((column or 1) - 1, 0) + "^"
+                    text += f"\n    {shown}\n    {caret}"
+        else:
+            text = f"{filename}: {message}"
+        super().__init__(text)
+
+
+class DomainError(SamuelError, ValueError):
+    """An unknown domain, or a domain option that is unknown or out of range."""
+
+
+class ConfigError(SamuelError, ValueError):
+    """A learning setting that is unknown, of the wrong type, or out of range."""
+
+
+def closest(name: str, candidates: list[str] | tuple[str, ...]) -> str | None:
+    """The candidate most like ``name`` (for 'did you mean'), or None if none is close."""
+    import difflib
+
+    found = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
+    return found[0] if found else None
+
+
+def did_you_mean(name: str, candidates: list[str] | tuple[str, ...]) -> str:
+    """A ' (did you mean X?)' suffix, or '' when nothing is close."""
+    best = closest(name, candidates)
+    return f" (did you mean {best!r}?)" if best else ""
