@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Union
 
 from samuel.lang.sensors import Value
 
@@ -44,8 +43,8 @@ class Any:
 
 ANY = Any()
 
-Condition = Union[Range, Members, Pattern, Any]
-Action = Union[Members, Range, Any]
+Condition = Range | Members | Pattern | Any
+Action = Members | Range | Any
 
 
 @dataclass
@@ -66,7 +65,8 @@ class ControlStats:
 
     @staticmethod
     def fresh(mean: float, strength_bias: float = 0.1, var: float = 0.0) -> ControlStats:
-        return ControlStats(mean=mean, var=var, strength=mean - strength_bias * math.sqrt(var))
+        sd = math.sqrt(max(var, 0.0))
+        return ControlStats(mean=mean, var=var, strength=mean - strength_bias * sd)
 
     def copy(self) -> ControlStats:
         return replace(self)

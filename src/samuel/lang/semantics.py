@@ -149,7 +149,7 @@ def pattern_bits(sensor: PatternSensor, cond: Condition) -> tuple[int, int]:
     if isinstance(cond, Any):
         return 0, 0
     if not isinstance(cond, Pattern):
-        raise Problem(f"pattern sensor {sensor.name} takes a string over 0, 1, # like [01#1]")
+        raise Problem(f'pattern sensor {sensor.name} takes a string over 0, 1, # like "01#1"')
     text = cond.text
     if len(text) != sensor.length or set(text) - set("01#"):
         raise Problem(f"pattern for {sensor.name} must be {sensor.length} characters of 0, 1, #"
@@ -215,7 +215,7 @@ def matches(sig: Signature, rule: Rule, readings: Sequence[int]) -> int:
     counts as held, so a full match scores ``len(sig.sensors)`` (SPEC section 2).
     """
     score = 0
-    for sensor, x in zip(sig.sensors, readings):
+    for sensor, x in zip(sig.sensors, readings, strict=True):
         cond = rule.conditions.get(sensor.name)
         if cond is None:
             score += 1

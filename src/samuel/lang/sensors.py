@@ -10,12 +10,11 @@ indices they admit, so one decision kernel serves every sensor kind.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Union
 
 import numpy as np
 
-Number = Union[int, float]
-Value = Union[int, float, str]
+Number = int | float
+Value = int | float | str
 
 INF = "INF"
 """Upper bound of a linear range that admits the sensor's "nothing sensed" value."""
@@ -207,7 +206,7 @@ class PatternSensor:
         return format(reading, f"0{self.length}b")
 
 
-Sensor = Union[LinearSensor, CyclicSensor, StructuredSensor, PatternSensor]
+Sensor = LinearSensor | CyclicSensor | StructuredSensor | PatternSensor
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,210 @@
+"""The ``samuel`` command line: list domains, train, evaluate and show plans.
+
+Bad input (an unknown domain or option, a malformed plan file, a value out of range) is
+reported in one message naming what is wrong, with exit status 2 and no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, NoReturn
+
+from samuel.errors import SamuelError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one line, exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"samuel: error: {message} (see '{self.prog} --help')\n")
+
+
+def _options(pairs: list[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise SamuelError(f"--set expects KEY=VALUE, got {pair!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _nonneg(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {value}")
+    return value
+
+
+def _positive(text: str) -> int:
+    value = _nonneg(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="samuel", description="Learn reactive IF-THEN rules with SAMUEL.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    sub.add_parser("domains", help="list the domains with their sensors and controls")
+
+    t = sub.add_parser("train", help="learn a plan in a domain")
+    t.add_argument("domain")
+    t.add_argument("--generations", type=_nonneg)
+    t.add_argument("--population", type=_positive)
+    t.add_argument("--episodes", type=_positive)
+    t.add_argument("--seed", type=_nonneg, default=0)
+    t.add_argument("--init-rules", metavar="FILE",
+                   help="seed the population with this plan file (default: the domain's "
+                        "shipped initial rules if it has any, else adaptive initialization)")
+    t.add_argument("--adaptive", action="store_true",
+                   help="start from the maximally general rule even if the domain ships rules")
+    t.add_argument("--out", metavar="DIR", help="run folder (default runs/DOMAIN-sSEED)")
+    t.add_argument("--workers", type=_positive, default=1,
+                   help="evaluation processes (default 1)")
+    t.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
+                   help="a domain option, e.g. --set mines=50")
+    t.add_argument("--quiet", action="store_true", help="no per-generation lines")
+
+    e = sub.add_parser("eval", help="test a plan with frozen strengths")
+    e.add_argument("domain")
+    e.add_argument("plan")
+    e.add_argument("--episodes", type=_positive, default=100)
+    e.add_argument("--seed", type=_nonneg, default=0)
+    e.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+
+    s = sub.add_parser("show", help="check a plan file and print it in canonical form")
+    s.add_argument("plan")
+    s.add_argument("--domain", help="check the plan against this domain")
+    return p
+
+
+def cmd_domains(args: argparse.Namespace) -> int:
+    from samuel import domains
+
+    for name in domains.names():
+        d = domains.make(name)
+        print(f"{name}: {d.summary}")
+        for sensor in d.sensors:
+            print(f"  sensor  {sensor.name:<10} {sensor.kind:<10} {sensor.n_values} values")
+        for control in d.controls:
+            settings = " ".join(str(v) for v in control.settings)
+            print(f"  control {control.name:<10} {settings}")
+        opts = ", ".join(f"{k}={o.default}" for k, o in d.OPTIONS.items())
+        if opts:
+            print(f"  options {opts}")
+    return 0
+
+
+def _settings(args: argparse.Namespace):
+    from samuel.learn.settings import LearnSettings
+
+    changes: dict[str, Any] = {"seed": args.seed}
+    for key in ("generations", "population", "episodes"):
+        if getattr(args, key) is not None:
+            changes[key] = getattr(args, key)
+    return LearnSettings().replace(**changes)
+
+
+class _Lines:
+    """Observer printing one plain line per generation."""
+
+    def on_generation(self, learner, record: dict[str, Any]) -> None:
+        test = record.get("test_success")
+        extra = f" test {test:.0%}" if test is not None else ""
+        print(f"gen {record['generation']:>4}  best {record['best_payoff']:.3f}  "
+              f"mean {record['mean_payoff']:.3f}  rules {record['mean_rules']:.1f}{extra}",
+              flush=True)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from samuel import domains
+    from samuel.lang.parse import load_plan
+    from samuel.run.backends import make_backend
+    from samuel.run.train import train
+
+    domain = domains.make(args.domain, **_options(args.options))
+    settings = _settings(args)
+    seed_plan = None
+    if args.init_rules:
+        seed_plan = load_plan(args.init_rules, domain, initial_mean=domain.initial_mean())
+    elif not args.adaptive and domain.initial_plan_path() is not None:
+        seed_plan = load_plan(domain.initial_plan_path(), domain,
+                              initial_mean=domain.initial_mean())
+    out = Path(args.out) if args.out else Path("runs") / f"{domain.name}-s{args.seed}"
+    backend = make_backend(args.workers)
+    try:
+        learner = train(domain, settings, seed_plan, out, backend,
+                        () if args.quiet else (_Lines(),))
+    finally:
+        backend.close()
+    success, payoff = learner.best_test
+    print(f"best plan: {out / 'best.plan'} (test success {success:.0%}, payoff {payoff:.3f})")
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from samuel import domains
+    from samuel.cps.evaluate import evaluate
+    from samuel.cps.rng import episode_seeds
+    from samuel.lang.parse import load_plan
+
+    domain = domains.make(args.domain, **_options(args.options))
+    plan = load_plan(args.plan, domain, initial_mean=domain.initial_mean())
+    seeds = episode_seeds(args.seed, 0, 0, args.episodes, stream=9)[None]
+    trace = evaluate(domain, [plan], seeds, learn=False, record=False)[0]
+    result = {
+        "domain": domain.name,
+        "options": domain.options,
+        "plan": str(args.plan),
+        "episodes": args.episodes,
+        "success_rate": trace.success_rate(),
+        "mean_payoff": trace.fitness(),
+        "mean_steps": float(trace.steps.mean()),
+    }
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{domain.name}: success {result['success_rate']:.1%}  mean payoff "
+              f"{result['mean_payoff']:.4f}  over {args.episodes} episodes")
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from samuel import domains
+    from samuel.lang.format import format_plan
+    from samuel.lang.parse import load_plan
+
+    domain = domains.make(args.domain) if args.domain else None
+    plan = load_plan(args.plan, domain)
+    sys.stdout.write(format_plan(plan, domain))
+    return 0
+
+
+COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show": cmd_show}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except SamuelError as err:
+        print(f"samuel: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("samuel: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

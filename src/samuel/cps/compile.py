@@ -1,0 +1,121 @@
+"""Compile plans to the arrays the decision kernel reads, and write learned statistics back.
+
+DESIGN: a condition is a set of values. For linear, cyclic and structured sensors the set
+is a row of ``cond[p, s, v, r]`` (1 if rule r of plan p admits value v of sensor s), laid
+out so one sensor reading selects a contiguous row over rules. Pattern sensors compile to
+(care, bits) words. An action is a bitmask over the control's settings; 0 means the rule
+does not name the control. The arrays are derived and thrown away after use: the Plan
+objects stay the source of truth.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from samuel.lang.rule import Action, Condition, Plan
+from samuel.lang.semantics import Signature, action_mask, condition_mask, pattern_bits
+from samuel.lang.sensors import Control, PatternSensor, Sensor
+
+STAT_FIELDS = ("mean", "var", "strength", "matched", "active", "fired")
+
+
+@dataclass
+class CompiledPlans:
+    """A population slice as arrays (shapes use P plans, R rules, S sensors, C controls)."""
+
+    cond: np.ndarray  # uint8 (P, S, V, R)
+    care: np.ndarray  # uint64 (P, S_pattern, R)
+    bits: np.ndarray  # uint64 (P, S_pattern, R)
+    slot: np.ndarray  # int64 (S,): -1 for table sensors, else index into care/bits
+    act: np.ndarray  # uint64 (P, C, R)
+    n_settings: np.ndarray  # int64 (C,)
+    mean: np.ndarray  # float64 (P, R, C)
+    var: np.ndarray
+    strength: np.ndarray
+    matched: np.ndarray  # int64 (P, R, C)
+    active: np.ndarray
+    fired: np.ndarray
+    n_rules: np.ndarray  # int64 (P,)
+
+
+@lru_cache(maxsize=65536)
+def _cond_set(sensor: Sensor, cond: Condition) -> np.ndarray:
+    return condition_mask(sensor, cond).astype(np.uint8)
+
+
+@lru_cache(maxsize=65536)
+def _pattern(sensor: PatternSensor, cond: Condition) -> tuple[int, int]:
+    return pattern_bits(sensor, cond)
+
+
+@lru_cache(maxsize=65536)
+def _act_bits(control: Control, action: Action) -> int:
+    mask = action_mask(control, action)
+    return int(sum(1 << k for k in np.flatnonzero(mask)))
+
+
+def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
+    """Arrays for ``plans`` over the domain signature ``sig`` (conditions must be legal)."""
+    sensors, controls = list(sig.sensors), list(sig.controls)
+    n_p, n_s, n_c = len(plans), len(sensors), len(controls)
+    r_max = max((len(p.rules) for p in plans), default=0)
+    r_max = max(r_max, 1)
+    slot = np.full(n_s, -1, dtype=np.int64)
+    n_pat = 0
+    for i, s in enumerate(sensors):
+        if isinstance(s, PatternSensor):
+            slot[i] = n_pat
+            n_pat += 1
+    v_max = max([s.n_values for s in sensors if not isinstance(s, PatternSensor)] + [1])
+    cond = np.zeros((n_p, n_s, v_max, r_max), dtype=np.uint8)
+    care = np.zeros((n_p, max(n_pat, 1), r_max), dtype=np.uint64)
+    bits = np.zeros_like(care)
+    act = np.zeros((n_p, n_c, r_max), dtype=np.uint64)
+    stats = {f: np.zeros((n_p, r_max, n_c), dtype=np.int64 if f in ("matched", "active", "fired")
+                         else np.float64) for f in STAT_FIELDS}
+    n_rules = np.array([len(p.rules) for p in plans], dtype=np.int64)
+    for p, plan in enumerate(plans):
+        for r, rule in enumerate(plan.rules):
+            for i, sensor in enumerate(sensors):
+                c = rule.conditions.get(sensor.name)
+                if slot[i] >= 0:
+                    if c is not None:
+                        care[p, slot[i], r], bits[p, slot[i], r] = _pattern(sensor, c)
+                elif c is None:
+                    cond[p, i, : sensor.n_values, r] = 1
+                else:
+                    cond[p, i, : sensor.n_values, r] = _cond_set(sensor, c)
+            for j, control in enumerate(controls):
+                a = rule.actions.get(control.name)
+                if a is None:
+                    continue
+                act[p, j, r] = np.uint64(_act_bits(control, a))
+                st = rule.stats[control.name]
+                for f in STAT_FIELDS:
+                    stats[f][p, r, j] = getattr(st, f)
+    n_settings = np.array([c.n_settings for c in controls], dtype=np.int64)
+    return CompiledPlans(cond, care, bits, slot, act, n_settings, stats["mean"], stats["var"],
+                         stats["strength"], stats["matched"], stats["active"], stats["fired"],
+                         n_rules)
+
+
+def write_back(plans: Sequence[Plan], compiled: CompiledPlans, sig: Signature) -> None:
+    """Copy the learned statistics from the arrays into the plans' rules (Lamarckian)."""
+    names = [c.name for c in sig.controls]
+    arrays = {f: getattr(compiled, f) for f in STAT_FIELDS}
+    for p, plan in enumerate(plans):
+        for r, rule in enumerate(plan.rules):
+            for j, name in enumerate(names):
+                st = rule.stats.get(name)
+                if st is None:
+                    continue
+                st.mean = float(arrays["mean"][p, r, j])
+                st.var = float(arrays["var"][p, r, j])
+                st.strength = float(arrays["strength"][p, r, j])
+                st.matched = int(arrays["matched"][p, r, j])
+                st.active = int(arrays["active"][p, r, j])
+                st.fired = int(arrays["fired"][p, r, j])

@@ -1,0 +1,147 @@
+"""One CPS decision step, compiled: match, bid, select, mark active (SPEC section 2).
+
+Arrays are those of ``samuel.cps.compile.CompiledPlans``; plan ``p`` is a slice of them.
+
+- Match: a rule's score is the number of sensors whose condition holds (a sensor the rule
+  does not name holds), so a full match scores the number of sensors. The match set is the
+  rules with the highest score: the full matches if any, else the best partial matches.
+- Bid, per control: the candidates are the match-set rules that name the control; if none
+  does, the best-scoring rules that do. Both cases are "the rules naming the control with
+  the highest score among those", which is how it is computed. Each setting's bid is the
+  strength of its strongest recommending candidate (paper section 2.2.2). No candidate at
+  all: a uniform random setting.
+- Select: greedy with random tie-break when ``bid_bias`` is infinite (the default), else
+  probability proportional to (bid - lowest bid + eps) ** bid_bias.
+- Active: the candidates recommending the chosen setting; the strongest is the step's
+  *winner*, which the trace records.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, uint64
+
+from samuel.cps import rng as _rng
+
+
+@njit(cache=True)
+def select_setting(bids: np.ndarray, n: int, bid_bias: float, state: np.ndarray) -> int:
+    """Choose a setting among those with a finite bid (at least one must have one)."""
+    hi = -np.inf
+    lo = np.inf
+    for k in range(n):
+        b = bids[k]
+        if b > -np.inf:
+            if b > hi:
+                hi = b
+            if b < lo:
+                lo = b
+    if np.isinf(bid_bias) or hi == lo:
+        ties = 0
+        for k in range(n):
+            if bids[k] == hi:
+                ties += 1
+        pick = _rng.integer(state, ties) if ties > 1 else 0
+        for k in range(n):
+            if bids[k] == hi:
+                if pick == 0:
+                    return k
+                pick -= 1
+        return 0
+    eps = 1e-6 * (1.0 + hi - lo)
+    total = 0.0
+    for k in range(n):
+        if bids[k] > -np.inf:
+            total += (bids[k] - lo + eps) ** bid_bias
+    u = _rng.uniform(state) * total
+    last = 0
+    for k in range(n):
+        if bids[k] > -np.inf:
+            last = k
+            u -= (bids[k] - lo + eps) ** bid_bias
+            if u < 0.0:
+                return k
+    return last
+
+
+@njit(cache=True)
+def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rules,
+           bid_bias, state, score, bids, choice, winners, active_ep, matched, active,
+           count) -> bool:
+    """Choose one setting per control for plan ``p``; returns True for a partial match.
+
+    Writes ``choice[c]`` (setting index) and ``winners[c]`` (rule index or -1), marks
+    ``active_ep[r, c]``, and when ``count`` adds to the ``matched``/``active`` counters.
+    """
+    n_r = n_rules[p]
+    n_s = readings.shape[0]
+    for r in range(n_r):
+        score[r] = 0
+    for s in range(n_s):
+        j = slot[s]
+        if j < 0:
+            row = cond[p, s, readings[s]]
+            for r in range(n_r):
+                score[r] += row[r]
+        else:
+            x = uint64(readings[s])
+            for r in range(n_r):
+                if (x & care[p, j, r]) == bits[p, j, r]:
+                    score[r] += 1
+    best = -1
+    for r in range(n_r):
+        if score[r] > best:
+            best = score[r]
+    for c in range(n_settings.shape[0]):
+        n_k = n_settings[c]
+        top = -1
+        for r in range(n_r):
+            if act[p, c, r] != 0 and score[r] > top:
+                top = score[r]
+        if top < 0:
+            choice[c] = _rng.integer(state, n_k)
+            winners[c] = -1
+            continue
+        for k in range(n_k):
+            bids[k] = -np.inf
+        for r in range(n_r):
+            m = act[p, c, r]
+            if m != 0 and score[r] == top:
+                if count:
+                    matched[p, r, c] += 1
+                st = strength[p, r, c]
+                for k in range(n_k):
+                    if (m >> uint64(k)) & uint64(1) and st > bids[k]:
+                        bids[k] = st
+        k_sel = select_setting(bids, n_k, bid_bias, state)
+        choice[c] = k_sel
+        win = -1
+        w_st = -np.inf
+        for r in range(n_r):
+            if score[r] == top and (act[p, c, r] >> uint64(k_sel)) & uint64(1):
+                active_ep[r, c] = True
+                if count:
+                    active[p, r, c] += 1
+                if strength[p, r, c] > w_st:
+                    w_st = strength[p, r, c]
+                    win = r
+        winners[c] = win
+    return best < n_s
+
+
+@njit(cache=True)
+def credit(p, active_ep, n_r, payoff, mean, var, strength, fired, psp_rate, strength_bias):
+    """Profit sharing at an episode's end, once per active (rule, control) (SPEC section 3).
+
+    mean <- (1-a) mean + a r;  var <- (1-a) var + a (mean_old - r)^2;
+    strength = mean - b sd.
+    """
+    a = psp_rate
+    for r in range(n_r):
+        for c in range(active_ep.shape[1]):
+            if active_ep[r, c]:
+                m0 = mean[p, r, c]
+                mean[p, r, c] = (1.0 - a) * m0 + a * payoff
+                var[p, r, c] = (1.0 - a) * var[p, r, c] + a * (m0 - payoff) ** 2
+                strength[p, r, c] = mean[p, r, c] - strength_bias * np.sqrt(var[p, r, c])
+                fired[p, r, c] += 1

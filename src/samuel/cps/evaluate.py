@@ -1,0 +1,69 @@
+"""Run plans in a domain's world model: the performance module's Python entry point.
+
+``evaluate`` compiles the plans, runs every (plan, episode) pair through the domain's
+compiled kernel and returns one ``Trace`` per plan. With ``learn`` the rules' statistics
+are updated (profit sharing, SPEC section 3) and written back into the plans; without it,
+strengths are frozen, as for tests of an extracted plan.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from samuel.cps.compile import compile_plans, write_back
+from samuel.cps.rng import episode_states
+from samuel.cps.runner import episode_kernel
+from samuel.cps.trace import Trace
+from samuel.domains.base import Domain
+from samuel.lang.rule import Plan
+
+
+@dataclass(frozen=True)
+class CPSSettings:
+    """Performance-module settings (SPEC sections 2 and 3)."""
+
+    bid_bias: float = float("inf")
+    psp_rate: float = 0.01
+    strength_bias: float = 0.1
+
+
+def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
+             settings: CPSSettings = CPSSettings(), learn: bool = True,
+             record: bool = True) -> list[Trace]:
+    """Run ``seeds.shape[1]`` episodes of each plan; ``seeds`` is uint64 (plans, episodes)."""
+    seeds = np.asarray(seeds, dtype=np.uint64)
+    n_p, n_e = seeds.shape
+    if n_p != len(plans):
+        raise ValueError("one row of episode seeds per plan")
+    compiled = compile_plans(plans, domain)
+    states = episode_states(seeds.ravel()).reshape(n_p, n_e, 4)
+    n_s, n_c = len(domain.sensors), len(domain.controls)
+    t = domain.max_steps if record else 1
+    shape = (n_p, n_e, t) if record else (1, 1, 1)
+    log_read = np.zeros(shape + (n_s,), dtype=np.int64)
+    log_act = np.zeros(shape + (n_c,), dtype=np.int16)
+    log_win = np.zeros(shape + (n_c,), dtype=np.int16)
+    log_partial = np.zeros(shape, dtype=np.bool_)
+    payoffs = np.zeros((n_p, n_e))
+    status = np.zeros((n_p, n_e), dtype=np.int64)
+    steps = np.zeros((n_p, n_e), dtype=np.int64)
+    run = episode_kernel(domain.world_module)
+    c = compiled
+    run(domain.params(), domain.state_size, domain.max_steps, states, c.cond, c.care, c.bits,
+        c.slot, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched, c.active, c.fired,
+        c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
+        float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
+        log_act, log_win, log_partial)
+    if learn:
+        write_back(plans, compiled, domain)
+    traces = []
+    for p in range(n_p):
+        tr = Trace(payoffs[p].copy(), status[p].copy(), steps[p].copy())
+        if record:
+            tr.readings, tr.actions = log_read[p], log_act[p]
+            tr.winners, tr.partial = log_win[p], log_partial[p]
+        traces.append(tr)
+    return traces

@@ -1,0 +1,95 @@
+"""The batched episode loop: many (plan, episode) pairs in one compiled call.
+
+``run_episodes`` is the source of every domain's kernel. Numba cannot cache a function that
+takes other compiled functions as arguments, so ``samuel.cps.runner`` writes a small module
+per domain that binds the domain's ``world_*`` functions as globals, copies this function's
+source and compiles it with ``cache=True``. The stubs below only make this file readable and
+lint-clean; they are never called.
+
+A plan's episodes run in order and credit is applied at the end of each, so later episodes
+see the strengths earlier ones earned (paper section 2.3.1); that is why the episodes of a
+plan stay together in one task.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from samuel.cps.decide import credit, decide
+
+
+def world_reset(params, state, rng):  # pragma: no cover - replaced per domain
+    raise NotImplementedError
+
+
+def world_sense(params, state, rng, readings):  # pragma: no cover - replaced per domain
+    raise NotImplementedError
+
+
+def world_step(params, state, action, rng):  # pragma: no cover - replaced per domain
+    raise NotImplementedError
+
+
+def world_payoff(params, state, status):  # pragma: no cover - replaced per domain
+    raise NotImplementedError
+
+
+def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, slot, act,
+                 n_settings, mean, var, strength, matched, active, fired, n_rules,
+                 bid_bias, psp_rate, strength_bias, learn, record, payoffs, status, steps,
+                 log_read, log_act, log_win, log_partial):
+    """Run ``rng_states.shape[1]`` episodes of each of ``rng_states.shape[0]`` plans.
+
+    Outputs: payoffs/status/steps (plans, episodes); when ``record``, the step logs
+    (plans, episodes, max_steps, ...) of ``samuel.cps.trace.Trace``. When ``learn``,
+    strengths and counters are updated in place (profit sharing after every episode).
+    """
+    n_p = rng_states.shape[0]
+    n_e = rng_states.shape[1]
+    n_s = slot.shape[0]
+    n_c = n_settings.shape[0]
+    r_max = cond.shape[3]
+    k_max = 1
+    for c in range(n_c):
+        k_max = max(k_max, n_settings[c])
+    state = np.zeros(state_size)
+    readings = np.zeros(n_s, dtype=np.int64)
+    choice = np.zeros(n_c, dtype=np.int64)
+    winners = np.zeros(n_c, dtype=np.int64)
+    score = np.zeros(max(r_max, 1), dtype=np.int64)
+    bids = np.zeros(k_max)
+    active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.bool_)
+    for p in range(n_p):
+        for e in range(n_e):
+            rng = rng_states[p, e].copy()
+            active_ep[:, :] = False
+            state[:] = 0.0
+            world_reset(params, state, rng)
+            t = 0
+            st = 0
+            while True:
+                world_sense(params, state, rng, readings)
+                part = decide(p, readings, cond, care, bits, slot, act, n_settings, strength,
+                              n_rules, bid_bias, rng, score, bids, choice, winners, active_ep,
+                              matched, active, learn)
+                if record:
+                    for s in range(n_s):
+                        log_read[p, e, t, s] = readings[s]
+                    for c in range(n_c):
+                        log_act[p, e, t, c] = choice[c]
+                        log_win[p, e, t, c] = winners[c]
+                    log_partial[p, e, t] = part
+                t += 1
+                st = world_step(params, state, choice, rng)
+                if st != 0:
+                    break
+                if t >= max_steps:
+                    st = 3
+                    break
+            pay = world_payoff(params, state, st)
+            payoffs[p, e] = pay
+            status[p, e] = st
+            steps[p, e] = t
+            if learn:
+                credit(p, active_ep, n_rules[p], pay, mean, var, strength, fired, psp_rate,
+                       strength_bias)

@@ -1,0 +1,156 @@
+"""Write plans as text in the canonical plan-file layout (the inverse of ``parse``).
+
+Every rule gets its ``RULE`` header and a ``STATS`` line per control it names; floats are
+written with ``repr`` so ``parse_plan(format_plan(p)) == p`` exactly. Anything that could
+not be read back (a name with a space, a non-finite statistic) raises ``ValueError`` here
+rather than producing a file that fails to load. ``save_plan`` replaces files atomically.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import numbers
+import os
+import re
+import tempfile
+from os import PathLike
+from pathlib import Path
+
+from samuel.errors import SamuelError
+from samuel.lang import semantics
+from samuel.lang.rule import Any, ControlStats, Members, Pattern, Plan, Range, Rule
+from samuel.lang.sensors import INF
+
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*\Z")
+_KEYWORDS = frozenset({"IF", "THEN", "AND", "ANY", "INF", "RULE", "STATS"})
+
+
+def _name(name: str, what: str) -> str:
+    if not isinstance(name, str) or not _NAME.match(name) or name in _KEYWORDS:
+        raise ValueError(f"cannot write {what} name {name!r}: use letters, digits, _ and -, "
+                         f"starting with a letter or _, and not a keyword")
+    return name
+
+
+def _value(v) -> str:
+    if isinstance(v, str):
+        return v if v == INF else _name(v, "value")
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise ValueError(f"cannot write value {v!r}: values are numbers, names or INF")
+    if isinstance(v, numbers.Integral):
+        return str(int(v))
+    return _float(v, "value")
+
+
+def _float(x, what: str) -> str:
+    x = float(x)
+    if not math.isfinite(x):
+        raise ValueError(f"cannot write non-finite {what} {x!r}")
+    return repr(x)
+
+
+def _count(n, what: str) -> str:
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 0:
+        raise ValueError(f"cannot write {what} {n!r}: must be a whole number >= 0")
+    return str(int(n))
+
+
+def _spec(spec) -> str:
+    """A condition or action as written after ``is``."""
+    if isinstance(spec, Any):
+        return "ANY"
+    if isinstance(spec, Range):
+        return f"[{_value(spec.lo)} .. {_value(spec.hi)}]"
+    if isinstance(spec, Members):
+        if not spec.values:
+            raise ValueError("cannot write an empty set of values")
+        return "[" + ", ".join(_value(v) for v in spec.values) + "]"
+    if isinstance(spec, Pattern):
+        if not spec.text or set(spec.text) - set("01#"):
+            raise ValueError(f"cannot write pattern {spec.text!r}: use 0, 1 and #")
+        return f'"{spec.text}"'
+    raise ValueError(f"cannot write condition {spec!r}")
+
+
+def _ordered(items: dict, order: list[str] | None) -> list[str]:
+    if order is None:
+        return list(items)
+    known = [n for n in order if n in items]
+    return known + [n for n in items if n not in known]
+
+
+def format_rule(rule: Rule, domain: semantics.Signature | None = None) -> str:
+    """One rule: header, conditions, actions, statistics; no trailing newline."""
+    if not rule.actions:
+        raise ValueError(f"rule {rule.id} has no actions; a rule must name a control")
+    header = f"RULE {_count(rule.id, 'rule id')}"
+    if rule.parents:
+        header += " parents " + " ".join(_count(p, "parent id") for p in rule.parents)
+    lines = [header + f" born {_count(rule.born, 'birth generation')}"]
+    sensors = [s.name for s in domain.sensors] if domain is not None else None
+    controls = [c.name for c in domain.controls] if domain is not None else None
+    conds = _ordered(rule.conditions, sensors)
+    for i, name in enumerate(conds):
+        lead = "IF " if i == 0 else "  AND "
+        lines.append(f"{lead}{_name(name, 'sensor')} is {_spec(rule.conditions[name])}")
+    if not conds:
+        lines.append("IF")
+    acts = _ordered(rule.actions, controls)
+    for i, name in enumerate(acts):
+        lead = "THEN " if i == 0 else "  AND "
+        lines.append(f"{lead}{_name(name, 'control')} is {_spec(rule.actions[name])}")
+    for name in acts:
+        s = rule.stats.get(name) or ControlStats()
+        lines.append(f"STATS {name} mean {_float(s.mean, 'mean')} var {_float(s.var, 'var')} "
+                     f"strength {_float(s.strength, 'strength')} "
+                     f"matched {_count(s.matched, 'matched')} "
+                     f"active {_count(s.active, 'active')} fired {_count(s.fired, 'fired')}")
+    return "\n".join(lines)
+
+
+def format_plan(plan: Plan, domain: semantics.Signature | None = None) -> str:
+    """The whole plan, one blank line between rules; conditions and actions in the domain's
+    sensor and control order when a domain is given, else in each rule's own order."""
+    if not plan.rules:
+        return ""
+    return "\n\n".join(format_rule(r, domain) for r in plan.rules) + "\n"
+
+
+def save_plan(plan: Plan, path: str | PathLike[str],
+              domain: semantics.Signature | None = None) -> None:
+    """Write a plan file atomically: a temporary file in the same directory, fsync, rename.
+
+    A reader never sees a half-written plan; a failure leaves the old file in place and
+    raises ``SamuelError`` naming the path.
+    """
+    text = format_plan(plan, domain)
+    path = Path(path)
+    try:
+        mode = path.stat().st_mode & 0o777
+    except OSError:
+        mode = 0o644
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
+                                   dir=path.parent if str(path.parent) else ".")
+    except OSError as e:
+        raise SamuelError(f"cannot write plan file {path}: {e.strerror or e}") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+    except BaseException as e:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        if isinstance(e, OSError):
+            raise SamuelError(f"cannot write plan file {path}: {e.strerror or e}") from None
+        raise
+    with contextlib.suppress(OSError):  # make the rename itself durable, where possible
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)

@@ -1,0 +1,307 @@
+"""Read plan files: text in the syntax of the paper's listings -> ``Plan`` (SPEC section 1).
+
+The grammar is ``plan.lark`` (LALR, contextual lexer). Conditions and actions are kept as
+written, so ``parse_plan(format_plan(p)) == p``. Given a domain, every condition and action
+is checked while token positions are still known, so each error points at the offending
+bound, value or name; lark's syntax errors are reworded into what was found and expected.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import re
+from importlib.resources import files
+from os import PathLike
+
+from lark import Lark, Token, Tree
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from samuel.errors import RuleSyntaxError, SamuelError, did_you_mean
+from samuel.lang import semantics
+from samuel.lang.rule import ANY, ControlStats, Members, Pattern, Plan, Range, Rule
+from samuel.lang.sensors import INF
+
+_INT = re.compile(r"[+-]?[0-9]+\Z")
+_FLOAT_STATS = ("mean", "var", "strength")
+
+# How each terminal is named in messages, in the order they are listed.
+_WORDS = {
+    "SENSOR": "a sensor name", "CONTROL": "a control name", "VALUE": "a value",
+    "NUMBER": "a number", "PATTERN": 'a pattern like "01#1"', "LSQB": "`[`", "ANY": "`ANY`",
+    "COMMA": "`,`", "DOTDOT": "`..`", "RSQB": "`]`", "IS": "`is`",
+    "STAT": "a statistic (mean, var, strength, matched, active, fired)",
+    "PARENTS": "`parents`", "BORN": "`born`", "AND": "`AND`", "IF": "`IF`", "THEN": "`THEN`",
+    "STATS": "`STATS`", "RULE": "`RULE`", "$END": "end of file",
+}
+_STAT_NAMES = ("mean", "var", "strength", "matched", "active", "fired")
+_GROUPS = {"SYMBOL": "VALUE", "INF": "VALUE", "MEAN": "STAT", "VAR": "STAT",
+           "STRENGTH": "STAT", "MATCHED": "STAT", "ACTIVE": "STAT", "FIRED": "STAT"}
+
+
+@functools.cache
+def _parser() -> Lark:
+    grammar = files("samuel.lang").joinpath("plan.lark").read_text(encoding="utf-8")
+    return Lark(grammar, parser="lalr", lexer="contextual")
+
+
+def parse_plan(text: str, domain: semantics.Signature | None = None, *,
+               filename: str = "<plan>", initial_mean: float = 0.5,
+               strength_bias: float = 0.1) -> Plan:
+    """Parse plan text; with ``domain``, also check every condition and action against it.
+
+    A rule without a ``RULE`` header gets the largest id seen so far plus one; a control
+    without a ``STATS`` line gets ``ControlStats.fresh(initial_mean, strength_bias)``.
+    Raises ``RuleSyntaxError`` (file, line, column, caret) for anything wrong.
+    """
+    try:
+        tree = _parser().parse(text)
+    except UnexpectedInput as e:
+        raise _syntax_error(e, text, filename) from None
+    return _Builder(text, filename, domain, initial_mean, strength_bias).plan(tree)
+
+
+def load_plan(path: str | PathLike[str], domain: semantics.Signature | None = None,
+              **kw) -> Plan:
+    """Read and parse a plan file; an unreadable file raises ``SamuelError``."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as e:
+        raise SamuelError(f"cannot read plan file {path}: {e.strerror or e}") from None
+    except UnicodeDecodeError:
+        raise SamuelError(f"cannot read plan file {path}: not UTF-8 text") from None
+    kw.setdefault("filename", str(path))
+    return parse_plan(text, domain, **kw)
+
+
+# ----------------------------------------------------------------------------- syntax errors
+
+def _expected(names) -> str:
+    names = set(names)
+    if "SYMBOL" in names:
+        names.discard("NUMBER")
+    words = {_WORDS.get(_GROUPS.get(n, n), n) for n in names}
+    words = sorted(words, key=lambda w: list(_WORDS.values()).index(w)
+                   if w in _WORDS.values() else len(_WORDS))
+    if not words:
+        return "nothing"
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " or " + words[-1]
+
+
+def _accepts(e: UnexpectedToken) -> set[str]:
+    """The terminals that could really come next.
+
+    LALR merges states, so ``e.expected`` may list terminals that only fit elsewhere (after
+    a condition it would offer `STATS`); the interactive parser tries each one.
+    """
+    try:
+        return set(e.interactive_parser.accepts())
+    except Exception:  # fall back to lark's own, coarser set
+        return set(e.expected)
+
+
+def _accepts_before(text: str, pos: int) -> set[str] | None:
+    """What could come at ``pos``, where the lexer found a character nothing starts with.
+
+    The text before ``pos`` lexes into whole tokens, so feeding it to an interactive parser
+    gives the exact set (the lexer's own ``allowed`` has the same LALR imprecision).
+    """
+    try:
+        ip = _parser().parse_interactive(text[:pos])
+        ip.exhaust_lexer()
+        return set(ip.accepts())
+    except Exception:
+        return None
+
+
+def _found(tok: Token) -> str:
+    if tok.type == "$END":
+        return "end of file"
+    if tok.type in ("SENSOR", "CONTROL", "SYMBOL"):
+        return repr(str(tok))
+    if tok.type == "NUMBER":
+        return f"number {tok}"
+    if tok.type == "PATTERN":
+        return f"pattern {tok}"
+    return f"`{tok}`"
+
+
+def _syntax_error(e: UnexpectedInput, text: str, filename: str) -> RuleSyntaxError:
+    line, column = e.line, e.column
+    if isinstance(e, UnexpectedToken):
+        tok = e.token
+        if tok.type == "$END":
+            line, column = tok.end_line, tok.end_column
+        expected = _accepts(e)
+        message = f"expected {_expected(expected)}, found {_found(tok)}"
+        if tok.type in ("SENSOR", "CONTROL", "SYMBOL"):
+            if "MEAN" in expected:
+                message += did_you_mean(str(tok), _STAT_NAMES)
+            elif "AND" in expected:
+                message += " (missing `AND`?)"
+    elif isinstance(e, UnexpectedCharacters):
+        message = f"unexpected character {e.char!r}"
+        allowed = _accepts_before(text, e.pos_in_stream) or e.allowed
+        if allowed:
+            message += f"; expected {_expected(allowed)}"
+    else:  # UnexpectedEOF
+        assert isinstance(e, UnexpectedEOF)
+        lines = text.splitlines() or [""]
+        line, column = len(lines), len(lines[-1]) + 1
+        message = f"unexpected end of file; expected {_expected(e.expected)}"
+    if not isinstance(line, int) or line < 1:
+        line, column = 1, 1
+    return RuleSyntaxError(message, filename=filename, line=line, column=column, source=text)
+
+
+# ----------------------------------------------------------------------------- tree -> Plan
+
+def _tokens(tree: Tree) -> list[Token]:
+    return [c for c in tree.children if isinstance(c, Token)]
+
+
+def _trees(tree: Tree) -> list[Tree]:
+    return [c for c in tree.children if isinstance(c, Tree)]
+
+
+class _Builder:
+    """Turns the parse tree into rules, checking what the grammar cannot."""
+
+    def __init__(self, text, filename, domain, initial_mean, strength_bias) -> None:
+        self.text, self.filename, self.domain = text, filename, domain
+        self.initial_mean, self.strength_bias = initial_mean, strength_bias
+
+    def error(self, message: str, tok: Token, shift: int = 0) -> RuleSyntaxError:
+        return RuleSyntaxError(message, filename=self.filename, line=tok.line,
+                               column=tok.column + shift, source=self.text)
+
+    def check(self, fn, where: dict, *args):
+        """Run a semantics check; turn its ``Problem`` into an error at the right token."""
+        try:
+            return fn(*args)
+        except semantics.Problem as p:
+            raise self.error(p.message, where.get(p.part, where[None])) from None
+
+    def plan(self, tree: Tree) -> Plan:
+        rules: list[Rule] = []
+        last_id = 0
+        for node in tree.children:
+            rule = self.rule(node, last_id + 1)
+            last_id = max(last_id, rule.id)
+            rules.append(rule)
+        return Plan(rules)
+
+    def rule(self, tree: Tree, next_id: int) -> Rule:
+        ident, parents, born = next_id, (), 0
+        conditions: dict = {}
+        actions: dict = {}
+        stats: dict[str, ControlStats] = {}
+        seen: dict[str, dict[str, Token]] = {"sensor": {}, "control": {}}
+        for part in tree.children:
+            if part.data == "header":
+                ident, parents, born = self.header(part)
+            elif part.data == "body":
+                for group in _trees(part):
+                    kind, into = (("sensor", conditions) if group.data == "conditions"
+                                  else ("control", actions))
+                    for item in _trees(group):
+                        self.item(item, into, seen[kind], kind)
+            else:
+                self.stats(part, actions, stats)
+        for control in actions:
+            if control not in stats:
+                stats[control] = ControlStats.fresh(self.initial_mean, self.strength_bias)
+        return Rule(conditions, actions, stats, id=ident, parents=parents, born=born)
+
+    def count(self, tok: Token, what: str) -> int:
+        if not _INT.match(tok) or int(tok) < 0:
+            raise self.error(f"{what} must be a whole number >= 0, found {tok}", tok)
+        return int(tok)
+
+    def header(self, tree: Tree) -> tuple[int, tuple[int, ...], int]:
+        ident = self.count(tree.children[1], "a rule id")
+        parents: tuple[int, ...] = ()
+        born = 0
+        for part in tree.children[2:]:
+            nums = _tokens(part)[1:]
+            if part.data == "parents":
+                parents = tuple(self.count(t, "a parent id") for t in nums)
+            else:
+                born = self.count(nums[0], "a birth generation")
+        return ident, parents, born
+
+    def item(self, tree: Tree, into: dict, seen: dict, kind: str) -> None:
+        name_tok, _, spec = tree.children
+        name = str(name_tok)
+        if name in into:
+            first = seen[name].line
+            raise self.error(f"{kind} {name!r} appears twice in this rule (first on line "
+                             f"{first})", name_tok)
+        seen[name] = name_tok
+        value, where = self.spec(spec)
+        if self.domain is not None:
+            if kind == "sensor":
+                target = self.check(semantics.sensor_named, {None: name_tok}, self.domain, name)
+                self.check(semantics.check_condition, where, target, value)
+            else:
+                target = self.check(semantics.control_named, {None: name_tok}, self.domain, name)
+                self.check(semantics.action_mask, where, target, value)
+        into[name] = value
+
+    def spec(self, tree: Tree):
+        """A condition or action value and where its parts are: {"lo"/"hi"/i/None: token}."""
+        toks = _tokens(tree)
+        where: dict = {None: toks[0]} if toks else {}
+        if tree.data == "any":
+            return ANY, where
+        if tree.data == "pattern":
+            tok = toks[0]
+            text = str(tok)[1:-1]
+            bad = [i for i, ch in enumerate(text) if ch not in "01#"]
+            if bad or not text:
+                raise self.error(f"a pattern is a string of 0, 1 and # (got {tok})", tok,
+                                 1 + (bad[0] if bad else 0))
+            return Pattern(text), where
+        if tree.data == "empty":
+            raise self.error("empty set: list at least one value inside `[ ]`", toks[0])
+        values = [self.value(v) for v in _trees(tree)]
+        value_toks = [v.children[0] for v in _trees(tree)]
+        if tree.data == "range":
+            where.update(lo=value_toks[0], hi=value_toks[1])
+            return Range(values[0], values[1]), where
+        where.update(enumerate(value_toks))
+        return Members(tuple(values)), where
+
+    @staticmethod
+    def value(tree: Tree):
+        tok = tree.children[0]
+        if tok.type == "INF":
+            return INF
+        if tok.type == "SYMBOL":
+            return str(tok)
+        return int(tok) if _INT.match(tok) else float(tok)
+
+    def stats(self, tree: Tree, actions: dict, into: dict) -> None:
+        _, control_tok, *fields = tree.children
+        control = str(control_tok)
+        if control not in actions:
+            raise self.error(f"STATS for {control!r}, but the rule has no action for "
+                             f"{control!r}", control_tok)
+        if control in into:
+            raise self.error(f"second STATS line for {control!r} in this rule", control_tok)
+        got: dict[str, float | int] = {}
+        for field in fields:
+            key_tok, num_tok = field.children
+            key = str(key_tok)
+            if key in got:
+                raise self.error(f"{key} given twice for {control!r}", key_tok)
+            if key in _FLOAT_STATS:
+                got[key] = float(num_tok)
+            else:
+                got[key] = self.count(num_tok, f"{key!r}")
+        mean = got.pop("mean", self.initial_mean)
+        var = got.pop("var", 0.0)
+        if "strength" not in got:  # as ControlStats.fresh, tolerating rounding below 0
+            got["strength"] = mean - self.strength_bias * math.sqrt(max(var, 0.0))
+        into[control] = ControlStats(mean=mean, var=var, **got)

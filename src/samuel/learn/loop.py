@@ -1,0 +1,198 @@
+"""The generational loop of SAMUEL's learning module (paper section 2.3; SPEC section 3).
+
+One generation:
+
+1. Evaluate every plan on ``episodes`` fresh episodes keyed by (seed, generation, plan);
+   profit sharing updates the rules' strengths as it goes (Lamarckian).
+2. Move the baseline; fitness = payoff above it.
+3. Every ``test_interval`` generations (and at the last) extract the plan with the best
+   payoff and test it, strengths frozen, on ``test_episodes`` fresh episodes: the learning
+   curve. The best tested plan of the whole run is kept.
+4. Apply the creative operators and DELETE to each plan, using its own trace.
+5. Draw parents by stochastic universal sampling on fitness and recombine them by
+   clustered crossover into the next population.
+
+The loop logs, shows progress and saves nothing itself: observers do (``Observer``).
+Every random choice comes from generators keyed by (seed, generation, purpose), so a run
+does not depend on the backend or the number of workers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from samuel.cps.evaluate import CPSSettings, evaluate
+from samuel.cps.rng import episode_seeds
+from samuel.cps.trace import Trace
+from samuel.domains.base import Domain
+from samuel.lang.rule import Plan, general_rule
+from samuel.learn.crossover import crossover
+from samuel.learn.modify import modify
+from samuel.learn.operators import OpContext
+from samuel.learn.selection import fitness, sus, update_baseline
+from samuel.learn.settings import LearnSettings
+
+TRAIN_STREAM, TEST_STREAM = 0, 1
+_GA_STREAM, _OPS_STREAM = 2, 3
+
+
+class Observer(Protocol):
+    """Hooks on the loop: each is optional; ``record`` is a plain dict (see ``Learner``)."""
+
+    def on_generation(self, learner: Learner, record: dict[str, Any]) -> None: ...
+
+
+def cps_settings(s: LearnSettings) -> CPSSettings:
+    return CPSSettings(bid_bias=s.bid_bias, psp_rate=s.psp_rate, strength_bias=s.strength_bias)
+
+
+def evaluate_task(task: tuple) -> tuple[list[Plan], list[Trace]]:
+    """One backend task: a few plans with their episode seeds. Module-level for pickling."""
+    domain, plans, seeds, cps, learn, record = task
+    traces = evaluate(domain, plans, seeds, settings=cps, learn=learn, record=record)
+    return plans, traces
+
+
+def initial_population(domain: Domain, settings: LearnSettings,
+                       seed_plan: Plan | None = None) -> list[Plan]:
+    """Adaptive initialization (the maximally general rule) or copies of a seed plan."""
+    if seed_plan is None or not seed_plan.rules:
+        base = Plan([general_rule([c.name for c in domain.controls], domain.initial_mean())])
+        base.rules[0].id = 1
+    else:
+        base = seed_plan
+    return [base.copy() for _ in range(settings.population)]
+
+
+@dataclass
+class Learner:
+    """A learning run: its population and everything needed to continue it.
+
+    ``history`` has one record per generation: generation, best_payoff, mean_payoff,
+    success_rate (of training episodes), baseline, mean_rules, and on test generations
+    test_success and test_payoff.
+    """
+
+    domain: Domain
+    settings: LearnSettings
+    population: list[Plan]
+    backend: Any = None
+    observers: Sequence[Any] = ()
+    generation: int = 0
+    baseline: float = 0.0
+    next_id: int = 1
+    history: list[dict[str, Any]] = field(default_factory=list)
+    best_plan: Plan | None = None
+    best_test: tuple[float, float] = (-1.0, -np.inf)
+
+    def __post_init__(self) -> None:
+        self.next_id = max(self.next_id, 1 + max((p.max_id() for p in self.population),
+                                                 default=0))
+
+    # --- steps -------------------------------------------------------------------------
+    def _map(self, fn, tasks):
+        if self.backend is None:
+            return [fn(t) for t in tasks]
+        return self.backend.map(fn, tasks)
+
+    def _new_id(self) -> int:
+        self.next_id += 1
+        return self.next_id - 1
+
+    def evaluate_population(self) -> list[Trace]:
+        s = self.settings
+        cps = cps_settings(s)
+        tasks = [(self.domain, [plan],
+                  episode_seeds(s.seed, self.generation, i, s.episodes, TRAIN_STREAM)[None],
+                  cps, True, True) for i, plan in enumerate(self.population)]
+        results = self._map(evaluate_task, tasks)
+        self.population = [plans[0] for plans, _ in results]
+        return [traces[0] for _, traces in results]
+
+    def test_plan(self, plan: Plan, episodes: int, stream: int = TEST_STREAM,
+                  key: int | None = None) -> Trace:
+        """Frozen-strength test of a plan on fresh episodes (no learning, no step log)."""
+        gen = self.generation if key is None else key
+        seeds = episode_seeds(self.settings.seed, gen, 0, episodes, stream)[None]
+        task = (self.domain, [plan.copy()], seeds, cps_settings(self.settings), False, False)
+        return self._map(evaluate_task, [task])[0][1][0]
+
+    def step(self) -> dict[str, Any]:
+        """Run one generation; returns its history record."""
+        s = self.settings
+        traces = self.evaluate_population()
+        payoffs = np.array([t.fitness() for t in traces])
+        self.baseline = update_baseline(self.baseline, payoffs, s.baseline_rate, s.baseline_sd)
+        fit = fitness(payoffs, self.baseline)
+        record: dict[str, Any] = {
+            "generation": self.generation,
+            "best_payoff": float(payoffs.max()),
+            "mean_payoff": float(payoffs.mean()),
+            "success_rate": float(np.mean([t.success_rate() for t in traces])),
+            "baseline": self.baseline,
+            "mean_rules": float(np.mean([len(p) for p in self.population])),
+        }
+        last = self.generation >= s.generations
+        if s.test_episodes > 0 and (self.generation % s.test_interval == 0 or last):
+            champion = self.population[int(payoffs.argmax())].copy()
+            test = self.test_plan(champion, s.test_episodes)
+            record["test_success"] = test.success_rate()
+            record["test_payoff"] = test.fitness()
+            score = (record["test_success"], record["test_payoff"])
+            if score > self.best_test:
+                self.best_test, self.best_plan = score, champion
+        elif self.best_plan is None:
+            self.best_plan = self.population[int(payoffs.argmax())].copy()
+        self.history.append(record)
+        if not last:
+            self._reproduce(traces, fit)
+        self.generation += 1
+        for obs in self.observers:
+            hook = getattr(obs, "on_generation", None)
+            if hook:
+                hook(self, record)
+        return record
+
+    def _reproduce(self, traces: list[Trace], fit: np.ndarray) -> None:
+        s = self.settings
+        ctx = OpContext(domain=self.domain, generation=self.generation, settings=s,
+                        new_id=self._new_id)
+        modified = []
+        for i, (plan, trace) in enumerate(zip(self.population, traces, strict=True)):
+            rng = np.random.default_rng([s.seed, _OPS_STREAM, self.generation, i])
+            modified.append(modify(plan, trace, rng, ctx))
+        rng = np.random.default_rng([s.seed, _GA_STREAM, self.generation])
+        parents = sus(fit, s.population, rng)
+        rng.shuffle(parents)
+        nxt: list[Plan] = []
+        for k in range(0, len(parents), 2):
+            i = int(parents[k])
+            j = int(parents[k + 1]) if k + 1 < len(parents) else i
+            a, b = modified[i], modified[j]
+            if i != j and rng.random() < s.crossover_rate:
+                c1, c2 = crossover(a, traces[i], b, traces[j], rng, s.clustering)
+            else:
+                c1, c2 = a.copy(), b.copy()
+            nxt += [self._cap(c1), self._cap(c2)]
+        self.population = nxt[: s.population]
+
+    def _cap(self, plan: Plan) -> Plan:
+        """Keep at most ``max_rules`` rules, dropping the weakest."""
+        limit = self.settings.max_rules
+        if len(plan.rules) <= limit:
+            return plan
+        keep = sorted(plan.rules, key=lambda r: r.strength(), reverse=True)[:limit]
+        ids = {id(r) for r in keep}
+        return Plan([r for r in plan.rules if id(r) in ids])
+
+    def run(self, generations: int | None = None) -> Plan:
+        """Run until generation ``generations`` (default: the settings') has been tested."""
+        end = self.settings.generations if generations is None else generations
+        while self.generation <= end:
+            self.step()
+        assert self.best_plan is not None
+        return self.best_plan

@@ -1,0 +1,102 @@
+"""Every setting of a learning run, with the defaults of SPEC section 3, in one place.
+
+Strict: ``LearnSettings.from_dict`` rejects an unknown key (naming the closest one), a wrong
+type or a value out of range with a ``ConfigError``; ``to_dict`` gives back what
+``from_dict`` accepts, so a saved run's settings load back equal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from samuel.errors import ConfigError, did_you_mean
+
+_BOUNDS: dict[str, tuple[float, float]] = {
+    "population": (2, 100000),
+    "episodes": (1, 100000),
+    "generations": (0, 1000000),
+    "max_rules": (1, 4096),
+    "delete_trigger": (1, 4096),
+    "delete_strength": (0.0, 1.0),
+    "min_age": (0, 1000000),
+    "max_new_rules": (0, 64),
+    "rate_mutation": (0.0, 1e6),
+    "rate_creep": (0.0, 1e6),
+    "rate_specialize": (0.0, 1e6),
+    "rate_generalize": (0.0, 1e6),
+    "rate_merge": (0.0, 1e6),
+    "crossover_rate": (0.0, 1.0),
+    "baseline_rate": (0.0, 1.0),
+    "baseline_sd": (0.0, 100.0),
+    "test_interval": (1, 1000000),
+    "test_episodes": (0, 1000000),
+    "bid_bias": (0.0, math.inf),
+    "psp_rate": (0.0, 1.0),
+    "strength_bias": (0.0, 100.0),
+    "seed": (0, 2**63 - 1),
+}
+
+
+@dataclass(frozen=True)
+class LearnSettings:
+    """Settings of the generational loop (paper section 2.3; SPEC section 3).
+
+    ``delete_strength`` is a fraction of the domain's payoff range: a rule whose strength
+    lies below ``lo + delete_strength * (hi - lo)`` is weak.
+    """
+
+    population: int = 100
+    episodes: int = 20
+    generations: int = 100
+    max_rules: int = 256
+    delete_trigger: int = 64
+    delete_strength: float = 0.1
+    min_age: int = 5
+    max_new_rules: int = 2
+    rate_mutation: float = 1.0
+    rate_creep: float = 1.0
+    rate_specialize: float = 1.0
+    rate_generalize: float = 1.0
+    rate_merge: float = 1.0
+    crossover_rate: float = 1.0
+    clustering: bool = True
+    baseline_rate: float = 0.1
+    baseline_sd: float = 1.0
+    test_interval: int = 10
+    test_episodes: int = 100
+    bid_bias: float = math.inf
+    psp_rate: float = 0.01
+    strength_bias: float = 0.1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            want = bool if f.type in ("bool", bool) else int if f.type in ("int", int) else float
+            if want is float and isinstance(value, int) and not isinstance(value, bool):
+                object.__setattr__(self, f.name, float(value))
+                value = float(value)
+            if not isinstance(value, want) or (want is not bool and isinstance(value, bool)):
+                raise ConfigError(f"setting {f.name}: expected {want.__name__}, got {value!r}")
+            if f.name in _BOUNDS:
+                lo, hi = _BOUNDS[f.name]
+                if not lo <= value <= hi:
+                    raise ConfigError(f"setting {f.name}={value} is out of range [{lo} .. {hi}]")
+        if self.delete_trigger > self.max_rules:
+            raise ConfigError("setting delete_trigger must not exceed max_rules")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LearnSettings:
+        names = [f.name for f in fields(cls)]
+        for key in data:
+            if key not in names:
+                raise ConfigError(f"unknown setting {key!r}{did_you_mean(key, names)}")
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def replace(self, **changes: Any) -> LearnSettings:
+        return LearnSettings.from_dict({**self.to_dict(), **changes})

@@ -1,0 +1,208 @@
+"""Plan-file errors: each names file, line and column, shows a caret, and says what is wrong."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+
+from samuel.errors import RuleSyntaxError, SamuelError
+from samuel.lang.parse import parse_plan
+from samuel.lang.sensors import (
+    Control,
+    CyclicSensor,
+    LinearSensor,
+    PatternSensor,
+    StructuredSensor,
+    grid,
+)
+
+DOMAIN = SimpleNamespace(
+    sensors=(
+        LinearSensor("time", grid(0, 20, 1)),
+        LinearSensor("asonar4", grid(0, 200, 10), none_value=True),
+        CyclicSensor("bearing", tuple(range(1, 13))),
+        StructuredSensor.of("zone", {"anywhere": ["open", "border"],
+                                     "border": ["edge", "corner"]}),
+        PatternSensor("walls", 4),
+    ),
+    controls=(Control("turn", grid(-30, 30, 15)),
+              Control("speed", ("low", "medium", "high"))),
+)
+
+
+def error(text: str, domain=DOMAIN) -> RuleSyntaxError:
+    with pytest.raises(RuleSyntaxError) as info:
+        parse_plan(text, domain, filename="test.plan")
+    return info.value
+
+
+def at(err: RuleSyntaxError, text: str, fragment: str, line: int = 1) -> None:
+    """The error is on ``line`` at the first occurrence of ``fragment`` there, with a caret."""
+    source_line = text.splitlines()[line - 1]
+    column = source_line.index(fragment) + 1
+    assert (err.line, err.column) == (line, column), str(err)
+    shown = str(err).splitlines()
+    assert shown[0].startswith(f"test.plan:{line}:{column}: ")
+    assert shown[1] == "    " + source_line
+    assert shown[2] == "    " + " " * (column - 1) + "^"
+
+
+def test_unknown_sensor_suggests_the_closest():
+    text = "IF bearing is [1 .. 2] AND asonar44 is [10 .. 20] THEN turn is [0]"
+    err = error(text)
+    assert "unknown sensor 'asonar44'" in err.reason
+    assert "did you mean 'asonar4'?" in err.reason
+    at(err, text, "asonar44")
+
+
+def test_unknown_control_suggests_the_closest():
+    text = "IF\nTHEN speed is ANY AND trun is [0]"
+    err = error(text)
+    assert "unknown control 'trun'" in err.reason and "did you mean 'turn'?" in err.reason
+    at(err, text, "trun", line=2)
+
+
+def test_value_out_of_range_points_at_the_bound():
+    text = "IF asonar4 is [180 .. 300] THEN turn is [0]"
+    err = error(text)
+    assert "300" in err.reason and "out of range" in err.reason
+    at(err, text, "300")
+
+
+def test_value_between_grid_points():
+    text = "IF asonar4 is [185 .. INF] THEN turn is [0]"
+    err = error(text)
+    assert "185 is not a legal value of asonar4" in err.reason
+    at(err, text, "185")
+
+
+def test_inf_needs_a_nothing_sensed_value():
+    text = "IF time is [2 .. INF] THEN turn is [0]"
+    err = error(text)
+    assert "INF" in err.reason and "time has none" in err.reason
+    at(err, text, "INF")
+
+
+def test_empty_linear_range():
+    text = "IF asonar4 is [190 .. 10] THEN turn is [0]"
+    err = error(text)
+    assert "empty range" in err.reason
+    at(err, text, "190")
+
+
+def test_unknown_node_suggests_the_closest():
+    text = "IF zone is [edge, cornr] THEN turn is [0]"
+    err = error(text)
+    assert "cornr is not a node of zone" in err.reason and "did you mean 'corner'?" in err.reason
+    at(err, text, "cornr")
+
+
+def test_pattern_of_the_wrong_length():
+    text = 'IF walls is "011" THEN turn is [0]'
+    err = error(text)
+    assert "4 characters" in err.reason
+    at(err, text, '"011"')
+
+
+def test_pattern_with_a_bad_character_points_at_it():
+    text = 'IF walls is "01x1" THEN turn is [0]'
+    err = error(text, None)
+    assert "0, 1 and #" in err.reason
+    at(err, text, "x")
+
+
+def test_illegal_setting_of_a_named_control():
+    text = "IF THEN speed is [low, fast]"
+    err = error(text)
+    assert "fast is not a setting of speed" in err.reason
+    at(err, text, "fast")
+
+
+def test_same_sensor_twice():
+    text = "IF bearing is [1 .. 2]\n  AND bearing is [3 .. 4]\nTHEN turn is [0]"
+    err = error(text, None)
+    assert "sensor 'bearing' appears twice" in err.reason and "line 1" in err.reason
+    at(err, text, "bearing", line=2)
+
+
+def test_same_control_twice():
+    text = "IF THEN turn is [0] AND turn is [15]"
+    err = error(text, None)
+    assert "control 'turn' appears twice" in err.reason
+    assert err.column == text.rindex("turn") + 1
+
+
+def test_missing_then():
+    text = "IF bearing is [2 .. 6]\n   turn is [-30]"
+    err = error(text)
+    assert err.reason == "expected `AND` or `THEN`, found 'turn' (missing `AND`?)"
+    at(err, text, "turn", line=2)
+
+
+def test_rule_without_actions():
+    text = "IF bearing is [2 .. 6] THEN\n"
+    err = error(text)
+    assert err.reason == "expected a control name, found end of file"
+    assert (err.line, err.column) == (1, len(text))
+
+
+def test_unfinished_set():
+    text = "IF bearing is [2 THEN turn is [0]"
+    err = error(text)
+    assert err.reason == "expected a value, `,`, `..` or `]`, found `THEN`"
+    at(err, text, "THEN")
+
+
+def test_empty_set():
+    text = "IF zone is [ ] THEN turn is [0]"
+    err = error(text, None)
+    assert "empty set" in err.reason
+    at(err, text, "[")
+
+
+def test_stats_for_a_control_without_action():
+    text = "IF THEN turn is [0]\nSTATS speed mean 0.5"
+    err = error(text, None)
+    assert "STATS for 'speed'" in err.reason
+    at(err, text, "speed", line=2)
+
+
+def test_stats_counter_must_be_whole():
+    text = "THEN turn is [0]\nSTATS turn fired 1.5"
+    err = error(text, None)
+    assert "'fired' must be a whole number" in err.reason
+    at(err, text, "1.5", line=2)
+
+
+def test_unknown_statistic():
+    text = "THEN turn is [0]\nSTATS turn mean 0.5 strenght 0.4"
+    err = error(text, None)
+    assert err.reason.startswith("expected a statistic (mean, var, strength")
+    assert err.reason.endswith("found 'strenght' (did you mean 'strength'?)")
+    at(err, text, "strenght", line=2)
+
+
+def test_unexpected_character():
+    text = "IF bearing is [1 .. 2] THEN turn is [0] % comment"
+    err = error(text)
+    assert err.reason.startswith("unexpected character '%'; expected `AND`")
+    at(err, text, "%")
+
+
+def test_errors_are_samuel_and_value_errors():
+    err = error("IF THEN")
+    assert isinstance(err, SamuelError) and isinstance(err, ValueError)
+
+
+def test_expected_set_is_exact_after_a_condition():
+    # LALR alone would also offer STATS and RULE here: they only fit after an action.
+    text = "IF bearing is [1 .. 2] % x"
+    assert error(text).reason == "unexpected character '%'; expected `AND` or `THEN`"
+
+
+def test_keywords_are_whole_words():
+    text = "RULE 4 parents 1 bornn 3\nIF THEN turn is [0]"
+    err = error(text)
+    assert err.reason == "expected a number, `born`, `IF` or `THEN`, found 'bornn'"
+    at(err, text, "bornn")

@@ -1,0 +1,158 @@
+"""Property: formatting then parsing any plan gives the same plan, statistics included."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from samuel.lang.format import format_plan
+from samuel.lang.parse import parse_plan
+from samuel.lang.rule import ANY, ControlStats, Members, Pattern, Plan, Range, Rule
+from samuel.lang.sensors import (
+    INF,
+    Control,
+    CyclicSensor,
+    LinearSensor,
+    PatternSensor,
+    StructuredSensor,
+)
+
+# Lower-case keywords are legal names: the lexer only expects them where no name can go.
+names = st.one_of(
+    st.from_regex(r"[A-Za-z_][A-Za-z0-9_-]{0,7}", fullmatch=True),
+    st.sampled_from(["is", "mean", "var", "born", "parents", "fired", "IFF", "ANDY",
+                     "directly-ahead", "last-turn", "asonar4"]),
+).filter(lambda n: n not in {"IF", "THEN", "AND", "ANY", "INF", "RULE", "STATS"})
+
+awkward = st.sampled_from([1e-17, -0.0, 0.1, 0.30000000000000004, 2.5, -1e300, 5e-324, 1e16])
+floats = st.one_of(awkward, st.floats(allow_nan=False, allow_infinity=False))
+numbers = st.one_of(st.integers(-10**6, 10**6), floats)
+KINDS = ("linear", "cyclic", "structured", "pattern")
+_index = st.integers(0, 10**6)
+
+
+@st.composite
+def pick(draw, n: int) -> int:
+    """An index below n (one shared strategy, so hypothesis does not rebuild one per draw)."""
+    return draw(_index) % n
+
+
+@st.composite
+def some(draw, items, max_size: int):
+    """A non-empty list of items (repeats allowed)."""
+    count = 1 + draw(pick(max_size))
+    return tuple(items[draw(pick(len(items)))] for _ in range(count))
+
+
+@st.composite
+def sensor(draw, name: str, kind: str):
+    if kind in ("linear", "cyclic"):
+        values = tuple(sorted(draw(st.lists(numbers, min_size=1, max_size=6, unique=True))))
+        if kind == "cyclic":
+            return CyclicSensor(name, values)
+        return LinearSensor(name, values, none_value=draw(st.booleans()))
+    if kind == "pattern":
+        return PatternSensor(name, draw(st.integers(1, 12)))
+    nodes = draw(st.lists(names, min_size=2, max_size=7, unique=True))
+    children: dict[str, list[str]] = {}
+    for i, node in enumerate(nodes[1:], start=1):  # one or two parents: a DAG
+        for parent in {draw(pick(i)), draw(pick(i))}:
+            children.setdefault(nodes[parent], []).append(node)
+    return StructuredSensor.of(name, children)
+
+
+@st.composite
+def domains(draw):
+    sensor_names = draw(st.lists(names, min_size=4, max_size=7, unique=True))
+    kinds = list(draw(st.permutations(KINDS)))
+    kinds += [KINDS[draw(pick(4))] for _ in sensor_names[4:]]
+    sensors = tuple(draw(sensor(n, k)) for n, k in zip(sensor_names, kinds, strict=True))
+    control_names = draw(st.lists(names, min_size=2, max_size=4, unique=True))
+    controls = []
+    for i, name in enumerate(control_names):
+        named = i == 1 or (i > 1 and draw(st.booleans()))
+        pool = names if named else numbers
+        settings_ = draw(st.lists(pool, min_size=1, max_size=6, unique=True))
+        controls.append(Control(name, tuple(settings_ if named else sorted(settings_))))
+    return SimpleNamespace(sensors=sensors, controls=tuple(controls))
+
+
+@st.composite
+def condition(draw, s):
+    if draw(st.integers(0, 5)) == 0:
+        return ANY
+    if isinstance(s, PatternSensor):
+        return Pattern("".join("01#"[draw(pick(3))] for _ in range(s.length)))
+    values = s.value_names()
+    if isinstance(s, StructuredSensor) or draw(st.booleans()):
+        return Members(draw(some(values, 4)))
+    if isinstance(s, CyclicSensor):
+        return Range(values[draw(pick(len(values)))], values[draw(pick(len(values)))])
+    i = draw(pick(len(s.values)))
+    j = i + draw(pick(len(values) - i))  # values[-1] is INF when there is one
+    return Range(values[i], values[j])
+
+
+@st.composite
+def action(draw, c):
+    choice = draw(st.integers(0, 4))
+    if choice == 0:
+        return ANY
+    if choice == 1 and c.numeric:
+        i = draw(pick(c.n_settings))
+        j = i + draw(pick(c.n_settings - i))
+        return Range(c.settings[i], c.settings[j])
+    return Members(draw(some(c.settings, 3)))
+
+
+stats = st.builds(ControlStats, mean=floats, var=floats, strength=floats,
+                  matched=st.integers(0, 10**12), active=st.integers(0, 10**6),
+                  fired=st.integers(0, 10**6))
+ids = st.integers(0, 10**9)
+
+
+@st.composite
+def rules(draw, domain):
+    used = {s.name: s for s in draw(some(domain.sensors, 8))}.values()
+    used = list(used)[: draw(pick(len(used) + 1))]  # sometimes no condition at all
+    controls = {c.name: c for c in draw(some(domain.controls, 4))}.values()
+    actions = {c.name: draw(action(c)) for c in controls}
+    return Rule(
+        conditions={s.name: draw(condition(s)) for s in used},
+        actions=actions,
+        stats={name: draw(stats) for name in actions},
+        id=draw(ids),
+        parents=tuple(draw(st.lists(ids, max_size=3))),
+        born=draw(st.integers(0, 10**6)),
+    )
+
+
+@st.composite
+def plans(draw):
+    domain = draw(domains())
+    return domain, Plan(draw(st.lists(rules(domain), max_size=5)))
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(plans())
+def test_format_then_parse_is_identity(case):
+    domain, plan = case
+    text = format_plan(plan)
+    back = parse_plan(text)
+    assert back == plan
+    assert format_plan(back) == text
+    assert parse_plan(text, domain) == plan
+    assert parse_plan(format_plan(plan, domain), domain) == plan
+
+
+@settings(max_examples=50, deadline=None)
+@given(plans())
+def test_inf_and_names_survive(case):
+    _, plan = case
+    for rule, back in zip(plan.rules, parse_plan(format_plan(plan)).rules, strict=True):
+        for name, cond in rule.conditions.items():
+            if isinstance(cond, Range) and cond.hi == INF:
+                assert back.conditions[name].hi == INF
+            assert type(back.conditions[name]) is type(cond)

@@ -1,0 +1,619 @@
+"""The rule-modification operators: the paper's examples, each operator's definition, and
+properties over random legal plans and traces (legal output, identity, input untouched)."""
+
+from __future__ import annotations
+
+import copy
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from samuel.cps.trace import FAILURE, SUCCESS, TIMEOUT, Trace
+from samuel.lang.rule import (
+    ANY,
+    ControlStats,
+    Members,
+    Pattern,
+    Plan,
+    Range,
+    Rule,
+    general_rule,
+)
+from samuel.lang.semantics import check_rule, condition_mask, matches, pattern_bits
+from samuel.lang.sensors import (
+    INF,
+    Control,
+    CyclicSensor,
+    LinearSensor,
+    PatternSensor,
+    StructuredSensor,
+    grid,
+)
+from samuel.learn.operators import (
+    CREATIVE,
+    OpContext,
+    creep,
+    delete,
+    generalize,
+    merge,
+    mutation,
+    specialize,
+)
+from samuel.learn.settings import LearnSettings
+
+HIERARCHY = {
+    "thing": ["mineral", "living"],
+    "mineral": ["rock", "coral"],
+    "living": ["plant", "animal"],
+    "plant": ["tree", "grass"],
+    "animal": ["dog", "coral"],  # coral has two parents
+}
+
+
+class FakeDomain:
+    sensors = (
+        LinearSensor("range", grid(0, 1500, 100)),
+        LinearSensor("time", grid(0, 19, 1)),
+        CyclicSensor("bearing", grid(1, 12, 1)),
+        LinearSensor("asonar4", grid(0, 200, 10), none_value=True),
+        StructuredSensor.of("object", HIERARCHY),
+        PatternSensor("bits", 4),
+    )
+    controls = (Control("turn", grid(-30, 30, 5)), Control("speed", ("low", "medium", "high")))
+    payoff_range = (0.0, 1.0)
+
+    def initial_mean(self) -> float:
+        return 0.5
+
+
+DOM = FakeDomain()
+SENSORS = {s.name: s for s in DOM.sensors}
+CONTROLS = {c.name: c for c in DOM.controls}
+S_INDEX = {s.name: i for i, s in enumerate(DOM.sensors)}
+OBJECT = SENSORS["object"]
+
+
+def ctx_for(plan: Plan, generation: int = 7, **changes) -> OpContext:
+    counter = itertools.count(plan.max_id() + 1)
+    base = dict(max_rules=64, delete_trigger=4, min_age=2)
+    base.update(changes)
+    return OpContext(DOM, generation, LearnSettings(**base), lambda: next(counter))
+
+
+def rule(conds=None, actions=None, mean=0.5, var=0.0, rid=1, born=0, fired=1) -> Rule:
+    actions = actions if actions is not None else {"turn": ANY, "speed": ANY}
+    stats = {}
+    for c in actions:
+        s = ControlStats.fresh(mean, 0.1, var)
+        s.fired = fired
+        stats[c] = s
+    return Rule(conditions=dict(conds or {}), actions=dict(actions), stats=stats, id=rid,
+                born=born)
+
+
+def readings_of(**values) -> list[int]:
+    """Reading indices in domain order; unspecified sensors read index 0."""
+    out = [0] * len(DOM.sensors)
+    for name, v in values.items():
+        s = SENSORS[name]
+        out[S_INDEX[name]] = v if isinstance(s, PatternSensor) else s.index(v)
+    return out
+
+
+def one_step_trace(readings, turn=-15, speed="medium", payoff=0.9, status=SUCCESS,
+                   winner=0, partial=False) -> Trace:
+    acts = [CONTROLS["turn"].index(turn), CONTROLS["speed"].index(speed)]
+    return Trace(
+        payoffs=np.array([payoff]),
+        status=np.array([status]),
+        steps=np.array([1]),
+        readings=np.array([[readings]], dtype=np.int64),
+        actions=np.array([[acts]], dtype=np.int64),
+        winners=np.array([[[winner, winner]]], dtype=np.int64),
+        partial=np.array([[partial]]),
+    )
+
+
+def outcomes(op, plan, trace, item, n=200):
+    """The set of values ``item(new_rule)`` takes over n seeds (None results skipped)."""
+    seen = set()
+    for seed in range(n):
+        r = op(plan, trace, np.random.default_rng(seed), ctx_for(plan))
+        if r is not None:
+            seen.add(item(r))
+    return seen
+
+
+EMPTY_TRACE = one_step_trace(readings_of(), status=FAILURE)
+
+
+# --------------------------------------------------------------------------------------
+# SPECIALIZE
+# --------------------------------------------------------------------------------------
+
+def test_specialize_paper_example():
+    plan = Plan([general_rule(["turn", "speed"])])
+    plan.rules[0].id = 1
+    reads = readings_of(range=500, time=4, bearing=6, asonar4=INF, bits=0b1010)
+    reads[S_INDEX["object"]] = OBJECT.index("dog")
+    trace = one_step_trace(reads, turn=-15, speed="medium", payoff=0.9)
+    ctx = ctx_for(plan, generation=3)
+    new = specialize(plan, trace, np.random.default_rng(0), ctx)
+    assert new is not None
+    assert new.conditions["range"] == Range(300, 1000)
+    assert new.conditions["time"] == Range(2, 11)
+    assert new.conditions["bearing"] == Range(3, 9)
+    assert new.conditions["asonar4"] == Range(110, INF)
+    assert new.conditions["object"] == Members(("animal",))
+    bits = new.conditions["bits"].text
+    assert bits.count("#") == 2 and all(c in ("#", b) for c, b in zip(bits, "1010", strict=True))
+    assert new.actions == {"turn": Members((-15,)), "speed": Members(("medium",))}
+    for s in new.stats.values():
+        assert (s.mean, s.var, s.strength, s.fired) == (0.9, 0.0, 0.9, 0)
+    assert (new.id, new.parents, new.born) == (2, (1,), 3)
+    assert matches(DOM, new, reads) == len(DOM.sensors)
+    check_rule(DOM, new)
+
+
+def test_specialize_halves_a_partial_cyclic_arc_and_a_named_range():
+    src = rule({"bearing": Range(11, 5), "range": Range(200, 900)}, rid=4, mean=0.2)
+    reads = readings_of(bearing=2, range=700)
+    new = specialize(Plan([src]), one_step_trace(reads), np.random.default_rng(1),
+                     ctx_for(Plan([src])))
+    # arc 11,12,1,..,5 around reading 2: 3 steps each side -> halved (rounded towards it)
+    assert new.conditions["bearing"] == Range(1, 3)
+    assert new.conditions["range"] == Range(500, 800)
+
+
+def test_specialize_covers_a_reading_the_condition_misses():
+    src = rule({"range": Range(200, 400), "object": Members(("plant",))}, mean=0.2)
+    reads = readings_of(range=1000)
+    reads[S_INDEX["object"]] = OBJECT.index("dog")
+    new = specialize(Plan([src]), one_step_trace(reads), np.random.default_rng(0),
+                     ctx_for(Plan([src])))
+    assert new.conditions["range"] == Range(600, 1000)
+    assert new.conditions["object"] == Members(("dog",))
+    assert matches(DOM, new, reads) == len(DOM.sensors)
+
+
+def test_specialize_needs_success_and_low_strength():
+    plan = Plan([rule(mean=0.5)])
+    reads = readings_of(range=500)
+    rng = np.random.default_rng(0)
+    assert specialize(plan, one_step_trace(reads, status=FAILURE), rng, ctx_for(plan)) is None
+    assert specialize(plan, one_step_trace(reads, status=TIMEOUT), rng, ctx_for(plan)) is None
+    assert specialize(plan, one_step_trace(reads, payoff=0.5), rng, ctx_for(plan)) is None
+    assert specialize(plan, one_step_trace(reads, winner=-1), rng, ctx_for(plan)) is None
+    no_steps = one_step_trace(reads)
+    no_steps.steps[:] = 0
+    assert specialize(plan, no_steps, rng, ctx_for(plan)) is None
+    unrecorded = Trace(np.array([0.9]), np.array([SUCCESS]), np.array([1]))
+    assert specialize(plan, unrecorded, rng, ctx_for(plan)) is None
+    assert specialize(plan, one_step_trace(reads, payoff=0.6), rng, ctx_for(plan)) is not None
+
+
+def test_specialize_refuses_a_duplicate():
+    plan = Plan([rule(mean=0.1)])
+    trace = one_step_trace(readings_of(range=500, bits=0b0110))
+    first = specialize(plan, trace, np.random.default_rng(5), ctx_for(plan))
+    grown = Plan(plan.rules + [first])
+    assert specialize(grown, trace, np.random.default_rng(5), ctx_for(grown)) is None
+
+
+def test_specialize_omits_conditions_that_stay_full():
+    tiny = LinearSensor("one", (7,))
+
+    class Tiny(FakeDomain):
+        sensors = (tiny, CyclicSensor("flip", (0, 1)))
+
+    plan = Plan([rule(mean=0.0)])
+    counter = itertools.count(10)
+    ctx = OpContext(Tiny(), 0, LearnSettings(), lambda: next(counter))
+    trace = one_step_trace([0, 1])
+    new = specialize(plan, trace, np.random.default_rng(0), ctx)
+    assert "one" not in new.conditions
+    assert new.conditions["flip"] == Range(1, 1)
+
+
+def test_specialize_structured_middle_depth():
+    src = rule({"object": Members(("living",))}, mean=0.0)
+    reads = readings_of()
+    reads[S_INDEX["object"]] = OBJECT.index("tree")
+    new = specialize(Plan([src]), one_step_trace(reads), np.random.default_rng(0),
+                     ctx_for(Plan([src])))
+    # living (depth 1) .. tree (depth 3): middle depth 2 -> plant
+    assert new.conditions["object"] == Members(("plant",))
+
+
+# --------------------------------------------------------------------------------------
+# CREEP and MUTATION
+# --------------------------------------------------------------------------------------
+
+def only(cond_or_action: dict, *, controls=False):
+    """A plan of one rule that has exactly this one condition (or these actions)."""
+    if controls:
+        return Plan([rule({}, cond_or_action, rid=3)])
+    return Plan([rule(cond_or_action, {}, rid=3)])
+
+
+def test_creep_paper_example():
+    plan = only({"asonar4": Range(150, 200)})
+    seen = outcomes(creep, plan, EMPTY_TRACE, lambda r: r.conditions["asonar4"])
+    assert seen == {Range(140, 200), Range(160, 200), Range(150, 190), Range(150, INF)}
+
+
+def test_creep_keeps_linear_ranges_legal():
+    plan = only({"range": Range(0, 0)})
+    assert outcomes(creep, plan, EMPTY_TRACE, lambda r: r.conditions["range"]) == {
+        Range(0, 100)}
+    plan = only({"asonar4": Range(200, INF)})
+    assert outcomes(creep, plan, EMPTY_TRACE, lambda r: r.conditions["asonar4"]) == {
+        Range(190, INF), Range(200, 200)}
+
+
+def test_creep_cyclic_wraps():
+    plan = only({"bearing": Range(12, 2)})
+    seen = outcomes(creep, plan, EMPTY_TRACE, lambda r: r.conditions["bearing"])
+    assert seen == {Range(11, 2), Range(1, 2), Range(12, 3), Range(12, 1)}
+
+
+def test_creep_structured_swaps_for_a_sibling():
+    plan = only({"object": Members(("coral",))})
+    seen = outcomes(creep, plan, EMPTY_TRACE, lambda r: r.conditions["object"])
+    assert seen == {Members(("rock",)), Members(("dog",))}
+
+
+def test_creep_pattern_moves_one_char_through_hash():
+    plan = only({"bits": Pattern("10#1")})
+    seen = outcomes(creep, plan, EMPTY_TRACE, lambda r: r.conditions["bits"].text)
+    assert seen == {"#0#1", "1##1", "1001", "1011", "10##"}
+
+
+def test_creep_actions_move_to_a_neighbouring_setting():
+    plan = only({"turn": Members((-15,)), "speed": Members(("medium",))}, controls=True)
+    seen = outcomes(creep, plan, EMPTY_TRACE, lambda r: (r.actions["turn"], r.actions["speed"]))
+    assert seen == {(Members((-20,)), Members(("medium",))),
+                    (Members((-10,)), Members(("medium",))),
+                    (Members((-15,)), Members(("low",))),
+                    (Members((-15,)), Members(("high",)))}
+
+
+def test_mutation_linear_bound_gets_a_random_grid_value():
+    plan = only({"asonar4": Range(150, 200)})
+    seen = outcomes(mutation, plan, EMPTY_TRACE, lambda r: r.conditions.get("asonar4", ANY),
+                    n=600)
+    for cond in seen:  # one bound changed (the other may have swapped places)
+        assert cond != Range(150, 200) and {cond.lo, cond.hi} & {150, 200}
+        check_rule(DOM, rule({"asonar4": cond}))
+    assert Range(10, 200) in seen and Range(150, INF) in seen  # the paper's example
+
+
+def test_mutation_action_any_becomes_one_setting():
+    plan = only({"speed": ANY}, controls=True)
+    seen = outcomes(mutation, plan, EMPTY_TRACE, lambda r: r.actions["speed"])
+    assert seen == {Members(("low",)), Members(("medium",)), Members(("high",))}
+
+
+def test_mutation_pattern_and_structured():
+    plan = only({"bits": Pattern("1111")})
+    seen = outcomes(mutation, plan, EMPTY_TRACE, lambda r: r.conditions["bits"].text)
+    assert len(seen) == 8 and all(sum(a != b for a, b in zip(t, "1111", strict=True)) == 1
+                                  for t in seen)
+    plan = only({"object": Members(("dog",))})
+    seen = outcomes(mutation, plan, EMPTY_TRACE, lambda r: r.conditions.get("object"))
+    assert None in seen  # "thing" admits everything: omitted
+    assert {m.values[0] for m in seen if m} == set(OBJECT.nodes) - {"dog", "thing"}
+
+
+def test_mutation_inherits_statistics():
+    src = rule({"range": Range(100, 500)}, mean=0.7, var=0.04, rid=9)
+    src.stats["turn"].matched = 5
+    new = mutation(Plan([src]), EMPTY_TRACE, np.random.default_rng(3), ctx_for(Plan([src])))
+    for s in new.stats.values():
+        assert s.mean == 0.7 and s.var == 0.04 and s.matched == s.active == s.fired == 0
+        assert s.strength == pytest.approx(0.7 - 0.1 * 0.2)
+    assert new.parents == (9,) and new.id == 10
+
+
+# --------------------------------------------------------------------------------------
+# GENERALIZE
+# --------------------------------------------------------------------------------------
+
+def test_generalize_widens_failing_conditions_just_enough():
+    src = rule({
+        "range": Range(300, 600),
+        "time": Range(0, 10),
+        "bearing": Range(2, 4),
+        "asonar4": Range(10, 100),
+        "object": Members(("plant",)),
+        "bits": Pattern("11##"),
+    }, mean=0.8, var=0.01, rid=5)
+    reads = readings_of(range=800, time=5, bearing=6, asonar4=INF, bits=0b0110)
+    reads[S_INDEX["object"]] = OBJECT.index("dog")
+    plan = Plan([src])
+    trace = one_step_trace(reads, partial=True)
+    new = generalize(plan, trace, np.random.default_rng(0), ctx_for(plan))
+    assert new.conditions == {
+        "range": Range(300, 800),
+        "time": Range(0, 10),
+        "bearing": Range(2, 6),
+        "asonar4": Range(10, INF),
+        "object": Members(("plant", "dog")),
+        "bits": Pattern("#1##"),
+    }
+    assert new.actions == src.actions and new.parents == (5,)
+    assert all(s.mean == 0.8 and s.var == 0.01 for s in new.stats.values())
+    assert matches(DOM, new, reads) == len(DOM.sensors)
+
+
+def test_generalize_cyclic_extends_the_nearer_side():
+    src = rule({"bearing": Range(2, 4)}, rid=5)
+    plan = Plan([src])
+    trace = one_step_trace(readings_of(bearing=12), partial=True)
+    new = generalize(plan, trace, np.random.default_rng(0), ctx_for(plan))
+    assert new.conditions["bearing"] == Range(12, 4)
+
+
+def test_generalize_needs_a_partial_match_in_a_success():
+    plan = Plan([rule({"range": Range(300, 600)})])
+    reads = readings_of(range=800)
+    rng = np.random.default_rng(0)
+    assert generalize(plan, one_step_trace(reads, partial=False), rng, ctx_for(plan)) is None
+    assert generalize(plan, one_step_trace(reads, partial=True, status=FAILURE), rng,
+                      ctx_for(plan)) is None
+
+
+# --------------------------------------------------------------------------------------
+# MERGE
+# --------------------------------------------------------------------------------------
+
+def covers(big: Rule, small: Rule) -> bool:
+    for s in DOM.sensors:
+        a, b = big.conditions.get(s.name), small.conditions.get(s.name)
+        if a is None:
+            continue
+        if isinstance(s, PatternSensor):
+            ca, ba = pattern_bits(s, a)
+            cb, bb = pattern_bits(s, b) if b is not None else (0, 0)
+            if ca & ~cb or (bb & ca) != ba:
+                return False
+        else:
+            ma = condition_mask(s, a)
+            mb = condition_mask(s, b) if b is not None else np.ones_like(ma)
+            if (mb & ~ma).any():
+                return False
+    return True
+
+
+def test_merge_hull_covers_both():
+    acts = {"turn": Members((5,))}
+    a = rule({"range": Range(300, 600), "bearing": Range(11, 2), "object": Members(("animal",)),
+              "bits": Pattern("1#0#")}, acts, mean=0.8, var=0.01, rid=1)
+    b = rule({"range": Range(500, 900), "bearing": Range(1, 4),
+              "object": Members(("dog", "plant")),
+              "bits": Pattern("110#"), "time": Range(3, 5)}, acts, mean=0.6, var=0.04, rid=2)
+    weak = rule({"range": Range(0, 100)}, acts, mean=0.1, rid=3)
+    plan = Plan([a, b, weak])
+    new = merge(plan, EMPTY_TRACE, np.random.default_rng(0), ctx_for(plan))
+    assert new.conditions == {"range": Range(300, 900), "bearing": Range(11, 4),
+                              "object": Members(("animal", "dog", "plant")),
+                              "bits": Pattern("1#0#")}
+    assert set(new.parents) == {1, 2} and new.actions == acts
+    assert new.stats["turn"].mean == pytest.approx(0.7) and new.stats["turn"].var == 0.04
+    assert covers(new, a) and covers(new, b)
+
+
+def test_merge_needs_equal_actions_overlap_and_strength():
+    a = rule({"range": Range(300, 600)}, {"turn": Members((5,))}, mean=0.8, rid=1)
+    b = rule({"range": Range(800, 900)}, {"turn": Members((5,))}, mean=0.8, rid=2)
+    plan = Plan([a, b])
+    rng = np.random.default_rng(0)
+    assert merge(plan, EMPTY_TRACE, rng, ctx_for(plan)) is None  # disjoint ranges
+    c = rule({"range": Range(500, 900)}, {"turn": Members((10,))}, mean=0.8, rid=3)
+    assert merge(Plan([a, c]), EMPTY_TRACE, rng, ctx_for(plan)) is None  # other action
+    d = rule({"range": Range(500, 900)}, {"turn": Members((5,))}, mean=0.1, rid=4)
+    strong = rule({"time": Range(0, 3)}, {"speed": ANY}, mean=0.9, rid=5)
+    assert merge(Plan([a, d, strong]), EMPTY_TRACE, rng, ctx_for(plan)) is None  # d is weak
+    e = rule({"range": Range(500, 900)}, {"turn": Members((5,))}, mean=0.8, rid=4)
+    assert merge(Plan([a, e, strong]), EMPTY_TRACE, rng, ctx_for(plan)) is not None
+    nested = rule({"range": Range(400, 500)}, {"turn": Members((5,))}, mean=0.8, rid=6)
+    assert merge(Plan([a, nested]), EMPTY_TRACE, rng, ctx_for(plan)) is None  # hull == a
+
+
+def test_merge_pattern_overlap_and_cyclic_smaller_arc():
+    acts = {"speed": Members(("low",))}
+    a = rule({"bits": Pattern("10##")}, acts, rid=1)
+    b = rule({"bits": Pattern("11##")}, acts, rid=2)
+    assert merge(Plan([a, b]), EMPTY_TRACE, np.random.default_rng(0), ctx_for(Plan([a]))) is None
+    c = rule({"bits": Pattern("1#1#"), "bearing": Range(1, 2)}, acts, rid=3)
+    d = rule({"bits": Pattern("1##0"), "bearing": Range(10, 12)}, acts, rid=4)
+    new = merge(Plan([c, d]), EMPTY_TRACE, np.random.default_rng(0), ctx_for(Plan([c, d])))
+    assert new is None  # bearing arcs do not overlap
+    d = rule({"bits": Pattern("1##0"), "bearing": Range(10, 1)}, acts, rid=4)
+    new = merge(Plan([c, d]), EMPTY_TRACE, np.random.default_rng(0), ctx_for(Plan([c, d])))
+    assert new.conditions == {"bits": Pattern("1###"), "bearing": Range(10, 2)}
+
+
+# --------------------------------------------------------------------------------------
+# DELETE
+# --------------------------------------------------------------------------------------
+
+def test_delete_below_trigger_keeps_everything():
+    rules = [rule(mean=0.0, fired=0, rid=i) for i in range(1, 5)]
+    out = delete(Plan(rules), ctx_for(Plan(rules), delete_trigger=4))
+    assert [r.id for r in out.rules] == [1, 2, 3, 4]
+
+
+def test_delete_respects_age_and_goes_weakest_first():
+    acts = {"turn": Members((0,))}
+    rules = [
+        rule({"range": Range(0, 100)}, acts, mean=0.05, rid=1, born=7),   # weak but young
+        rule({"range": Range(0, 200)}, acts, mean=0.06, rid=2, born=0),   # weak
+        rule({"range": Range(0, 300)}, acts, mean=0.9, rid=3, born=0, fired=0),  # inactive
+        rule({"range": Range(0, 400)}, acts, mean=0.07, rid=4, born=0),   # weak
+        rule({"time": Range(0, 5)}, acts, mean=0.8, rid=5, born=0),       # fine
+        rule({"time": Range(1, 2)}, acts, mean=0.6, rid=6, born=0),       # subsumed by 5
+    ]
+    plan = Plan(rules)
+    before = copy.deepcopy(plan)
+    out = delete(plan, ctx_for(plan, generation=8, delete_trigger=4, min_age=2))
+    assert [r.id for r in out.rules] == [1, 3, 5, 6]
+    out = delete(plan, ctx_for(plan, generation=8, delete_trigger=2, min_age=2))
+    assert [r.id for r in out.rules] == [1, 5]
+    assert plan == before
+
+
+def test_delete_never_empties_and_keeps_a_subsumer():
+    twins = [rule({"time": Range(0, 5)}, mean=0.8, rid=i) for i in (1, 2, 3)]
+    out = delete(Plan(twins), ctx_for(Plan(twins), generation=10, delete_trigger=1))
+    assert [r.id for r in out.rules] == [3]
+    dead = [rule(mean=0.0, fired=0, rid=i) for i in (1, 2)]
+    out = delete(Plan(dead), ctx_for(Plan(dead), generation=10, delete_trigger=1))
+    assert len(out) == 1
+
+
+# --------------------------------------------------------------------------------------
+# Properties over random legal plans and traces
+# --------------------------------------------------------------------------------------
+
+@st.composite
+def conditions(draw, sensor):
+    if draw(st.integers(0, 9)) == 0:
+        return ANY
+    if isinstance(sensor, PatternSensor):
+        return Pattern(draw(st.text("01#", min_size=sensor.length, max_size=sensor.length)))
+    if isinstance(sensor, StructuredSensor):
+        nodes = draw(st.lists(st.sampled_from(sensor.nodes), min_size=1, max_size=3,
+                              unique=True))
+        return Members(tuple(nodes))
+    n = sensor.n_values
+    if draw(st.integers(0, 5)) == 0:
+        idx = draw(st.lists(st.integers(0, n - 1), min_size=1, max_size=3, unique=True))
+        return Members(tuple(sensor.value(i) for i in idx))
+    if isinstance(sensor, LinearSensor):
+        lo = draw(st.integers(0, len(sensor.values) - 1))
+        hi = draw(st.integers(lo, n - 1))
+    else:
+        lo, hi = draw(st.integers(0, n - 1)), draw(st.integers(0, n - 1))
+    return Range(sensor.value(lo), sensor.value(hi))
+
+
+@st.composite
+def actions(draw, control):
+    kind = draw(st.integers(0, 2))
+    n = control.n_settings
+    if kind == 0:
+        return ANY
+    if kind == 1 and control.numeric:
+        lo = draw(st.integers(0, n - 1))
+        hi = draw(st.integers(lo, n - 1))
+        return Range(control.settings[lo], control.settings[hi])
+    idx = draw(st.lists(st.integers(0, n - 1), min_size=1, max_size=3, unique=True))
+    return Members(tuple(control.settings[i] for i in idx))
+
+
+@st.composite
+def rules(draw, rid):
+    names = draw(st.lists(st.sampled_from([s.name for s in DOM.sensors]), unique=True))
+    conds = {n: draw(conditions(SENSORS[n])) for n in names}
+    cnames = draw(st.lists(st.sampled_from(list(CONTROLS)), min_size=1, unique=True))
+    acts = {c: draw(actions(CONTROLS[c])) for c in cnames}
+    stats = {}
+    for c in cnames:
+        mean = draw(st.floats(0, 1))
+        var = draw(st.sampled_from([0.0, 0.01, 0.25]))
+        s = ControlStats.fresh(mean, 0.1, var)
+        s.fired = draw(st.integers(0, 2))
+        stats[c] = s
+    return Rule(conds, acts, stats, id=rid, born=draw(st.integers(0, 10)))
+
+
+@st.composite
+def plans(draw):
+    n = draw(st.integers(1, 7))
+    base = draw(st.integers(1, 50))
+    out = Plan([draw(rules(base + 3 * i)) for i in range(n)])
+    if draw(st.booleans()):  # equal actions make MERGE and subsumption happen
+        acts = dict(out.rules[0].actions)
+        for r in out.rules:
+            r.actions = dict(acts)
+            r.stats = {c: r.stats.get(c, ControlStats.fresh(0.5)) for c in acts}
+    return out
+
+
+def random_trace(plan: Plan, seed: int) -> Trace:
+    g = np.random.default_rng(seed)
+    n_e, n_t = int(g.integers(1, 4)), int(g.integers(1, 5))
+    readings = np.stack([g.integers(0, s.n_values, size=(n_e, n_t)) for s in DOM.sensors], -1)
+    acts = np.stack([g.integers(0, c.n_settings, size=(n_e, n_t)) for c in DOM.controls], -1)
+    return Trace(
+        payoffs=g.random(n_e),
+        status=g.choice([SUCCESS, SUCCESS, FAILURE, TIMEOUT], size=n_e),
+        steps=g.integers(0, n_t + 1, size=n_e),
+        readings=readings,
+        actions=acts,
+        winners=g.integers(-1, len(plan), size=(n_e, n_t, len(DOM.controls))),
+        partial=g.random((n_e, n_t)) < 0.5,
+    )
+
+
+PROPERTY = settings(max_examples=60, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+
+@pytest.mark.parametrize("name", sorted(CREATIVE))
+@PROPERTY
+@given(plan=plans(), seed=st.integers(0, 2**32 - 1), generation=st.integers(0, 20))
+def test_creative_operators_make_legal_new_rules(name, plan, seed, generation):
+    for p in plan.rules:
+        check_rule(DOM, p)
+    op = CREATIVE[name]
+    trace = random_trace(plan, seed)
+    before = copy.deepcopy(plan)
+    ctx = ctx_for(plan, generation=generation)
+    fresh = plan.max_id() + 1
+    new = op(plan, trace, np.random.default_rng(seed), ctx)
+    assert plan == before
+    if new is None:
+        return
+    check_rule(DOM, new)
+    assert new.id == fresh and new.born == generation
+    ids = {r.id for r in plan.rules}
+    assert set(new.parents) <= ids and len(new.parents) == (2 if name == "merge" else 1)
+    assert set(new.stats) == set(new.actions)
+    assert all(s.matched == s.active == s.fired == 0 for s in new.stats.values())
+    assert not any(new.same_behaviour(r) for r in plan.rules)
+    for cname, cond in new.conditions.items():  # full conditions are omitted
+        s = SENSORS[cname]
+        if isinstance(s, PatternSensor):
+            assert pattern_bits(s, cond)[0] != 0
+        else:
+            assert not condition_mask(s, cond).all()
+    if name in ("specialize", "generalize"):  # the new rule matches the step it came from
+        steps = [(e, t) for e in range(len(trace.steps)) for t in range(trace.steps[e])]
+        assert any(matches(DOM, new, trace.readings[e, t]) == len(DOM.sensors)
+                   for e, t in steps)
+
+
+@PROPERTY
+@given(plan=plans(), trigger=st.integers(1, 8), min_age=st.integers(0, 5),
+       generation=st.integers(0, 15))
+def test_delete_returns_a_legal_nonempty_subplan(plan, trigger, min_age, generation):
+    before = copy.deepcopy(plan)
+    ctx = ctx_for(plan, generation=generation, delete_trigger=trigger, min_age=min_age)
+    out = delete(plan, ctx)
+    assert plan == before
+    assert 1 <= len(out) <= len(plan)
+    assert len(out) >= min(len(plan), trigger)
+    kept = {id(r) for r in out.rules}
+    assert kept <= {id(r) for r in plan.rules}
+    if len(plan) <= trigger:
+        assert len(out) == len(plan)
+    for r in plan.rules:
+        if id(r) not in kept:
+            assert generation - r.born >= min_age
+    for r in out.rules:
+        check_rule(DOM, r)
