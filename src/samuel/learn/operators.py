@@ -677,7 +677,9 @@ def specialize(plan: Plan, trace: Trace, rng: np.random.Generator,
     reading node; pattern: mismatches become ``#``). Structured: the ancestor of the reading
     at the middle depth between the listed node it lies under (the shallowest such) and the
     reading. Actions: every control set to the setting taken at the step. Statistics: mean
-    = the episode's payoff, variance 0. None when no candidate or a duplicate.
+    = the source rule's mean moved ``specialize_boost`` of the way to the episode's payoff
+    (1: the payoff itself, the paper's "high initial strength"), variance 0. None when no
+    candidate or a duplicate.
     """
     domain = ctx.domain
     cands = _candidates(plan, trace, domain.controls, partial=False, low=True)
@@ -696,7 +698,12 @@ def specialize(plan: Plan, trace: Trace, rng: np.random.Generator,
     }
     payoff = float(trace.payoffs[e])
     bias = ctx.settings.strength_bias
-    stats = {name: ControlStats.fresh(payoff, bias, 0.0) for name in actions}
+    boost = ctx.settings.specialize_boost
+    stats = {}
+    for name in actions:
+        parent = source.stats.get(name)
+        base = parent.mean if parent is not None else ctx.domain.initial_mean()
+        stats[name] = ControlStats.fresh(base + boost * (payoff - base), bias, 0.0)
     return _finish(plan, ctx, conds, actions, stats, (source.id,))
 
 

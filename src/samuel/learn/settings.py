@@ -27,6 +27,7 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "rate_specialize": (0.0, 1e6),
     "rate_generalize": (0.0, 1e6),
     "rate_merge": (0.0, 1e6),
+    "specialize_boost": (0.0, 1.0),
     "crossover_rate": (0.0, 1.0),
     "baseline_rate": (0.0, 1.0),
     "baseline_sd": (0.0, 100.0),
@@ -60,6 +61,7 @@ class LearnSettings:
     rate_specialize: float = 1.0
     rate_generalize: float = 1.0
     rate_merge: float = 1.0
+    specialize_boost: float = 1.0
     crossover_rate: float = 1.0
     clustering: bool = True
     baseline_rate: float = 0.1
