@@ -107,7 +107,7 @@ def action(draw, c):
     return Members(draw(some(c.settings, 3)))
 
 
-stats = st.builds(ControlStats, mean=floats, var=floats, strength=floats,
+stats = st.builds(ControlStats, mean=floats, var=floats.map(abs), strength=floats,
                   matched=st.integers(0, 10**12), active=st.integers(0, 10**6),
                   fired=st.integers(0, 10**6))
 ids = st.integers(0, 10**9)

@@ -201,6 +201,10 @@ def main(argv: list[str] | None = None) -> int:
     except SamuelError as err:
         print(f"samuel: error: {err}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as err:
+        where = f" {err.filename}" if getattr(err, "filename", None) else ""
+        print(f"samuel: error: cannot use{where}: {err.strerror or err}", file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print("samuel: interrupted", file=sys.stderr)
         return 130

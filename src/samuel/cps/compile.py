@@ -55,7 +55,7 @@ def _pattern(sensor: PatternSensor, cond: Condition) -> tuple[int, int]:
 @lru_cache(maxsize=65536)
 def _act_bits(control: Control, action: Action) -> int:
     mask = action_mask(control, action)
-    return int(sum(1 << k for k in np.flatnonzero(mask)))
+    return sum(1 << int(k) for k in np.flatnonzero(mask))
 
 
 def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:

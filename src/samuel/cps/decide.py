@@ -11,7 +11,8 @@ Arrays are those of ``samuel.cps.compile.CompiledPlans``; plan ``p`` is a slice 
   strength of its strongest recommending candidate (paper section 2.2.2). No candidate at
   all: a uniform random setting.
 - Select: greedy with random tie-break when ``bid_bias`` is infinite (the default), else
-  probability proportional to (bid - lowest bid + eps) ** bid_bias.
+  probability proportional to ((bid - lowest) / (highest - lowest) + eps) ** bid_bias,
+  so bids are shifted to be positive and scale does not matter.
 - Active: the candidates recommending the chosen setting; the strongest is the step's
   *winner*, which the trace records.
 """
@@ -48,17 +49,20 @@ def select_setting(bids: np.ndarray, n: int, bid_bias: float, state: np.ndarray)
                     return k
                 pick -= 1
         return 0
-    eps = 1e-6 * (1.0 + hi - lo)
+    # weights (bid - lo) / (hi - lo) + eps lie in (0, 1 + eps]: the top one never
+    # underflows or overflows, whatever the bias
+    span = hi - lo
+    eps = 1e-6
     total = 0.0
     for k in range(n):
         if bids[k] > -np.inf:
-            total += (bids[k] - lo + eps) ** bid_bias
+            total += ((bids[k] - lo) / span + eps) ** bid_bias
     u = _rng.uniform(state) * total
     last = 0
     for k in range(n):
         if bids[k] > -np.inf:
             last = k
-            u -= (bids[k] - lo + eps) ** bid_bias
+            u -= ((bids[k] - lo) / span + eps) ** bid_bias
             if u < 0.0:
                 return k
     return last

@@ -17,6 +17,7 @@ no Python object is touched per step.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -50,6 +51,8 @@ class Option:
                     raise TypeError
         except (TypeError, ValueError):
             raise DomainError(f"option {key}: expected {kind.__name__}, got {raw!r}") from None
+        if not math.isfinite(value):
+            raise DomainError(f"option {key}: expected a finite number, got {raw!r}")
         if self.lo is not None and value < self.lo or self.hi is not None and value > self.hi:
             raise DomainError(f"option {key}={value} is out of range "
                               f"[{self.lo} .. {self.hi}]")

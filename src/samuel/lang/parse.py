@@ -298,6 +298,10 @@ class _Builder:
                 raise self.error(f"{key} given twice for {control!r}", key_tok)
             if key in _FLOAT_STATS:
                 got[key] = float(num_tok)
+                if not math.isfinite(got[key]):
+                    raise self.error(f"{key} must be a finite number", num_tok)
+                if key == "var" and got[key] < 0:
+                    raise self.error("var must not be negative", num_tok)
             else:
                 got[key] = self.count(num_tok, f"{key!r}")
         mean = got.pop("mean", self.initial_mean)

@@ -1,0 +1,283 @@
+"""The ``samuel`` command line, run in-process (plus one real subprocess)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from samuel.cli import main
+from samuel.domains import make
+from samuel.lang.format import format_plan
+from samuel.lang.parse import load_plan, parse_plan
+from samuel.run.train import LOG_FIELDS
+
+TRAIN = ["--generations", "2", "--population", "6", "--episodes", "3", "--seed", "1",
+         "--quiet"]
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    """Exit status, stdout, stderr of ``samuel ARGV`` (argparse errors raise SystemExit)."""
+    try:
+        code = main(list(argv))
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else 1
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_usage_error(code: int, err: str, *, lines: int | None = 1) -> str:
+    """Exit status 2, no traceback, the message on a line starting 'samuel: error:'."""
+    assert code == 2, err
+    assert "Traceback" not in err
+    got = err.splitlines()
+    assert got and got[0].startswith("samuel: error: "), err
+    assert sum(line.startswith("samuel: error:") for line in got) == 1, err
+    if lines is not None:
+        assert len(got) == lines, err
+    return got[0]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("run") / "out"
+    assert main(["train", "reach", *TRAIN, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def dom():
+    return make("reach")
+
+
+@pytest.fixture
+def good_plan(tmp_path) -> Path:
+    p = tmp_path / "good.plan"
+    p.write_text("# towards the goal, roughly\n"
+                 "IF bearing is [8 .. 2] THEN move is [north]\n\n"
+                 "IF bearing is [3 .. 4] AND walls is \"#1##\" THEN move is [south]\n\n"
+                 "IF zone is [border, near] THEN move is ANY\n")
+    return p
+
+
+@pytest.fixture
+def bad_plan(tmp_path) -> Path:
+    p = tmp_path / "bad.plan"
+    p.write_text("IF bearing is [1 .. 2]\n  AND distance is [0 .. 99]\nTHEN move is [north]\n")
+    return p
+
+
+# ------------------------------------------------------------------------------- commands
+
+
+def test_domains_lists_reach_with_sensors(capsys, dom):
+    code, out, err = run(capsys, "domains")
+    assert code == 0 and err == ""
+    assert re.search(r"^reach: ", out, re.M)
+    for sensor in dom.sensors:
+        assert re.search(rf"sensor\s+{sensor.name}\s+{sensor.kind}\b", out), sensor.name
+    assert re.search(r"control\s+move\s+north east south west stay", out)
+    assert "size=9" in out
+
+
+def test_train_writes_outputs(trained, dom):
+    plan = load_plan(trained / "best.plan", dom)
+    assert plan.rules
+    with open(trained / "log.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == list(LOG_FIELDS)
+    assert len(rows) == 4
+    assert [r[0] for r in rows[1:]] == ["0", "1", "2"]
+    for r in rows[1:]:
+        assert 0.0 <= float(r[1]) <= 1.0  # best payoff in the payoff range
+    assert rows[1][6] != "" and rows[3][6] != ""  # tested at generation 0 and at the end
+    settings = json.loads((trained / "settings.json").read_text())
+    assert settings["domain"] == "reach"
+    assert settings["options"]["size"] == 9
+    learn = settings["learn"]
+    assert (learn["generations"], learn["population"], learn["episodes"], learn["seed"]) == \
+        (2, 6, 3, 1)
+
+
+def test_train_prints_summary_and_progress(capsys, tmp_path):
+    code, out, err = run(capsys, "train", "reach", "--generations", "1", "--population",
+                         "2", "--episodes", "2", "--out", str(tmp_path / "o"))
+    assert code == 0, err
+    lines = out.splitlines()
+    assert sum(line.startswith("gen ") for line in lines) == 2
+    assert lines[-1].startswith("best plan: ") and "best.plan" in lines[-1]
+
+
+def test_train_is_deterministic(trained, tmp_path):
+    again = tmp_path / "again"
+    assert main(["train", "reach", *TRAIN, "--out", str(again)]) == 0
+    assert (again / "best.plan").read_text() == (trained / "best.plan").read_text()
+    assert (again / "log.csv").read_text() == (trained / "log.csv").read_text()
+    assert json.loads((again / "settings.json").read_text()) == \
+        json.loads((trained / "settings.json").read_text())
+
+
+def test_train_does_not_depend_on_workers(trained, tmp_path):
+    pooled = tmp_path / "pooled"
+    assert main(["train", "reach", *TRAIN, "--out", str(pooled), "--workers", "2"]) == 0
+    assert (pooled / "best.plan").read_text() == (trained / "best.plan").read_text()
+    assert (pooled / "log.csv").read_text() == (trained / "log.csv").read_text()
+
+
+def test_eval_json(capsys, trained):
+    code, out, err = run(capsys, "eval", "reach", str(trained / "best.plan"), "--episodes",
+                         "20", "--json")
+    assert code == 0, err
+    lines = out.strip().splitlines()
+    assert len(lines) == 1
+    result = json.loads(lines[0])
+    assert result["episodes"] == 20
+    assert 0.0 <= result["success_rate"] <= 1.0
+    assert 0.0 <= result["mean_payoff"] <= 1.0
+    assert (result["success_rate"] * 20) == pytest.approx(round(result["success_rate"] * 20))
+    # same seed, same figures; and the plain form says the same
+    code, out2, _ = run(capsys, "eval", "reach", str(trained / "best.plan"), "--episodes",
+                        "20", "--json")
+    assert json.loads(out2) == result
+    code, plain, _ = run(capsys, "eval", "reach", str(trained / "best.plan"), "--episodes",
+                         "20")
+    assert code == 0 and "over 20 episodes" in plain
+
+
+def test_eval_does_not_change_plan_file(capsys, good_plan):
+    before = good_plan.read_text()
+    code, out, err = run(capsys, "eval", "reach", str(good_plan), "--episodes", "5",
+                         "--json", "--set", "size=7", "--set", "noise=0.2")
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["options"]["size"] == 7 and result["options"]["noise"] == 0.2
+    assert good_plan.read_text() == before
+
+
+def test_show_prints_canonical_text(capsys, good_plan, trained, dom):
+    for path in (good_plan, trained / "best.plan"):
+        code, out, err = run(capsys, "show", str(path), "--domain", "reach")
+        assert code == 0, err
+        plan = parse_plan(out, dom)
+        assert plan == load_plan(path, dom, initial_mean=0.5)
+        assert format_plan(plan, dom) == out  # canonical: a fixed point
+    code, out, err = run(capsys, "show", str(good_plan))  # without a domain
+    assert code == 0 and parse_plan(out) == parse_plan(good_plan.read_text())
+
+
+# --------------------------------------------------------------------------------- errors
+
+
+def test_unknown_domain_suggests_reach(capsys, good_plan):
+    for argv in (("train", "raech"), ("eval", "raech", str(good_plan)),
+                 ("show", str(good_plan), "--domain", "raech")):
+        code, out, err = run(capsys, *argv)
+        line = assert_usage_error(code, err)
+        assert "'raech'" in line and "did you mean 'reach'" in line, line
+
+
+def test_unknown_option(capsys, good_plan):
+    code, _, err = run(capsys, "eval", "reach", str(good_plan), "--set", "sise=9")
+    line = assert_usage_error(code, err)
+    assert "sise" in line and "did you mean 'size'" in line
+
+
+def test_option_out_of_range(capsys, tmp_path):
+    code, _, err = run(capsys, "train", "reach", "--set", "size=99", "--out",
+                       str(tmp_path / "o"))
+    line = assert_usage_error(code, err)
+    assert "size" in line and "99" in line and "range" in line
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("pair", ["size", "=9", "size=", "size=nine", "size=9.5"])
+def test_malformed_set(capsys, good_plan, pair):
+    code, _, err = run(capsys, "eval", "reach", str(good_plan), "--set", pair)
+    line = assert_usage_error(code, err)
+    assert repr(pair.partition("=")[2]) in line or repr(pair) in line
+
+
+def test_nan_option_rejected(capsys, good_plan):
+    code, _, err = run(capsys, "eval", "reach", str(good_plan), "--set", "noise=nan")
+    assert_usage_error(code, err)
+
+
+def test_missing_plan_file(capsys, tmp_path):
+    missing = tmp_path / "nope.plan"
+    for argv in (("eval", "reach", str(missing)), ("show", str(missing)),
+                 ("train", "reach", "--init-rules", str(missing), "--out",
+                  str(tmp_path / "o"))):
+        code, _, err = run(capsys, *argv)
+        line = assert_usage_error(code, err)
+        assert str(missing) in line
+
+
+def test_unreadable_plan_files(capsys, tmp_path):
+    binary = tmp_path / "bin.plan"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    for path in (binary, tmp_path):  # not UTF-8; a directory
+        code, _, err = run(capsys, "show", str(path))
+        assert_usage_error(code, err)
+
+
+def test_malformed_plan_file(capsys, bad_plan):
+    """The message names file:line:col (the source line and a caret may follow)."""
+    for argv in (("eval", "reach", str(bad_plan)), ("show", str(bad_plan), "--domain",
+                                                    "reach")):
+        code, _, err = run(capsys, *argv)
+        line = assert_usage_error(code, err, lines=None)
+        assert f"{bad_plan}:2:25:" in line, line
+        assert "99" in line
+    syntax = bad_plan.with_name("syntax.plan")
+    syntax.write_text("IF bearing [1 .. 2] THEN move is [north]\n")
+    code, _, err = run(capsys, "show", str(syntax))
+    line = assert_usage_error(code, err, lines=None)
+    assert re.search(rf"{re.escape(str(syntax))}:1:\d+: ", line), line
+
+
+@pytest.mark.parametrize("argv, word", [
+    (("train", "reach", "--population", "1"), "population"),
+    (("train", "reach", "--generations", "-1"), "--generations"),
+    (("train", "reach", "--episodes", "0"), "--episodes"),
+    (("train", "reach", "--bogus"), "--bogus"),
+    (("eval", "reach", "x.plan", "--episodes", "many"), "--episodes"),
+    (("frobnicate",), "frobnicate"),
+    ((), "command"),
+])
+def test_bad_arguments(capsys, tmp_path, argv, word):
+    code, _, err = run(capsys, *argv, *(["--out", str(tmp_path / "o")]
+                                        if argv[:1] == ("train",) else []))
+    line = assert_usage_error(code, err)
+    assert word in line, line
+
+
+def test_train_out_is_a_file(capsys, tmp_path):
+    target = tmp_path / "file"
+    target.write_text("")
+    code, _, err = run(capsys, "train", "reach", "--generations", "0", "--population", "2",
+                       "--episodes", "1", "--out", str(target), "--quiet")
+    assert_usage_error(code, err)
+
+
+@pytest.mark.parametrize("stats", ["var -1", "mean 1e999", "strength -1e999"])
+def test_impossible_stats_rejected(capsys, tmp_path, stats):
+    plan = tmp_path / "stats.plan"
+    plan.write_text(f"THEN move is [east]\nSTATS move {stats}\n")
+    code, _, err = run(capsys, "show", str(plan), "--domain", "reach")
+    line = assert_usage_error(code, err, lines=None)
+    assert f"{plan}:2:" in line
+
+
+def test_subprocess_exit_status_and_no_traceback(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "samuel.cli", "train", "raech"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.startswith("samuel: error: ")
+    assert "did you mean 'reach'" in proc.stderr
+    assert proc.stdout == ""
