@@ -791,3 +791,21 @@ def test_bid_bias_very_large_is_greedy(dom, strengths, bias):
                   learn=False)[0]
     counts = choice_counts(tr)
     assert counts[0] == counts.sum()
+
+
+def test_trace_active_sets_are_the_credited_rules() -> None:
+    """The per-episode active sets in the trace are exactly what profit sharing credited."""
+    from samuel.lang.rule import general_rule
+
+    domain = make("reach")
+    rules = [general_rule(["move"]),
+             Rule({"bearing": Range(1, 3)}, {"move": Members(("north", "east"))}, id=2),
+             Rule({"distance": Range(0, 2)}, {"move": Members(("south",))}, id=3)]
+    for r in rules:
+        r.stats["move"].matched = r.stats["move"].active = r.stats["move"].fired = 0
+    plan = Plan(rules)
+    trace = evaluate(domain, [plan], episode_seeds(4, 0, 0, 30)[None])[0]
+    assert trace.active.shape == (30, 3, 1)
+    fired = [r.stats["move"].fired for r in plan.rules]
+    assert fired == [int(n) for n in trace.active[:, :, 0].sum(axis=0)]
+    assert trace.active[:, 0, 0].any()

@@ -47,6 +47,8 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     log_act = np.zeros(shape + (n_c,), dtype=np.int16)
     log_win = np.zeros(shape + (n_c,), dtype=np.int16)
     log_partial = np.zeros(shape, dtype=np.bool_)
+    r_max = compiled.cond.shape[3]
+    log_active = np.zeros((n_p, n_e, r_max, n_c) if record else (1, 1, 1, n_c), dtype=np.bool_)
     payoffs = np.zeros((n_p, n_e))
     status = np.zeros((n_p, n_e), dtype=np.int64)
     steps = np.zeros((n_p, n_e), dtype=np.int64)
@@ -56,7 +58,7 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
         c.slot, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched, c.active, c.fired,
         c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
         float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
-        log_act, log_win, log_partial)
+        log_act, log_win, log_partial, log_active)
     if learn:
         write_back(plans, compiled, domain)
     traces = []
@@ -65,5 +67,6 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
         if record:
             tr.readings, tr.actions = log_read[p], log_act[p]
             tr.winners, tr.partial = log_win[p], log_partial[p]
+            tr.active = log_active[p, :, : len(plans[p].rules)]
         traces.append(tr)
     return traces

@@ -37,11 +37,12 @@ def world_payoff(params, state, status):  # pragma: no cover - replaced per doma
 def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, slot, act,
                  n_settings, mean, var, strength, matched, active, fired, n_rules,
                  bid_bias, psp_rate, strength_bias, learn, record, payoffs, status, steps,
-                 log_read, log_act, log_win, log_partial):
+                 log_read, log_act, log_win, log_partial, log_active):
     """Run ``rng_states.shape[1]`` episodes of each of ``rng_states.shape[0]`` plans.
 
     Outputs: payoffs/status/steps (plans, episodes); when ``record``, the step logs
-    (plans, episodes, max_steps, ...) of ``samuel.cps.trace.Trace``. When ``learn``,
+    (plans, episodes, max_steps, ...) and the active rules of each episode
+    (plans, episodes, rules, controls) of ``samuel.cps.trace.Trace``. When ``learn``,
     strengths and counters are updated in place (profit sharing after every episode).
     """
     n_p = rng_states.shape[0]
@@ -90,6 +91,10 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
             payoffs[p, e] = pay
             status[p, e] = st
             steps[p, e] = t
+            if record:
+                for r in range(n_rules[p]):
+                    for c in range(n_c):
+                        log_active[p, e, r, c] = active_ep[r, c]
             if learn:
                 credit(p, active_ep, n_rules[p], pay, mean, var, strength, fired, psp_rate,
                        strength_bias)

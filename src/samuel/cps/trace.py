@@ -23,7 +23,9 @@ class Trace:
     readings[e, t, s]: sensor s at decision t; actions[e, t, c]: setting chosen for
     control c; winners[e, t, c]: the strongest active rule for control c (-1 when no rule
     recommended it and the setting was drawn at random); partial[e, t]: no rule matched
-    fully at decision t. ``readings`` etc. are None when evaluation ran without recording.
+    fully at decision t; active[e, r, c]: rule r was active for control c at some step of
+    episode e (the rules that episode's payoff credited). ``readings`` etc. are None when
+    evaluation ran without recording.
     """
 
     payoffs: np.ndarray
@@ -33,6 +35,7 @@ class Trace:
     actions: np.ndarray | None = None
     winners: np.ndarray | None = None
     partial: np.ndarray | None = None
+    active: np.ndarray | None = None
 
     @property
     def successes(self) -> np.ndarray:
