@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any, NoReturn
 
-from samuel.errors import SamuelError
+from samuel.errors import EvaluationError, SamuelError
 
 EXIT_USAGE = 2
 
@@ -69,8 +69,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--adaptive", action="store_true",
                    help="start from the maximally general rule even if the domain ships rules")
     t.add_argument("--out", metavar="DIR", help="run folder (default runs/DOMAIN-sSEED)")
-    t.add_argument("--workers", type=_positive, default=1,
-                   help="evaluation processes (default 1)")
+    t.add_argument("--workers", type=_positive, default=None,
+                   help="evaluation processes (default: every core; 1 = serial)")
+    t.add_argument("--scheduler", metavar="ADDRESS",
+                   help="evaluate on Dask: tcp://HOST:PORT of a running scheduler, or "
+                        "'local' for a LocalCluster of --workers processes")
     t.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
                    help="a domain option, e.g. --set mines=50")
     t.add_argument("--quiet", action="store_true", help="no per-generation lines")
@@ -142,7 +145,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         seed_plan = load_plan(domain.initial_plan_path(), domain,
                               initial_mean=domain.initial_mean())
     out = Path(args.out) if args.out else Path("runs") / f"{domain.name}-s{args.seed}"
-    backend = make_backend(args.workers)
+    backend = make_backend(args.workers, args.scheduler)
     try:
         learner = train(domain, settings, seed_plan, out, backend,
                         () if args.quiet else (_Lines(),))
@@ -198,6 +201,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return COMMANDS[args.command](args)
+    except EvaluationError as err:
+        print(f"samuel: error: {err}", file=sys.stderr)
+        return 1
     except SamuelError as err:
         print(f"samuel: error: {err}", file=sys.stderr)
         return EXIT_USAGE

@@ -62,3 +62,7 @@ def did_you_mean(name: str, candidates: list[str] | tuple[str, ...]) -> str:
     """A ' (did you mean X?)' suffix, or '' when nothing is close."""
     best = closest(name, candidates)
     return f" (did you mean {best!r}?)" if best else ""
+
+
+class EvaluationError(SamuelError, RuntimeError):
+    """The world model failed while evaluating a plan: names the plan and episode seed."""

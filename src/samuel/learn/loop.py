@@ -29,6 +29,7 @@ from samuel.cps.evaluate import CPSSettings, evaluate
 from samuel.cps.rng import episode_seeds
 from samuel.cps.trace import Trace
 from samuel.domains.base import Domain
+from samuel.errors import EvaluationError, SamuelError
 from samuel.lang.rule import Plan, general_rule
 from samuel.learn.crossover import crossover
 from samuel.learn.modify import modify
@@ -51,10 +52,35 @@ def cps_settings(s: LearnSettings) -> CPSSettings:
 
 
 def evaluate_task(task: tuple) -> tuple[list[Plan], list[Trace]]:
-    """One backend task: a few plans with their episode seeds. Module-level for pickling."""
-    domain, plans, seeds, cps, learn, record = task
-    traces = evaluate(domain, plans, seeds, settings=cps, learn=learn, record=record)
+    """One backend task: a few plans with their episode seeds. Module-level for pickling.
+
+    ``task`` is (domain, plans, seeds, cps settings, learn, record[, label]); an error
+    inside the world model becomes an ``EvaluationError`` naming the plan (``label``), the
+    seed of the first episode that fails on its own, and the error.
+    """
+    domain, plans, seeds, cps, learn, record = task[:6]
+    label = task[6] if len(task) > 6 else 0
+    originals = [p.copy() for p in plans]
+    try:
+        traces = evaluate(domain, plans, seeds, settings=cps, learn=learn, record=record)
+    except SamuelError:
+        raise
+    except Exception as err:
+        raise _locate_failure(domain, originals, seeds, cps, label, err) from err
     return plans, traces
+
+
+def _locate_failure(domain, plans, seeds, cps, label, err) -> EvaluationError:
+    """Rerun the episodes one by one to name the first one that fails."""
+    for p, plan in enumerate(plans):
+        for e, seed in enumerate(seeds[p]):
+            try:
+                evaluate(domain, [plan.copy()], seeds[p : p + 1, e : e + 1], settings=cps,
+                         learn=False, record=False)
+            except Exception as again:  # noqa: BLE001 - reported to the user
+                return EvaluationError(f"plan {label + p}, episode seed {int(seed)}: "
+                                       f"{type(again).__name__}: {again}")
+    return EvaluationError(f"plan {label}: {type(err).__name__}: {err}")
 
 
 def initial_population(domain: Domain, settings: LearnSettings,
@@ -108,7 +134,7 @@ class Learner:
         cps = cps_settings(s)
         tasks = [(self.domain, [plan],
                   episode_seeds(s.seed, self.generation, i, s.episodes, TRAIN_STREAM)[None],
-                  cps, True, True) for i, plan in enumerate(self.population)]
+                  cps, True, True, i) for i, plan in enumerate(self.population)]
         results = self._map(evaluate_task, tasks)
         self.population = [plans[0] for plans, _ in results]
         return [traces[0] for _, traces in results]

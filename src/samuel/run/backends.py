@@ -1,23 +1,50 @@
 """Evaluation backends behind one interface: ``map(function, tasks) -> results in order``.
 
-``SerialBackend`` runs in this process; ``PoolBackend`` uses a process pool whose workers
-live for the whole run (numba kernels load once per worker). Results never depend on the
-backend: every task carries its own episode seeds.
+- ``SerialBackend``: every task in this process.
+- ``PoolBackend``: a process pool (the default, every core), chunked, its workers kept for
+  the whole run so compiled kernels load once per worker. A worker that dies (killed, out
+  of memory) breaks the pool: the pool is rebuilt and the unfinished chunks run again.
+- ``DaskBackend``: a Dask distributed cluster, for when one machine is not enough: a
+  running scheduler (``tcp://HOST:PORT``) or a ``LocalCluster`` (``local``). Dask itself
+  reruns the tasks of a worker that dies.
+
+Results never depend on the backend or the split: every task carries its own episode
+seeds, and the episodes of one plan stay together in one task.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
+
+from samuel.errors import SamuelError
+
+MAX_RESTARTS = 5
+"""How many times a pool may break during one ``map`` before the run gives up."""
+
+
+def _chunks(tasks: Sequence[Any], size: int) -> list[list[Any]]:
+    return [list(tasks[i : i + size]) for i in range(0, len(tasks), size)]
+
+
+def _run_chunk(fn: Callable[[Any], Any], chunk: list[Any]) -> list[Any]:
+    return [fn(t) for t in chunk]
+
+
+def _chunk_size(n_tasks: int, workers: int) -> int:
+    """About four chunks per worker: balance without much per-task overhead."""
+    return max(1, n_tasks // (4 * workers))
 
 
 class SerialBackend:
     """Run every task here, in order."""
 
     workers = 1
+    name = "serial"
 
     def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> list[Any]:
         return [fn(t) for t in tasks]
@@ -27,11 +54,14 @@ class SerialBackend:
 
 
 class PoolBackend:
-    """A process pool (spawned workers, reused across generations), chunked."""
+    """A process pool of spawned workers, reused across generations, that survives deaths."""
+
+    name = "pool"
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
         self._pool: ProcessPoolExecutor | None = None
+        self.restarts = 0
 
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
@@ -39,10 +69,45 @@ class PoolBackend:
             self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx)
         return self._pool
 
+    def worker_pids(self) -> list[int]:
+        """Process ids of the live workers (for tests and diagnostics)."""
+        pool = self._executor()
+        return [p.pid for p in getattr(pool, "_processes", {}).values() if p.pid]
+
     def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> list[Any]:
         tasks = list(tasks)
-        chunk = max(1, len(tasks) // (4 * self.workers))
-        return list(self._executor().map(fn, tasks, chunksize=chunk))
+        chunks = _chunks(tasks, _chunk_size(len(tasks), self.workers))
+        results: list[list[Any] | None] = [None] * len(chunks)
+        breaks = 0
+        while True:
+            pending = [i for i, r in enumerate(results) if r is None]
+            if not pending:
+                break
+            pool = self._executor()
+            futures: dict[int, Future] = {}
+            try:
+                for i in pending:
+                    futures[i] = pool.submit(_run_chunk, fn, chunks[i])
+                for i in pending:
+                    results[i] = futures[i].result()
+            except BrokenProcessPool:
+                # keep what finished, rebuild the pool, run the rest again
+                for i, f in futures.items():
+                    if results[i] is None and f.done() and not f.cancelled() \
+                            and f.exception() is None:
+                        results[i] = f.result()
+                self._discard()
+                breaks += 1
+                self.restarts += 1
+                if breaks > MAX_RESTARTS:
+                    raise SamuelError(f"evaluation workers died {breaks} times in one "
+                                      "generation; giving up") from None
+        return [r for chunk in results for r in chunk]  # type: ignore[union-attr]
+
+    def _discard(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
 
     def close(self) -> None:
         if self._pool is not None:
@@ -50,7 +115,56 @@ class PoolBackend:
             self._pool = None
 
 
-def make_backend(workers: int | None) -> SerialBackend | PoolBackend:
-    """Serial for one worker, a process pool otherwise (``None``: every core)."""
+class DaskBackend:
+    """Tasks on a Dask distributed cluster, in chunks, results gathered in order.
+
+    ``scheduler``: ``"local"`` starts a ``LocalCluster`` of ``workers`` single-threaded
+    worker processes on this machine; otherwise the address of a running scheduler.
+    """
+
+    name = "dask"
+
+    def __init__(self, scheduler: str, workers: int | None = None,
+                 timeout: str = "10s") -> None:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:  # pragma: no cover - dask is a core dependency
+            raise SamuelError("the Dask backend needs 'dask[distributed]' installed") from None
+        self._cluster = None
+        if scheduler == "local":
+            n = workers or os.cpu_count() or 1
+            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                         dashboard_address=None)
+            self.client = Client(self._cluster)
+        else:
+            try:
+                self.client = Client(scheduler, timeout=timeout)
+            except (OSError, TimeoutError, ValueError) as err:
+                raise SamuelError(f"cannot reach the Dask scheduler at {scheduler}: "
+                                  f"{err}") from None
+        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})) or
+                           (workers or 1))
+
+    def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> list[Any]:
+        tasks = list(tasks)
+        n = max(1, len(self.client.scheduler_info().get("workers", {})) or self.workers)
+        chunks = _chunks(tasks, _chunk_size(len(tasks), n))
+        futures = self.client.map(_run_chunk, [fn] * len(chunks), chunks, pure=False)
+        return [r for chunk in self.client.gather(futures) for r in chunk]
+
+    def close(self) -> None:
+        self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def make_backend(workers: int | None = None, scheduler: str | None = None):
+    """The backend for ``--workers`` / ``--scheduler``.
+
+    A scheduler selects Dask; otherwise one worker means serial, more (or ``None``: every
+    core) a process pool.
+    """
+    if scheduler:
+        return DaskBackend(scheduler, workers)
     n = workers if workers is not None else (os.cpu_count() or 1)
     return SerialBackend() if n <= 1 else PoolBackend(n)

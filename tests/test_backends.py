@@ -1,0 +1,233 @@
+"""Evaluation backends: same results whatever the backend, and surviving dead workers.
+
+The Dask tests start a real ``dask scheduler`` and two ``dask worker`` processes on
+127.0.0.1 and stop them at the end.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from samuel import domains
+from samuel.errors import EvaluationError
+from samuel.lang.format import format_plan
+from samuel.learn.loop import Learner, initial_population
+from samuel.learn.settings import LearnSettings
+from samuel.run.backends import DaskBackend, PoolBackend, SerialBackend
+
+HERE = Path(__file__).resolve().parent
+SETTINGS = dict(population=12, episodes=5, generations=4, test_interval=2, test_episodes=20,
+                seed=11)
+
+
+def _run(backend) -> tuple[list[str], list[dict]]:
+    d = domains.make("reach")
+    s = LearnSettings(**SETTINGS)
+    learner = Learner(d, s, initial_population(d, s), backend=backend)
+    best = learner.run()
+    return [format_plan(best)] + [format_plan(p) for p in learner.population], learner.history
+
+
+@pytest.fixture(scope="module")
+def serial_result():
+    return _run(SerialBackend())
+
+
+def _square_or_die(task):
+    """Square a number; the first time it meets a marker task, kill its own process."""
+    value, marker = task
+    if marker and not os.path.exists(marker):
+        Path(marker).write_text("died once")
+        os.kill(os.getpid(), signal.SIGKILL)
+    return value * value
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_pool_gives_the_serial_run(serial_result, workers: int) -> None:
+    backend = PoolBackend(workers)
+    try:
+        assert _run(backend) == serial_result
+    finally:
+        backend.close()
+
+
+def test_pool_reruns_the_tasks_of_a_killed_worker(tmp_path: Path) -> None:
+    marker = str(tmp_path / "marker")
+    tasks = [(i, marker if i == 7 else "") for i in range(40)]
+    backend = PoolBackend(2)
+    try:
+        assert backend.map(_square_or_die, tasks) == [i * i for i in range(40)]
+        assert backend.restarts == 1
+        assert Path(marker).exists()
+        assert backend.map(_square_or_die, tasks[:3]) == [0, 1, 4]  # the pool lives on
+    finally:
+        backend.close()
+
+
+class _KillingPool(PoolBackend):
+    """A pool whose second map has one worker SIGKILLed from outside while it runs."""
+
+    def __init__(self) -> None:
+        super().__init__(2)
+        self.calls = 0
+        self.killed = False
+
+    def map(self, fn, tasks):
+        self.calls += 1
+        if self.calls != 2:
+            return super().map(fn, tasks)
+        pids = self.worker_pids()
+
+        def kill() -> None:
+            time.sleep(0.05)
+            os.kill(pids[0], signal.SIGKILL)
+            self.killed = True
+
+        killer = threading.Thread(target=kill)
+        killer.start()
+        try:
+            return super().map(fn, tasks)
+        finally:
+            killer.join()
+
+
+def test_a_run_with_a_killed_pool_worker_ends_as_without(serial_result) -> None:
+    backend = _KillingPool()
+    try:
+        assert _run(backend) == serial_result
+        assert backend.killed
+    finally:
+        backend.close()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    """A real scheduler and two single-threaded workers on 127.0.0.1."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), *sys.path])}
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
+                               "--host", "127.0.0.1", "--port", str(port),
+                               "--dashboard-address", ":0"], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    for _ in range(2):
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker",
+                                       address, "--nthreads", "1", "--nworkers", "1",
+                                       "--host", "127.0.0.1", "--dashboard-address", ":0"],
+                                      env=env, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL))
+    from dask.distributed import Client
+
+    deadline = time.time() + 60
+    client = None
+    while time.time() < deadline:
+        try:
+            client = Client(address, timeout="2s")
+            if len(client.scheduler_info()["workers"]) >= 2:
+                break
+            client.close()
+            client = None
+        except OSError:
+            pass
+        time.sleep(0.5)
+    assert client is not None, "the Dask cluster did not come up"
+    client.close()
+    yield address
+    for p in procs[::-1]:
+        p.terminate()
+    for p in procs:
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def test_dask_cluster_gives_the_serial_run(serial_result, dask_cluster) -> None:
+    backend = DaskBackend(dask_cluster)
+    try:
+        assert backend.workers == 2
+        assert _run(backend) == serial_result
+    finally:
+        backend.close()
+
+
+def _dask_worker_pids(backend: DaskBackend) -> list[int]:
+    return list(backend.client.run(os.getpid).values())
+
+
+def test_dask_reruns_the_tasks_of_a_killed_worker(serial_result, dask_cluster) -> None:
+    backend = DaskBackend(dask_cluster)
+    calls = {"n": 0}
+    real_map = backend.map
+
+    def map_and_kill(fn, tasks):
+        calls["n"] += 1
+        if calls["n"] != 2:
+            return real_map(fn, tasks)
+        victim = _dask_worker_pids(backend)[0]
+        timer = threading.Timer(0.05, os.kill, (victim, signal.SIGKILL))
+        timer.start()
+        try:
+            return real_map(fn, tasks)
+        finally:
+            timer.join()
+
+    backend.map = map_and_kill  # type: ignore[method-assign]
+    try:
+        assert _run(backend) == serial_result
+    finally:
+        backend.close()
+
+
+def test_local_cluster_backend(serial_result) -> None:
+    backend = DaskBackend("local", workers=2)
+    try:
+        assert _run(backend) == serial_result
+    finally:
+        backend.close()
+
+
+def test_an_unreachable_scheduler_is_one_clear_error() -> None:
+    from samuel.errors import SamuelError
+
+    with pytest.raises(SamuelError, match="cannot reach the Dask scheduler"):
+        DaskBackend(f"tcp://127.0.0.1:{_free_port()}", timeout="1s")
+
+
+def test_a_world_model_error_names_plan_and_episode_seed(monkeypatch) -> None:
+    """An exception inside evaluation stops the run with plan, episode seed and error."""
+    import samuel.learn.loop as loop
+    from samuel.cps.rng import episode_seeds
+
+    d = domains.make("reach")
+    s = LearnSettings(**SETTINGS)
+    bad = int(episode_seeds(s.seed, 0, 3, s.episodes)[2])  # plan 3, third episode
+    real = loop.evaluate
+
+    def failing(domain, plans, seeds, **kw):
+        if bad in {int(x) for x in seeds.ravel()}:
+            raise ZeroDivisionError("division by zero in world_step")
+        return real(domain, plans, seeds, **kw)
+
+    monkeypatch.setattr(loop, "evaluate", failing)
+    learner = Learner(d, s, initial_population(d, s))
+    with pytest.raises(EvaluationError) as info:
+        learner.step()
+    assert str(info.value) == (f"plan 3, episode seed {bad}: ZeroDivisionError: "
+                               "division by zero in world_step")
+    assert learner.generation == 0  # nothing of the failed generation was kept
