@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any, NoReturn
@@ -85,6 +86,20 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=_nonneg, default=0)
     e.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
     e.add_argument("--json", action="store_true", help="print one JSON object")
+
+    r = sub.add_parser("reproduce", help="reproduce one of the paper's result tables")
+    r.add_argument("table", choices=["table1"])
+    r.add_argument("--runs", type=_positive)
+    r.add_argument("--generations", type=_nonneg)
+    r.add_argument("--population", type=_positive)
+    r.add_argument("--episodes", type=_positive)
+    r.add_argument("--seed", type=_nonneg, default=0)
+    r.add_argument("--out", metavar="DIR", help="output folder (default runs/TABLE)")
+    r.add_argument("--quick", action="store_true",
+                   help="a small budget that finishes in a few minutes")
+    r.add_argument("--workers", type=_positive, default=None,
+                   help="runs in parallel (default: every core)")
+    r.add_argument("--quiet", action="store_true")
 
     s = sub.add_parser("show", help="check a plan file and print it in canonical form")
     s.add_argument("plan")
@@ -194,7 +209,31 @@ def cmd_show(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show": cmd_show}
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from samuel.experiments import table1
+    from samuel.run.backends import make_backend
+
+    protocol = table1.QUICK if args.quick else table1.Protocol()
+    changes = {k: getattr(args, k) for k in ("runs", "generations", "population", "episodes")
+               if getattr(args, k) is not None}
+    protocol = replace(protocol, seed=args.seed, **changes)
+    out = Path(args.out) if args.out else Path("runs") / args.table
+    workers = min(args.workers or (os.cpu_count() or 1), protocol.runs)
+    backend = make_backend(workers)
+    try:
+        summary = table1.reproduce(protocol, out, backend, verbose=not args.quiet)
+    finally:
+        backend.close()
+    print(table1.markdown(summary))
+    print(f"wrote {out / 'table1.md'}, {out / 'table1.json'}, {out / 'learning_curve.png'}, "
+          f"{out / 'best.plan'}")
+    return 0
+
+
+COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show": cmd_show,
+            "reproduce": cmd_reproduce}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,1 @@
+"""The paper's experiments: result tables and robustness tests, one command each."""

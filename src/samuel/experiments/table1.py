@@ -1,0 +1,187 @@
+"""The paper's Table 1: AUV navigation trained on 25 mines, tested in four environments.
+
+Protocol (paper section 3.1): each run seeds the population with the paper's initial rules
+and learns on 25-mine fields; every ``test_interval`` generations the extracted plan is
+tested on ``test_episodes`` fresh episodes (the learning curve). Afterwards the initial
+rules and each run's best plan are tested, strengths frozen, on 25 mines, 50 mines, 25
+drifting and 50 drifting mines (drift 7). The table gives mean and spread over runs; the
+best plan of the whole experiment (best test success of any run) is tested and saved too.
+
+Runs are independent and run in parallel over the backend's workers; every run's seed is
+derived from (seed, run), so the results do not depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from samuel import domains
+from samuel.cps.evaluate import evaluate
+from samuel.cps.rng import episode_seeds
+from samuel.lang.format import format_plan, save_plan
+from samuel.lang.parse import load_plan, parse_plan
+from samuel.learn.loop import Learner, initial_population
+from samuel.learn.settings import LearnSettings
+
+ENVIRONMENTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("25 mines", {"mines": 25}),
+    ("50 mines", {"mines": 50}),
+    ("25 drifting mines", {"mines": 25, "drift": 7}),
+    ("50 drifting mines", {"mines": 50, "drift": 7}),
+)
+PAPER = {"25 mines": (8, 96), "50 mines": (1, 46), "25 drifting mines": (1, 91),
+         "50 drifting mines": (0, 41)}
+"""The paper's Table 1, percent: (initial rules, learned)."""
+
+ROBUSTNESS_STREAM = 5
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """The experiment's budget (defaults: the paper's)."""
+
+    runs: int = 10
+    generations: int = 100
+    population: int = 100
+    episodes: int = 20
+    seed: int = 0
+    test_interval: int = 10
+    test_episodes: int = 100
+
+
+QUICK = Protocol(runs=2, generations=20, population=40, episodes=10, test_interval=5)
+"""A setting that finishes in a few minutes on two cores: shows the shape, not the figures."""
+
+
+def run_seed(seed: int, run: int) -> int:
+    return int(np.random.SeedSequence([seed, run]).generate_state(1, dtype=np.uint64)[0]
+               % (2**63 - 1))
+
+
+def success_in(plan_text: str, options: dict[str, Any], episodes: int, seed: int,
+               key: int) -> float:
+    """Success rate of a plan (frozen) in the AUV with ``options`` on fresh episodes."""
+    domain = domains.make("auv", **options)
+    plan = parse_plan(plan_text, domain)
+    seeds = episode_seeds(seed, key, 0, episodes, ROBUSTNESS_STREAM)[None]
+    return evaluate(domain, [plan], seeds, learn=False, record=False)[0].success_rate()
+
+
+def run_one(task: tuple[Protocol, int, bool]) -> dict[str, Any]:
+    """One run: train, then test its best plan and the initial rules in every environment."""
+    protocol, run, verbose = task
+    domain = domains.make("auv", mines=25)
+    seed = run_seed(protocol.seed, run)
+    settings = LearnSettings(population=protocol.population, episodes=protocol.episodes,
+                             generations=protocol.generations,
+                             test_interval=protocol.test_interval,
+                             test_episodes=protocol.test_episodes, seed=seed)
+    initial = load_plan(domain.initial_plan_path(), domain, initial_mean=domain.initial_mean())
+    learner = Learner(domain, settings, initial_population(domain, settings, initial))
+    start = time.perf_counter()
+    while learner.generation <= settings.generations:
+        record = learner.step()
+        if verbose and "test_success" in record:
+            print(f"run {run}: generation {record['generation']:>3}  test success "
+                  f"{record['test_success']:.0%}", flush=True)
+    best = format_plan(learner.best_plan, domain)
+    initial_text = format_plan(initial, domain)
+    tests = {"learned": {}, "initial": {}}
+    for k, (name, options) in enumerate(ENVIRONMENTS):
+        tests["learned"][name] = success_in(best, options, protocol.test_episodes, seed, k)
+        tests["initial"][name] = success_in(initial_text, options, protocol.test_episodes,
+                                            seed, k)
+    curve = [(r["generation"], r["test_success"]) for r in learner.history
+             if "test_success" in r]
+    return {"run": run, "seed": seed, "curve": curve, "best_plan": best,
+            "best_test": list(learner.best_test), "tests": tests,
+            "train_seconds": time.perf_counter() - start}
+
+
+def _stats(values: list[float]) -> dict[str, Any]:
+    a = np.asarray(values, dtype=float)
+    return {"mean": float(a.mean()), "sd": float(a.std()), "min": float(a.min()),
+            "max": float(a.max()), "runs": [float(v) for v in a]}
+
+
+def summarize(protocol: Protocol, results: list[dict[str, Any]], wall: float,
+              best_of_experiment: dict[str, float]) -> dict[str, Any]:
+    results = sorted(results, key=lambda r: r["run"])
+    table = {}
+    for name, _ in ENVIRONMENTS:
+        table[name] = {
+            "initial": _stats([r["tests"]["initial"][name] for r in results]),
+            "learned": _stats([r["tests"]["learned"][name] for r in results]),
+            "best_plan_of_experiment": best_of_experiment[name],
+            "paper_initial": PAPER[name][0] / 100, "paper_learned": PAPER[name][1] / 100,
+        }
+    gens = [g for g, _ in results[0]["curve"]]
+    curves = [[s for _, s in r["curve"]] for r in results]
+    return {
+        "protocol": asdict(protocol),
+        "table": table,
+        "curve": {"generations": gens, "runs": curves,
+                  "mean": list(np.mean(curves, axis=0)), "sd": list(np.std(curves, axis=0))},
+        "runs": [{k: r[k] for k in ("run", "seed", "best_test", "train_seconds")}
+                 for r in results],
+        "wall_seconds": wall,
+    }
+
+
+def markdown(summary: dict[str, Any]) -> str:
+    p = summary["protocol"]
+    lines = [
+        "# Table 1. Trained with 25 mines; varied testing",
+        "",
+        f"{p['runs']} runs x {p['generations']} generations, population {p['population']}, "
+        f"{p['episodes']} episodes per evaluation; each test {p['test_episodes']} episodes. "
+        "Mean ± sd over runs; paper in brackets.",
+        "",
+        "| test environment | before learning (initial rules) | learned with 25-mine "
+        "scenarios | best plan of the experiment |",
+        "|---|---|---|---|",
+    ]
+    for name, row in summary["table"].items():
+        i, learned = row["initial"], row["learned"]
+        lines.append(
+            f"| {name} | {i['mean']:.0%} ± {i['sd']:.0%} [{row['paper_initial']:.0%}] | "
+            f"{learned['mean']:.0%} ± {learned['sd']:.0%} [{row['paper_learned']:.0%}] | "
+            f"{row['best_plan_of_experiment']:.0%} |")
+    lines += ["", f"Wall time: {summary['wall_seconds']:.0f} s.", ""]
+    return "\n".join(lines)
+
+
+def reproduce(protocol: Protocol, out: Path, backend: Any = None,
+              verbose: bool = True) -> dict[str, Any]:
+    """Run the experiment; write table1.md, table1.json, learning_curve.png, best.plan."""
+    from samuel.viz.curves import plot_learning_curve
+
+    start = time.perf_counter()
+    tasks = [(protocol, r, verbose) for r in range(protocol.runs)]
+    results = backend.map(run_one, tasks) if backend is not None else \
+        [run_one(t) for t in tasks]
+    champion = max(results, key=lambda r: (tuple(r["best_test"]), -r["run"]))
+    best_tests = {name: success_in(champion["best_plan"], options, protocol.test_episodes,
+                                   run_seed(protocol.seed, 10_000), k)
+                  for k, (name, options) in enumerate(ENVIRONMENTS)}
+    summary = summarize(protocol, results, time.perf_counter() - start, best_tests)
+    out.mkdir(parents=True, exist_ok=True)
+    domain = domains.make("auv")
+    save_plan(parse_plan(champion["best_plan"], domain), out / "best.plan", domain)
+    for r in results:
+        run_dir = out / "runs" / f"run-{r['run']:02d}"
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "best.plan").write_text(r["best_plan"])
+    initial = float(np.mean([r["curve"][0][1] for r in results]))
+    plot_learning_curve(summary["curve"]["generations"], summary["curve"]["runs"],
+                        out / "learning_curve.png", initial=initial,
+                        title="AUV navigation, 25 mines (Table 1 protocol)")
+    (out / "table1.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / "table1.md").write_text(markdown(summary))
+    return summary

@@ -1,0 +1,1 @@
+"""Pictures: learning curves, trajectories, episode animations."""

@@ -1,0 +1,53 @@
+"""Learning curves: the extracted plan's test success against generation (paper section 3.1).
+
+Drawn with matplotlib's non-interactive Agg backend, so it works on a machine without a
+screen. The format follows the file name (PNG, SVG, PDF).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+
+def plot_learning_curve(generations: Sequence[int], runs: Sequence[Sequence[float]],
+                        out: Path, *, initial: float | None = None, title: str = "",
+                        ylabel: str = "success of the extracted plan") -> Path:
+    """Mean and spread (one standard deviation, and min-max) over runs; ``initial`` marked.
+
+    ``runs[i][j]`` is run i's test success at ``generations[j]``, as a fraction.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    g = np.asarray(generations, dtype=float)
+    y = np.asarray(runs, dtype=float) * 100.0
+    mean, sd = y.mean(axis=0), y.std(axis=0)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
+    if len(y) > 1:
+        ax.fill_between(g, y.min(axis=0), y.max(axis=0), color="tab:blue", alpha=0.12,
+                        label="min-max over runs")
+        ax.fill_between(g, mean - sd, mean + sd, color="tab:blue", alpha=0.25,
+                        label="mean ± 1 sd")
+    ax.plot(g, mean, color="tab:blue", marker="o", lw=2,
+            label=f"mean of {len(y)} run{'s' if len(y) != 1 else ''}")
+    if initial is not None:
+        ax.axhline(initial * 100.0, color="tab:red", ls="--", lw=1.2,
+                   label=f"initial level ({initial:.0%})")
+    ax.set_xlabel("generation")
+    ax.set_ylabel(f"{ylabel} (%)")
+    ax.set_ylim(0, 100)
+    ax.set_xlim(g.min() if len(g) else 0, g.max() if len(g) else 1)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
