@@ -8,6 +8,7 @@ condition is wrong, so the parser can point at its column.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -94,8 +95,21 @@ def _index(sensor: LinearSensor | CyclicSensor | StructuredSensor, value: Value,
                   f"(legal: {_legal(sensor)})", part)
 
 
+def _frozen(mask: np.ndarray) -> np.ndarray:
+    mask.flags.writeable = False
+    return mask
+
+
+@lru_cache(maxsize=1 << 16)
 def condition_mask(sensor: Sensor, cond: Condition) -> np.ndarray:
-    """The set of value indices a condition admits, as a boolean array (not for pattern)."""
+    """The set of value indices a condition admits, as a read-only boolean array.
+
+    Not for pattern sensors. Cached: operators and the compiler ask again and again.
+    """
+    return _frozen(_condition_mask(sensor, cond))
+
+
+def _condition_mask(sensor: Sensor, cond: Condition) -> np.ndarray:
     if isinstance(sensor, PatternSensor):
         raise TypeError("pattern conditions compile to (care, bits)")
     n = sensor.n_values
@@ -144,6 +158,7 @@ def condition_mask(sensor: Sensor, cond: Condition) -> np.ndarray:
     return mask
 
 
+@lru_cache(maxsize=1 << 16)
 def pattern_bits(sensor: PatternSensor, cond: Condition) -> tuple[int, int]:
     """(care, bits) of a pattern condition: it admits reading x when x & care == bits."""
     if isinstance(cond, Any):
@@ -161,8 +176,13 @@ def pattern_bits(sensor: PatternSensor, cond: Condition) -> tuple[int, int]:
     return care, bits
 
 
+@lru_cache(maxsize=1 << 16)
 def action_mask(control: Control, action: Action) -> np.ndarray:
-    """The settings an action recommends, as a boolean array over the control's settings."""
+    """The settings an action recommends, as a read-only boolean array (cached)."""
+    return _frozen(_action_mask(control, action))
+
+
+def _action_mask(control: Control, action: Action) -> np.ndarray:
     mask = np.zeros(control.n_settings, dtype=bool)
     if isinstance(action, Any):
         mask[:] = True

@@ -10,6 +10,7 @@ indices they admit, so one decision kernel serves every sensor kind.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -123,7 +124,7 @@ class StructuredSensor:
     def of(name: str, hierarchy: dict[str, list[str] | tuple[str, ...]]) -> StructuredSensor:
         return StructuredSensor(name, tuple((k, tuple(v)) for k, v in hierarchy.items()))
 
-    @property
+    @cached_property
     def nodes(self) -> tuple[str, ...]:
         seen: dict[str, None] = {}
         for parent, kids in self.children:
@@ -142,7 +143,11 @@ class StructuredSensor:
     def index(self, value: Value) -> int:
         if not isinstance(value, str):
             raise KeyError(value)
-        return self.nodes.index(value)
+        return self._node_index[value]
+
+    @cached_property
+    def _node_index(self) -> dict[str, int]:
+        return {n: i for i, n in enumerate(self.nodes)}
 
     def value(self, index: int) -> Value:
         return self.nodes[index]
@@ -151,12 +156,14 @@ class StructuredSensor:
         inner = {p for p, _ in self.children}
         return tuple(n for n in self.nodes if n not in inner)
 
+    @lru_cache(maxsize=4096)  # noqa: B019 - sensors are few, frozen and live for the run
     def parents(self, node: str) -> tuple[str, ...]:
         return tuple(p for p, kids in self.children if node in kids)
 
     def roots(self) -> tuple[str, ...]:
         return tuple(n for n in self.nodes if not self.parents(n))
 
+    @lru_cache(maxsize=4096)  # noqa: B019
     def below(self, node: str) -> frozenset[str]:
         """The node and all its descendants."""
         kids = dict(self.children)
@@ -169,6 +176,7 @@ class StructuredSensor:
                 stack.extend(kids.get(n, ()))
         return frozenset(out)
 
+    @lru_cache(maxsize=4096)  # noqa: B019
     def ancestors(self, node: str) -> frozenset[str]:
         """The node and everything above it."""
         out: set[str] = set()
