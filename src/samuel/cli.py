@@ -1,4 +1,5 @@
-"""The ``samuel`` command line: list domains, train, evaluate and show plans.
+"""The ``samuel`` command line: list domains, train (from a config file, or resuming a
+checkpoint), evaluate, explain decisions and show plans.
 
 Bad input (an unknown domain or option, a malformed plan file, a value out of range) is
 reported in one message naming what is wrong, with exit status 2 and no traceback.
@@ -11,7 +12,7 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import NoReturn
 
 from samuel.errors import EvaluationError, SamuelError
 
@@ -59,11 +60,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("domains", help="list the domains with their sensors and controls")
 
     t = sub.add_parser("train", help="learn a plan in a domain")
-    t.add_argument("domain")
+    t.add_argument("domain", nargs="?",
+                   help="the domain (optional when the --config file names one)")
+    t.add_argument("--config", metavar="FILE",
+                   help="a TOML file of settings (samuel.run.config); flags override it")
+    t.add_argument("--resume", metavar="DIR",
+                   help="continue the run in DIR from its checkpoint (with --generations: "
+                        "to that generation)")
     t.add_argument("--generations", type=_nonneg)
     t.add_argument("--population", type=_positive)
     t.add_argument("--episodes", type=_positive)
-    t.add_argument("--seed", type=_nonneg, default=0)
+    t.add_argument("--seed", type=_nonneg, default=None, help="run seed (default 0)")
     t.add_argument("--init-rules", metavar="FILE",
                    help="seed the population with this plan file (default: the domain's "
                         "shipped initial rules if it has any, else adaptive initialization)")
@@ -77,7 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "'local' for a LocalCluster of --workers processes")
     t.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
                    help="a domain option, e.g. --set mines=50")
-    t.add_argument("--quiet", action="store_true", help="no per-generation lines")
+    t.add_argument("--quiet", action="store_true",
+                   help="nothing per generation (default: a progress bar on a terminal, "
+                        "else one line per generation)")
 
     e = sub.add_parser("eval", help="test a plan with frozen strengths")
     e.add_argument("domain")
@@ -104,6 +113,17 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("show", help="check a plan file and print it in canonical form")
     s.add_argument("plan")
     s.add_argument("--domain", help="check the plan against this domain")
+    s.add_argument("--stats", action="store_true",
+                   help="a table of the rules ranked by strength and use, not the plan")
+
+    x = sub.add_parser("explain", help="take one decision of an episode apart")
+    x.add_argument("domain")
+    x.add_argument("plan")
+    x.add_argument("--seed", type=_nonneg, default=0,
+                   help="episode seeds as in 'samuel eval --seed' (default 0)")
+    x.add_argument("--episode", type=_nonneg, default=0, help="episode number (default 0)")
+    x.add_argument("--step", type=_nonneg, default=0, help="decision number (default 0)")
+    x.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
     return p
 
 
@@ -124,50 +144,83 @@ def cmd_domains(args: argparse.Namespace) -> int:
     return 0
 
 
-def _settings(args: argparse.Namespace):
-    from samuel.learn.settings import LearnSettings
+def _train_config(args: argparse.Namespace):
+    """The run's configuration: the --config file (if any) overridden by the flags."""
+    from samuel.run.config import read_config, resolve
 
-    changes: dict[str, Any] = {"seed": args.seed}
-    for key in ("generations", "population", "episodes"):
-        if getattr(args, key) is not None:
-            changes[key] = getattr(args, key)
-    return LearnSettings().replace(**changes)
+    learn = {k: getattr(args, k) for k in ("seed", "generations", "population", "episodes")
+             if getattr(args, k) is not None}
+    return resolve(read_config(args.config) if args.config else None, domain=args.domain,
+                   options=_options(args.options), learn=learn, workers=args.workers,
+                   scheduler=args.scheduler, init_rules=args.init_rules,
+                   adaptive=True if args.adaptive else None, out=args.out,
+                   quiet=True if args.quiet else None)
 
 
-class _Lines:
-    """Observer printing one plain line per generation."""
-
-    def on_generation(self, learner, record: dict[str, Any]) -> None:
-        test = record.get("test_success")
-        extra = f" test {test:.0%}" if test is not None else ""
-        print(f"gen {record['generation']:>4}  best {record['best_payoff']:.3f}  "
-              f"mean {record['mean_payoff']:.3f}  rules {record['mean_rules']:.1f}{extra}",
-              flush=True)
+def _summary(out: Path, learner) -> None:
+    success, payoff = learner.best_test
+    print(f"best plan: {out / 'best.plan'} (test success {success:.0%}, payoff {payoff:.3f})")
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from samuel import domains
     from samuel.lang.parse import load_plan
     from samuel.run.backends import make_backend
+    from samuel.run.config import write_config
+    from samuel.run.progress import make_progress
     from samuel.run.train import train
 
-    domain = domains.make(args.domain, **_options(args.options))
-    settings = _settings(args)
+    if args.resume:
+        return _resume(args)
+    cfg = _train_config(args)
+    domain = domains.make(cfg.domain, **cfg.options)
     seed_plan = None
-    if args.init_rules:
-        seed_plan = load_plan(args.init_rules, domain, initial_mean=domain.initial_mean())
-    elif not args.adaptive and domain.initial_plan_path() is not None:
+    if cfg.init_rules:
+        seed_plan = load_plan(cfg.init_rules, domain, initial_mean=domain.initial_mean())
+    elif not cfg.adaptive and domain.initial_plan_path() is not None:
         seed_plan = load_plan(domain.initial_plan_path(), domain,
                               initial_mean=domain.initial_mean())
-    out = Path(args.out) if args.out else Path("runs") / f"{domain.name}-s{args.seed}"
-    backend = make_backend(args.workers, args.scheduler)
+    out = Path(cfg.out) if cfg.out else Path("runs") / f"{domain.name}-s{cfg.learn.seed}"
+    write_config(out, replace(cfg, out=str(out)))
+    backend = make_backend(cfg.workers, cfg.scheduler)
     try:
-        learner = train(domain, settings, seed_plan, out, backend,
-                        () if args.quiet else (_Lines(),))
+        with make_progress(cfg.quiet) as progress:
+            learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,))
     finally:
         backend.close()
-    success, payoff = learner.best_test
-    print(f"best plan: {out / 'best.plan'} (test success {success:.0%}, payoff {payoff:.3f})")
+    _summary(out, learner)
+    return 0
+
+
+def _resume(args: argparse.Namespace) -> int:
+    from samuel.run.backends import make_backend
+    from samuel.run.config import read_config
+    from samuel.run.progress import make_progress
+    from samuel.run.train import resume
+
+    given = [flag for flag, value in (
+        ("DOMAIN", args.domain), ("--config", args.config), ("--seed", args.seed),
+        ("--population", args.population), ("--episodes", args.episodes),
+        ("--init-rules", args.init_rules), ("--adaptive", args.adaptive),
+        ("--out", args.out), ("--set", args.options)) if value]
+    if given:
+        raise SamuelError(f"--resume continues a run as it was set up, so it takes only "
+                          f"--generations, --workers, --scheduler and --quiet, not "
+                          f"{', '.join(given)}")
+    out = Path(args.resume)
+    saved = out / "config.toml"
+    workers = args.workers
+    if workers is None and saved.exists():  # as the run was started
+        workers = read_config(saved).run.get("workers")
+    backend = make_backend(workers, args.scheduler)
+    try:
+        with make_progress(args.quiet) as progress:
+            learner = resume(out, args.generations, backend, (progress,))
+    finally:
+        backend.close()
+    _summary(out, learner)
     return 0
 
 
@@ -205,7 +258,24 @@ def cmd_show(args: argparse.Namespace) -> int:
 
     domain = domains.make(args.domain) if args.domain else None
     plan = load_plan(args.plan, domain)
+    if args.stats:
+        from samuel.cps.explain import format_rule_stats, rule_stats
+
+        sys.stdout.write(format_rule_stats(rule_stats(plan, domain)))
+        return 0
     sys.stdout.write(format_plan(plan, domain))
+    return 0
+
+
+def cmd_explain(args: argparse.Namespace) -> int:
+    from samuel import domains
+    from samuel.cps.explain import explain, format_explanation
+    from samuel.lang.parse import load_plan
+
+    domain = domains.make(args.domain, **_options(args.options))
+    plan = load_plan(args.plan, domain, initial_mean=domain.initial_mean())
+    ex = explain(domain, plan, seed=args.seed, episode=args.episode, step=args.step)
+    sys.stdout.write(format_explanation(ex))
     return 0
 
 
@@ -233,7 +303,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show": cmd_show,
-            "reproduce": cmd_reproduce}
+            "reproduce": cmd_reproduce, "explain": cmd_explain}
 
 
 def main(argv: list[str] | None = None) -> int:

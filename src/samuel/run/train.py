@@ -2,21 +2,29 @@
 
 ``RunWriter`` is an observer: it appends one CSV row per generation as it happens (so a
 long run's log is never lost) and rewrites ``best.plan`` atomically whenever the best
-tested plan changes.
+tested plan changes. ``Checkpointer`` (``samuel.run.checkpoint``) saves the whole state
+after every generation, so ``resume`` can continue a stopped or killed run exactly.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from samuel.domains.base import Domain
+from samuel.errors import SamuelError
 from samuel.lang.format import save_plan
 from samuel.lang.rule import Plan
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
+from samuel.run.checkpoint import FILENAME as CHECKPOINT
+from samuel.run.checkpoint import Checkpointer, load_checkpoint, write_atomic
+from samuel.run.config import read_config, write_config
+from samuel.run.config import resolve as resolve_config
 
 LOG_FIELDS = ("generation", "best_payoff", "mean_payoff", "success_rate", "baseline",
               "mean_rules", "test_success", "test_payoff")
@@ -25,12 +33,18 @@ LOG_FIELDS = ("generation", "best_payoff", "mean_payoff", "success_rate", "basel
 class RunWriter:
     """Writes ``log.csv`` row by row and ``best.plan`` when the best plan changes."""
 
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path, history: list[dict[str, Any]] | None = None) -> None:
+        """Start ``log.csv``; with ``history`` (a resumed run), rewrite it from the records
+        so far, so the log matches the checkpoint whatever was appended after it."""
         self.out = out
         out.mkdir(parents=True, exist_ok=True)
         self._best_id: int | None = None
-        with open(out / "log.csv", "w", newline="") as f:
-            csv.writer(f).writerow(LOG_FIELDS)
+        buf = io.StringIO(newline="")
+        writer = csv.writer(buf)
+        writer.writerow(LOG_FIELDS)
+        for record in history or ():
+            writer.writerow([record.get(k, "") for k in LOG_FIELDS])
+        write_atomic(out / "log.csv", buf.getvalue())
 
     def on_generation(self, learner: Learner, record: dict[str, Any]) -> None:
         with open(self.out / "log.csv", "a", newline="") as f:
@@ -58,10 +72,44 @@ def train(domain: Domain, settings: LearnSettings, seed_plan: Plan | None = None
     obs = list(observers)
     if out is not None:
         write_settings(out, domain, settings)
-        obs.insert(0, RunWriter(out))
+        obs[:0] = [RunWriter(out), Checkpointer(out / CHECKPOINT)]
     learner = Learner(domain, settings, initial_population(domain, settings, seed_plan),
                       backend=backend, observers=obs)
     learner.run()
     if out is not None and learner.best_plan is not None:
         save_plan(learner.best_plan, out / "best.plan", domain)
+    return learner
+
+
+def resume(out: Path, generations: int | None = None, backend: Any = None,
+           observers: tuple[Any, ...] = ()) -> Learner:
+    """Continue the run in ``out`` from its checkpoint (to ``generations`` if given).
+
+    ``log.csv`` is rewritten from the checkpoint's history and then appended to, and
+    ``best.plan`` kept current, so a run stopped at any point and resumed ends with the same
+    files as one that never stopped. A new ``generations`` is written to ``settings.json``
+    and ``config.toml``. Going beyond a finished run's end continues from its final
+    population (its last generation was tested and not reproduced, so this is not the same
+    as a longer run from the start); going back before the checkpoint is refused.
+    """
+    out = Path(out)
+    learner = load_checkpoint(out / CHECKPOINT, backend=backend)
+    g = learner.generation
+    if generations is not None and generations != learner.settings.generations:
+        if generations < g:
+            raise SamuelError(f"the run in {out} has done generations 0 .. {g - 1}: "
+                              f"generations must be at least {g} to continue it")
+        learner.settings = learner.settings.replace(generations=generations)
+        saved = out / "config.toml"
+        if saved.exists():
+            cfg = resolve_config(read_config(saved))
+            write_config(out, replace(cfg, learn=learner.settings))
+    write_settings(out, learner.domain, learner.settings)
+    learner.observers = [RunWriter(out, learner.history), Checkpointer(out / CHECKPOINT),
+                         *observers]
+    if learner.best_plan is not None:
+        save_plan(learner.best_plan, out / "best.plan", learner.domain)
+    learner.run()
+    if learner.best_plan is not None:
+        save_plan(learner.best_plan, out / "best.plan", learner.domain)
     return learner

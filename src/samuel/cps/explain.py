@@ -1,0 +1,258 @@
+"""Why a plan did what it did: one decision of an episode, taken apart (SPEC section 2).
+
+``explain`` re-runs an episode with frozen strengths (``evaluate(..., learn=False,
+record=True)``) to get the sensor readings, the settings chosen and the winning rules at
+decision ``step``; then it recomputes, in Python with ``samuel.lang.semantics``, what the
+kernel computed there: every rule's match score, the match set (full or partial match), the
+candidates and bids per control and setting, and the active rules. The chosen settings are
+the kernel's own (a tie between equal bids is broken at random in the kernel).
+
+``rule_stats`` ranks a plan's rules by strength and use, for ``samuel show --stats``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from samuel.cps.evaluate import CPSSettings, evaluate
+from samuel.cps.rng import episode_seeds
+from samuel.cps.trace import FAILURE, RUNNING, SUCCESS, TIMEOUT
+from samuel.domains.base import Domain
+from samuel.errors import SamuelError
+from samuel.lang.format import format_rule
+from samuel.lang.rule import Plan, Rule
+from samuel.lang.semantics import Signature, action_mask, matches
+from samuel.lang.sensors import PatternSensor, Value, value_text
+
+EVAL_STREAM = 9
+"""Episode seeds of ``samuel eval`` and ``samuel explain``: episode E is the same in both."""
+
+_DEFAULT_CPS = CPSSettings()
+
+STATUS_NAMES = {RUNNING: "running", SUCCESS: "success", FAILURE: "failure",
+                TIMEOUT: "timeout"}
+
+
+@dataclass(frozen=True)
+class Reading:
+    sensor: str
+    kind: str
+    index: int
+    value: str
+    """The reading as written in a plan file (a pattern sensor's bits as a string)."""
+
+
+@dataclass(frozen=True)
+class RuleMatch:
+    index: int
+    """Position of the rule in the plan."""
+    id: int
+    score: int
+    strength: float
+    text: str
+
+
+@dataclass(frozen=True)
+class ControlDecision:
+    control: str
+    candidates: tuple[int, ...]
+    """Rule ids that bid for the control (the top-scoring rules naming it)."""
+    from_match_set: bool
+    """The candidates are in the match set (else: no match-set rule names the control)."""
+    bids: tuple[tuple[Value, float | None], ...]
+    """(setting, bid) per setting; None: no candidate recommends it."""
+    chosen: Value
+    random: bool
+    """No rule names the control: the setting was drawn uniformly at random."""
+    active: tuple[int, ...]
+    """Rule ids of the candidates recommending the chosen setting."""
+    winner: int | None
+    """The strongest active rule (None when random)."""
+
+
+@dataclass(frozen=True)
+class Explanation:
+    domain: str
+    episode: int
+    step: int
+    steps: int
+    """Decisions the episode took."""
+    status: str
+    payoff: float
+    readings: tuple[Reading, ...]
+    full_match: bool
+    best_score: int
+    n_sensors: int
+    scores: tuple[RuleMatch, ...]
+    """Every rule, best score first."""
+    match_set: tuple[RuleMatch, ...]
+    decisions: tuple[ControlDecision, ...]
+
+    def chosen(self) -> dict[str, Value]:
+        return {d.control: d.chosen for d in self.decisions}
+
+
+def rule_text(rule: Rule, domain: Signature | None = None, width: int | None = None) -> str:
+    """A rule's conditions and actions on one line (no statistics), cut to ``width``."""
+    lines = format_rule(rule, domain).splitlines()[1:]
+    body = " ".join(part.strip() for part in lines
+                    if not part.startswith("STATS ") and part.strip() != "IF")
+    if width is not None and len(body) > width:
+        body = body[: max(width - 3, 1)] + "..."
+    return body
+
+
+def _reading(sensor, index: int) -> Reading:
+    if isinstance(sensor, PatternSensor):
+        value = f'"{sensor.text(index)}"'
+    else:
+        value = value_text(sensor.value(index))
+    return Reading(sensor.name, sensor.kind, int(index), value)
+
+
+def explain(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0, step: int = 0,
+            settings: CPSSettings = _DEFAULT_CPS) -> Explanation:
+    """Take decision ``step`` of episode ``episode`` (seeded as in ``samuel eval``) apart."""
+    if episode < 0 or step < 0:
+        raise SamuelError("episode and step must be >= 0")
+    seeds = episode_seeds(seed, 0, 0, episode + 1, stream=EVAL_STREAM)[episode:][None]
+    plan = plan.copy()
+    trace = evaluate(domain, [plan], seeds, settings=settings, learn=False, record=True)[0]
+    n_steps = int(trace.steps[0])
+    status = STATUS_NAMES.get(int(trace.status[0]), str(int(trace.status[0])))
+    if step >= n_steps:
+        last = f"0 .. {n_steps - 1}" if n_steps else "none"
+        raise SamuelError(f"decision {step} is beyond the end of episode {episode}: it took "
+                          f"{n_steps} decisions ({status}); decisions: {last}")
+    assert trace.readings is not None and trace.actions is not None
+    assert trace.winners is not None and trace.partial is not None
+    raw = [int(x) for x in trace.readings[0, step]]
+    readings = tuple(_reading(s, x) for s, x in zip(domain.sensors, raw, strict=True))
+    n_s = len(domain.sensors)
+    rules = plan.rules
+    score = [matches(domain, r, raw) for r in rules]
+    best = max(score, default=-1)
+    entries = [RuleMatch(i, r.id, score[i], r.strength(), rule_text(r, domain))
+               for i, r in enumerate(rules)]
+    ranked = tuple(sorted(entries, key=lambda m: (-m.score, -m.strength, m.index)))
+    match_set = tuple(m for m in ranked if m.score == best)
+    decisions = []
+    for c, control in enumerate(domain.controls):
+        naming = [i for i, r in enumerate(rules) if control.name in r.actions]
+        k_sel = int(trace.actions[0, step, c])
+        chosen = control.settings[k_sel]
+        if not naming:
+            decisions.append(ControlDecision(control.name, (), False,
+                                             tuple((s, None) for s in control.settings),
+                                             chosen, True, (), None))
+            continue
+        top = max(score[i] for i in naming)
+        cands = [i for i in naming if score[i] == top]
+        masks = {i: action_mask(control, rules[i].actions[control.name]) for i in cands}
+        strength = {i: rules[i].stats[control.name].strength for i in cands}
+        bids: list[float | None] = []
+        for k in range(control.n_settings):
+            offers = [strength[i] for i in cands if masks[i][k]]
+            bids.append(max(offers) if offers else None)
+        active = [i for i in cands if masks[i][k_sel]]
+        winner = None
+        w_st = -math.inf
+        for i in active:
+            if strength[i] > w_st:
+                winner, w_st = i, strength[i]
+        decisions.append(ControlDecision(
+            control.name, tuple(rules[i].id for i in cands), top == best,
+            tuple(zip(control.settings, bids, strict=True)), chosen, False,
+            tuple(rules[i].id for i in active),
+            None if winner is None else rules[winner].id))
+    return Explanation(domain.name, episode, step, n_steps, status, float(trace.payoffs[0]),
+                       readings, best == n_s, best, n_s, ranked, match_set, tuple(decisions))
+
+
+def format_explanation(ex: Explanation) -> str:
+    """The explanation as text, for the command line."""
+    out = [f"{ex.domain}: episode {ex.episode}, decision {ex.step} of {ex.steps} "
+           f"(episode ended: {ex.status}, payoff {ex.payoff:.4f})", "", "sensor readings:"]
+    w = max((len(r.sensor) for r in ex.readings), default=1)
+    for r in ex.readings:
+        out.append(f"  {r.sensor:<{w}}  {r.value}")
+    kind = "full match" if ex.full_match else "partial match"
+    out += ["", f"match set: {len(ex.match_set)} rule(s), {kind} "
+                f"(score {ex.best_score} of {ex.n_sensors} sensors)"]
+    if ex.match_set:
+        out.append(f"  {'rule':>6}  {'score':>5}  {'strength':>9}  text")
+        for m in ex.match_set:
+            out.append(f"  {m.id:>6}  {m.score:>5}  {m.strength:>9.4f}  {m.text}")
+    else:
+        out.append("  (the plan has no rules)")
+    for d in ex.decisions:
+        out += ["", f"control {d.control}:"]
+        if d.random:
+            out.append("  no rule names it: setting drawn at random")
+        else:
+            where = "in the match set" if d.from_match_set else \
+                "best-scoring rules naming it (none in the match set does)"
+            out.append(f"  candidates ({where}): " + ", ".join(str(i) for i in d.candidates))
+            sw = max(len(value_text(s)) for s, _ in d.bids)
+            for s, bid in d.bids:
+                mark = "  <- chosen" if s == d.chosen and type(s) is type(d.chosen) else ""
+                shown = "-" if bid is None else f"{bid:.4f}"
+                out.append(f"  bid {value_text(s):<{sw}}  {shown:>9}{mark}")
+        out.append(f"  chosen: {value_text(d.chosen)}"
+                   + (f" (winner rule {d.winner}; active: "
+                      f"{', '.join(str(i) for i in d.active)})" if d.winner is not None
+                      else ""))
+    return "\n".join(out) + "\n"
+
+
+# ------------------------------------------------------------------------- rule statistics
+
+@dataclass(frozen=True)
+class RuleStat:
+    """One rule's statistics, summed or averaged over the controls it names."""
+
+    id: int
+    strength: float
+    mean: float
+    sd: float
+    fired: int
+    active: int
+    matched: int
+    born: int
+    text: str
+
+
+def rule_stats(plan: Plan, domain: Signature | None = None,
+               width: int | None = 60) -> list[RuleStat]:
+    """The plan's rules, strongest first (ties: most fired, then most active, then id).
+
+    strength is the rule's overall strength (mean over its controls); mean and sd average
+    the per-control payoff mean and standard deviation; fired is the most over its controls
+    (episodes credited), active and matched are summed over its controls.
+    """
+    rows = []
+    for r in plan.rules:
+        st = list(r.stats.values())
+        n = max(len(st), 1)
+        rows.append(RuleStat(
+            id=r.id, strength=r.strength(), mean=sum(s.mean for s in st) / n,
+            sd=sum(math.sqrt(max(s.var, 0.0)) for s in st) / n, fired=r.fired(),
+            active=sum(s.active for s in st), matched=sum(s.matched for s in st),
+            born=r.born, text=rule_text(r, domain, width)))
+    rows.sort(key=lambda s: (-s.strength, -s.fired, -s.active, s.id))
+    return rows
+
+
+def format_rule_stats(rows: list[RuleStat]) -> str:
+    head = (f"{'id':>6} {'strength':>9} {'mean':>8} {'sd':>8} {'fired':>7} {'active':>8} "
+            f"{'matched':>8} {'born':>5}  rule")
+    out = [head]
+    for s in rows:
+        out.append(f"{s.id:>6} {s.strength:>9.4f} {s.mean:>8.4f} {s.sd:>8.4f} {s.fired:>7} "
+                   f"{s.active:>8} {s.matched:>8} {s.born:>5}  {s.text}")
+    return "\n".join(out) + "\n"
+
+
+__all__ = ["ControlDecision", "Explanation", "Reading", "RuleMatch", "RuleStat", "explain",
+           "format_explanation", "format_rule_stats", "rule_stats", "rule_text"]

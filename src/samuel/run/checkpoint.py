@@ -1,0 +1,229 @@
+"""Checkpoints: the whole state of a learning run in one JSON file, to resume it exactly.
+
+A ``Learner`` holds no generator state (every random draw is keyed by seed, generation and
+purpose), so its state is: population (with statistics), generation, baseline, next_id,
+history, best plan and best_test, plus the settings and the domain (name and options).
+``Checkpointer`` is an observer that saves it at the end of every generation, atomically
+(temporary file, fsync, ``os.replace``), so a killed run leaves the last complete state.
+
+Format (``FORMAT``, ``VERSION``): a JSON object ::
+
+    {"format": "samuel-checkpoint", "version": 1,
+     "domain": "reach", "options": {"size": 9, ...},
+     "settings": {... LearnSettings.to_dict() ...},
+     "generation": 7, "baseline": 0.31, "next_id": 42,
+     "history": [{"generation": 0, "best_payoff": ..., ...}, ...],
+     "best_test": [0.8, 0.71], "best_plan": "RULE 3 born 2 ...",
+     "population": ["RULE 1 born 0\\nIF\\nTHEN move is ANY\\nSTATS ...\\n", ...]}
+
+Plans are plan-file text (``format_plan`` without a domain, so each rule keeps its own order
+of conditions and actions); floats are written with ``repr`` and non-finite ones as the
+strings "inf", "-inf", "nan": loading gives back the same state bit for bit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+from samuel.errors import RuleSyntaxError, SamuelError
+from samuel.lang.format import format_plan
+from samuel.lang.parse import parse_plan
+from samuel.lang.rule import Plan
+from samuel.learn.loop import Learner
+from samuel.learn.settings import LearnSettings
+
+FORMAT = "samuel-checkpoint"
+VERSION = 1
+FILENAME = "checkpoint.json"
+_KEYS = ("domain", "options", "settings", "generation", "baseline", "next_id", "history",
+         "best_test", "best_plan", "population")
+
+
+class CheckpointError(SamuelError):
+    """A checkpoint that is missing, damaged, or from another format version."""
+
+
+def write_atomic(path: str | PathLike[str], text: str) -> None:
+    """Replace ``path`` with ``text``: a temporary file in the same folder, fsync, rename.
+
+    A reader (or a run killed at any moment) sees the old file or the new one, never a
+    mixture. Failures raise ``SamuelError`` naming the path.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as e:
+        raise SamuelError(f"cannot write {path}: {e.strerror or e}") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException as e:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        if isinstance(e, OSError):
+            raise SamuelError(f"cannot write {path}: {e.strerror or e}") from None
+        raise
+    with contextlib.suppress(OSError):  # make the rename durable, where possible
+        dir_fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+
+
+# -------------------------------------------------------------------------------- floats
+
+def _out(x: Any) -> Any:
+    """JSON-safe copy: non-finite floats become "inf", "-inf" or "nan"."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
+    if isinstance(x, dict):
+        return {k: _out(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_out(v) for v in x]
+    return x
+
+
+def _num(x: Any, what: str) -> float:
+    if isinstance(x, str) and x in ("inf", "-inf", "nan"):
+        return float(x)
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise ValueError(f"{what} must be a number, got {x!r}")
+    return float(x)
+
+
+def _int(x: Any, what: str) -> int:
+    if isinstance(x, bool) or not isinstance(x, int):
+        raise ValueError(f"{what} must be a whole number, got {x!r}")
+    return x
+
+
+# ------------------------------------------------------------------------------ save/load
+
+def learner_state(learner: Learner) -> dict[str, Any]:
+    """The learner's whole state as a JSON-ready dict (see the module docstring)."""
+    d = learner.domain
+    return _out({
+        "format": FORMAT,
+        "version": VERSION,
+        "domain": d.name,
+        "options": dict(d.options),
+        "settings": learner.settings.to_dict(),
+        "generation": learner.generation,
+        "baseline": float(learner.baseline),
+        "next_id": learner.next_id,
+        "history": [dict(r) for r in learner.history],
+        "best_test": [float(v) for v in learner.best_test],
+        "best_plan": None if learner.best_plan is None else format_plan(learner.best_plan),
+        "population": [format_plan(p) for p in learner.population],
+    })
+
+
+def save_checkpoint(learner: Learner, path: str | PathLike[str]) -> None:
+    """Write the learner's state to ``path`` atomically."""
+    write_atomic(path, json.dumps(learner_state(learner), allow_nan=False) + "\n")
+
+
+def _plan(text: Any, domain, what: str) -> Plan:
+    if not isinstance(text, str):
+        raise ValueError(f"{what} must be plan text, got {type(text).__name__}")
+    try:
+        return parse_plan(text, domain, filename=what)
+    except RuleSyntaxError as e:
+        raise ValueError(f"{what}: line {e.line}: {e.reason}") from None
+
+
+def learner_from_state(state: dict[str, Any], backend: Any = None,
+                       observers: Sequence[Any] = (), where: str = "checkpoint") -> Learner:
+    """Rebuild a ``Learner`` from ``learner_state`` output; raises ``CheckpointError``."""
+    from samuel import domains
+
+    if not isinstance(state, dict) or state.get("format") != FORMAT:
+        raise CheckpointError(f"{where} is not a samuel checkpoint")
+    version = state.get("version")
+    if version != VERSION:
+        raise CheckpointError(f"{where} has format version {version!r}; this samuel reads "
+                              f"version {VERSION} only")
+    missing = [k for k in _KEYS if k not in state]
+    if missing:
+        raise CheckpointError(f"{where} is damaged: missing key {missing[0]!r}")
+    try:
+        if not isinstance(state["domain"], str) or not isinstance(state["options"], dict):
+            raise ValueError("domain must be a name and options a table")
+        domain = domains.make(state["domain"], **state["options"])
+        raw = dict(state["settings"])
+        if "bid_bias" in raw:
+            raw["bid_bias"] = _num(raw["bid_bias"], "settings.bid_bias")
+        settings = LearnSettings.from_dict(raw)
+        history = state["history"]
+        if not isinstance(history, list) or not all(isinstance(r, dict) for r in history):
+            raise ValueError("history must be a list of records")
+        history = [{k: (_num(v, f"history.{k}") if isinstance(v, str) else v)
+                    for k, v in r.items()} for r in history]
+        best_test = state["best_test"]
+        if not isinstance(best_test, list) or len(best_test) != 2:
+            raise ValueError("best_test must be a pair of numbers")
+        best_test = (_num(best_test[0], "best_test"), _num(best_test[1], "best_test"))
+        population = state["population"]
+        if not isinstance(population, list) or not population:
+            raise ValueError("population must be a non-empty list of plans")
+        plans = [_plan(t, domain, f"population[{i}]") for i, t in enumerate(population)]
+        best = state["best_plan"]
+        best_plan = None if best is None else _plan(best, domain, "best_plan")
+        return Learner(domain, settings, plans, backend=backend, observers=observers,
+                       generation=_int(state["generation"], "generation"),
+                       baseline=_num(state["baseline"], "baseline"),
+                       next_id=_int(state["next_id"], "next_id"), history=history,
+                       best_plan=best_plan, best_test=best_test)
+    except (ValueError, TypeError, AttributeError, SamuelError) as e:
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise CheckpointError(f"{where} is damaged: {msg}") from None
+
+
+def load_checkpoint(path: str | PathLike[str], backend: Any = None,
+                    observers: Sequence[Any] = ()) -> Learner:
+    """Read a checkpoint file (or ``DIR/checkpoint.json``) back into a ``Learner``."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / FILENAME
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise CheckpointError(f"no checkpoint at {path}") from None
+    except OSError as e:
+        raise CheckpointError(f"cannot read checkpoint {path}: {e.strerror or e}") from None
+    except UnicodeDecodeError:
+        raise CheckpointError(f"checkpoint {path} is damaged: not UTF-8 text") from None
+    try:
+        state = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise CheckpointError(f"checkpoint {path} is damaged: not valid JSON ({e.msg} at "
+                              f"line {e.lineno}, column {e.colno})") from None
+    return learner_from_state(state, backend, observers, where=f"checkpoint {path}")
+
+
+class Checkpointer:
+    """Observer: save the learner's state to ``path`` after every ``every``-th generation
+    and after the last one."""
+
+    def __init__(self, path: str | PathLike[str], every: int = 1) -> None:
+        self.path = Path(path)
+        self.every = max(int(every), 1)
+
+    def on_generation(self, learner: Learner, record: dict[str, Any]) -> None:
+        last = record["generation"] >= learner.settings.generations
+        if last or (record["generation"] + 1) % self.every == 0:
+            save_checkpoint(learner, self.path)

@@ -1,0 +1,257 @@
+"""Checkpoints: exact save/load, resume after a stop or a SIGKILL, clear errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from samuel.cli import main
+from samuel.domains import make
+from samuel.learn.loop import Learner, initial_population
+from samuel.learn.settings import LearnSettings
+from samuel.run.checkpoint import (
+    FORMAT,
+    VERSION,
+    CheckpointError,
+    learner_state,
+    load_checkpoint,
+    save_checkpoint,
+)
+from samuel.run.train import resume, train
+
+SETTINGS = LearnSettings(population=6, episodes=3, generations=6, test_interval=2,
+                         test_episodes=10, seed=4)
+OPTIONS = {"size": 7}
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else 1
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_usage_error(code: int, err: str) -> str:
+    """Exit status 2, no traceback, one line starting 'samuel: error:'."""
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("samuel: error: "), err
+    return lines[0]
+
+
+class Stop(Exception):
+    pass
+
+
+class StopAfter:
+    """Observer that interrupts the run once generation ``k`` is done (and checkpointed)."""
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+
+    def on_generation(self, learner, record) -> None:
+        if record["generation"] == self.k:
+            raise Stop
+
+
+def outputs(out: Path) -> dict[str, str]:
+    return {name: (out / name).read_text() for name in ("best.plan", "log.csv",
+                                                        "checkpoint.json")}
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> dict[str, str]:
+    out = tmp_path_factory.mktemp("whole") / "run"
+    train(make("reach", **OPTIONS), SETTINGS, out=out)
+    return outputs(out)
+
+
+def test_state_round_trips_exactly(tmp_path):
+    dom = make("reach", **OPTIONS)
+    learner = Learner(dom, SETTINGS, initial_population(dom, SETTINGS))
+    for _ in range(3):
+        learner.step()
+    path = tmp_path / "c.json"
+    save_checkpoint(learner, path)
+    back = load_checkpoint(path)
+    assert learner_state(back) == learner_state(learner)
+    assert back.population == learner.population
+    for a, b in zip(back.population, learner.population, strict=True):
+        for ra, rb in zip(a.rules, b.rules, strict=True):  # dict order matters to operators
+            assert list(ra.conditions) == list(rb.conditions)
+            assert list(ra.actions) == list(rb.actions) and list(ra.stats) == list(rb.stats)
+    assert (back.generation, back.baseline, back.next_id, back.best_test) == \
+        (learner.generation, learner.baseline, learner.next_id, learner.best_test)
+    assert back.history == learner.history and back.best_plan == learner.best_plan
+    assert back.settings == learner.settings and back.domain.options == dom.options
+    data = json.loads(path.read_text())
+    assert data["format"] == FORMAT and data["version"] == VERSION
+    assert data["settings"]["bid_bias"] == "inf"
+    assert not list(tmp_path.glob(".*tmp"))  # no temporary file left behind
+    # and both go on identically
+    for _ in range(2):
+        assert back.step() == learner.step()
+    assert learner_state(back) == learner_state(learner)
+
+
+@pytest.mark.parametrize("k", [0, 3, 5])
+def test_stopped_and_resumed_run_is_identical(tmp_path, uninterrupted, k):
+    out = tmp_path / "run"
+    with pytest.raises(Stop):
+        train(make("reach", **OPTIONS), SETTINGS, out=out, observers=(StopAfter(k),))
+    assert json.loads((out / "checkpoint.json").read_text())["generation"] == k + 1
+    with open(out / "log.csv", "a") as f:  # as if killed after a row, before a checkpoint
+        f.write("99,0.5,0.5\n")
+    learner = resume(out)
+    assert learner.generation == SETTINGS.generations + 1
+    assert outputs(out) == uninterrupted
+
+
+def test_resume_from_cli_and_resume_finished_run(capsys, tmp_path, uninterrupted):
+    out = tmp_path / "run"
+    with pytest.raises(Stop):
+        train(make("reach", **OPTIONS), SETTINGS, out=out, observers=(StopAfter(2),))
+    code, stdout, err = run(capsys, "train", "--resume", str(out), "--workers", "1")
+    assert code == 0, err
+    lines = stdout.splitlines()
+    assert [line.split()[1] for line in lines[:-1]] == ["3", "4", "5", "6"]
+    assert lines[-1].startswith("best plan: ")
+    assert outputs(out) == uninterrupted
+    # a finished run resumed: nothing to do, same files
+    code, stdout, err = run(capsys, "train", "--resume", str(out), "--workers", "1")
+    assert code == 0 and stdout.startswith("best plan: ")
+    assert outputs(out) == uninterrupted
+
+
+def test_resume_with_more_generations(capsys, tmp_path):
+    out = tmp_path / "run"
+    code, _, err = run(capsys, "train", "reach", "--generations", "2", "--population", "4",
+                       "--episodes", "2", "--out", str(out), "--workers", "1", "--quiet")
+    assert code == 0, err
+    code, _, err = run(capsys, "train", "--resume", str(out), "--generations", "4",
+                       "--quiet", "--workers", "1")
+    assert code == 0, err
+    rows = (out / "log.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["0", "1", "2", "3", "4"]
+    assert "generations = 4" in (out / "config.toml").read_text()
+    assert json.loads((out / "settings.json").read_text())["learn"]["generations"] == 4
+    assert load_checkpoint(out).generation == 5
+    before = {p.name: p.read_text() for p in out.iterdir()}
+    code, _, err = run(capsys, "train", "--resume", str(out), "--generations", "3",
+                       "--workers", "1")
+    line = assert_usage_error(code, err)
+    assert "0 .. 4" in line and "at least 5" in line
+    assert {p.name: p.read_text() for p in out.iterdir()} == before  # nothing touched
+
+
+def test_killed_subprocess_resumes_to_same_result(tmp_path):
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('domain = "reach"\nseed = 2\ngenerations = 40\npopulation = 8\n'
+                   'episodes = 4\nworkers = 1\nquiet = true\n[learn]\ntest_interval = 5\n'
+                   'test_episodes = 10\n')
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "samuel.cli", "train", "--config",
+                             str(cfg), "--out", str(killed)], cwd=tmp_path,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    checkpoint = killed / "checkpoint.json"
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if checkpoint.exists() and json.loads(checkpoint.read_text())["generation"] >= 2:
+                break
+            time.sleep(0.005)
+        assert proc.poll() is None, "the run ended before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    stopped_at = json.loads(checkpoint.read_text())["generation"]
+    assert 2 <= stopped_at <= 40
+    print("killed after generation", stopped_at - 1)
+    assert main(["train", "--resume", str(killed), "--quiet"]) == 0
+    whole = tmp_path / "whole"
+    assert main(["train", "--config", str(cfg), "--out", str(whole)]) == 0
+    assert outputs(killed) == outputs(whole)
+
+
+# --------------------------------------------------------------------------------- errors
+
+@pytest.fixture(scope="module")
+def good_state(tmp_path_factory) -> dict:
+    dom = make("reach")
+    settings = SETTINGS.replace(generations=1)
+    learner = Learner(dom, settings, initial_population(dom, settings))
+    learner.step()
+    return learner_state(learner)
+
+
+def _broken(state: dict, how: str) -> str:
+    state = json.loads(json.dumps(state))
+    if how == "truncated":
+        text = json.dumps(state)
+        return text[: len(text) // 2]
+    if how == "version":
+        state["version"] = VERSION + 1
+    elif how == "not a checkpoint":
+        state = {"hello": 1}
+    elif how.startswith("missing "):
+        del state[how.removeprefix("missing ")]
+    elif how == "bad plan":
+        state["population"][0] = "IF bearing is [1 .. 99] THEN move is [north]\n"
+    elif how == "bad setting":
+        state["settings"]["population"] = 1
+    elif how == "bad generation":
+        state["generation"] = "seven"
+    elif how == "bad domain":
+        state["domain"] = "nowhere"
+    return json.dumps(state)
+
+
+@pytest.mark.parametrize("how, words", [
+    ("truncated", ["damaged", "not valid JSON"]),
+    ("version", ["version", str(VERSION + 1)]),
+    ("not a checkpoint", ["not a samuel checkpoint"]),
+    ("missing baseline", ["damaged", "'baseline'"]),
+    ("missing population", ["damaged", "'population'"]),
+    ("bad plan", ["damaged", "population[0]", "99"]),
+    ("bad setting", ["damaged", "population"]),
+    ("bad generation", ["damaged", "generation"]),
+    ("bad domain", ["damaged", "nowhere"]),
+])
+def test_damaged_checkpoint_one_line_message(capsys, tmp_path, good_state, how, words):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "checkpoint.json").write_text(_broken(good_state, how))
+    with pytest.raises(CheckpointError) as info:
+        load_checkpoint(out)
+    msg = str(info.value)
+    assert "\n" not in msg and str(out / "checkpoint.json") in msg, msg
+    for w in words:
+        assert w in msg, msg
+    code, _, err = run(capsys, "train", "--resume", str(out), "--workers", "1")
+    line = assert_usage_error(code, err)
+    assert words[0] in line
+
+
+def test_missing_checkpoint(capsys, tmp_path):
+    code, _, err = run(capsys, "train", "--resume", str(tmp_path / "none"), "--workers", "1")
+    line = assert_usage_error(code, err)
+    assert "no checkpoint" in line
+
+
+@pytest.mark.parametrize("extra", [["reach"], ["--seed", "3"], ["--set", "size=7"],
+                                   ["--population", "4"], ["--out", "x"]])
+def test_resume_refuses_setup_flags(capsys, tmp_path, extra):
+    code, _, err = run(capsys, "train", "--resume", str(tmp_path), *extra)
+    line = assert_usage_error(code, err)
+    assert "--resume" in line

@@ -1,0 +1,199 @@
+"""Run configuration files: strict reading, flags over the file, the saved config.toml."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from samuel.cli import main
+from samuel.errors import ConfigError, DomainError, SamuelError
+from samuel.learn.settings import LearnSettings
+from samuel.run.config import (
+    RunConfig,
+    dump_config,
+    parse_config,
+    read_config,
+    resolve,
+    toml_value,
+    write_config,
+)
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else 1
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_usage_error(code: int, err: str) -> str:
+    """Exit status 2, no traceback, one line starting 'samuel: error:'."""
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("samuel: error: "), err
+    return lines[0]
+
+
+EXAMPLE = """\
+domain = "reach"
+seed = 3
+generations = 2
+population = 6
+workers = 1
+[options]
+size = 7
+[learn]
+episodes = 3
+psp_rate = 0.02
+test_episodes = 10
+bid_bias = inf
+"""
+
+
+@pytest.fixture
+def example(tmp_path) -> Path:
+    p = tmp_path / "run.toml"
+    p.write_text(EXAMPLE)
+    return p
+
+
+def test_example_resolves(example):
+    cfg = resolve(read_config(example))
+    assert cfg.domain == "reach"
+    assert cfg.options == {"size": 7, "steps": 0, "noise": 0.0}
+    assert cfg.workers == 1 and cfg.init_rules is None and not cfg.adaptive
+    assert cfg.learn == LearnSettings(seed=3, generations=2, population=6, episodes=3,
+                                      psp_rate=0.02, test_episodes=10)
+    assert math.isinf(cfg.learn.bid_bias)
+
+
+def test_flags_override_file(example):
+    cfg = resolve(read_config(example), options={"size": "9", "noise": "0.1"},
+                  learn={"seed": 5, "generations": 1}, workers=2, out="elsewhere")
+    assert cfg.options["size"] == 9 and cfg.options["noise"] == 0.1
+    assert (cfg.learn.seed, cfg.learn.generations, cfg.learn.population) == (5, 1, 6)
+    assert cfg.learn.psp_rate == 0.02
+    assert cfg.workers == 2 and cfg.out == "elsewhere"
+    assert resolve(read_config(example), workers=None).workers == 1  # None: not given
+
+
+def test_domain_from_command_line_or_file():
+    assert resolve(parse_config(""), domain="reach").domain == "reach"
+    with pytest.raises(ConfigError, match="no domain"):
+        resolve(parse_config(""))
+    with pytest.raises(ConfigError, match="no domain"):
+        resolve(None)
+
+
+# --------------------------------------------------------------------------------- errors
+
+@pytest.mark.parametrize("text, words", [
+    ("popluation = 5", ["'popluation'", "did you mean 'population'"]),
+    ("psp_rate = 0.1", ["'psp_rate'", "[learn]"]),
+    ('domain = "reach"\nsize = 9', ["'size'", "[options]"]),
+    ("[learn]\npsp_rat = 0.1", ["'psp_rat'", "did you mean 'psp_rate'"]),
+    ("[learn]\npsp_rate = 2.0", ["psp_rate", "range"]),
+    ("[learn]\npopulation = 10.5", ["population", "int"]),
+    ("[learn]\nclustering = 1", ["clustering", "bool"]),
+    ("seed = -1", ["seed", "range"]),
+    ('seed = "3"', ["seed", "int"]),
+    ("seed = 3\n[learn]\nseed = 4", ["seed", "twice"]),
+    ("workers = 0", ["workers", "range"]),
+    ("workers = true", ["workers", "integer"]),
+    ("adaptive = 1", ["adaptive", "true or false"]),
+    ("domain = 5", ["domain", "string"]),
+    ('domain = "raech"', ["'raech'", "did you mean 'reach'"]),
+    ('domain = "reach"\n[options]\nsise = 9', ["'sise'", "did you mean 'size'"]),
+    ('domain = "reach"\n[options]\nsize = 99', ["size", "range"]),
+    ('domain = "reach"\n[options]\nsize = "9"', ["size", "number"]),
+    ("options = 3", ["options", "table"]),
+    ("seed = ", ["not a valid TOML file"]),
+    ("[learn]\n[learn.nested]\nx = 1", ["'nested'"]),
+])
+def test_bad_file_names_file_and_key(tmp_path, text, words):
+    p = tmp_path / "bad.toml"
+    p.write_text(text + "\n")
+    with pytest.raises(SamuelError) as info:
+        read_config(p)
+    msg = str(info.value)
+    assert msg.startswith(f"{p}: "), msg
+    assert "\n" not in msg
+    for w in words:
+        assert w in msg, msg
+
+
+def test_file_options_checked_against_command_line_domain(tmp_path):
+    p = tmp_path / "opts.toml"
+    p.write_text("[options]\nsise = 9\n")
+    cfg = read_config(p)  # no domain named yet: checked when it is known
+    with pytest.raises(DomainError) as info:
+        resolve(cfg, domain="reach")
+    assert str(info.value).startswith(f"{p}: ") and "did you mean 'size'" in str(info.value)
+
+
+def test_unreadable_file(tmp_path):
+    with pytest.raises(SamuelError, match="cannot read config file"):
+        read_config(tmp_path / "missing.toml")
+    (tmp_path / "bin.toml").write_bytes(b"\xff\xfe")
+    with pytest.raises(SamuelError, match="not UTF-8"):
+        read_config(tmp_path / "bin.toml")
+
+
+def test_cli_bad_config_exit_2(capsys, tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('domain = "reach"\n[learn]\nmax_rulez = 10\n')
+    code, _, err = run(capsys, "train", "--config", str(p), "--out", str(tmp_path / "o"))
+    line = assert_usage_error(code, err)
+    assert str(p) in line and "'max_rulez'" in line and "did you mean 'max_rules'" in line
+    assert not (tmp_path / "o").exists()
+    code, _, err = run(capsys, "train", "--out", str(tmp_path / "o"))  # no domain at all
+    line = assert_usage_error(code, err)
+    assert "domain" in line
+
+
+# ----------------------------------------------------------------------------- round trip
+
+def test_dump_reads_back_equal(tmp_path):
+    cfg = RunConfig(domain="reach", options={"size": 11, "steps": 0, "noise": 0.25},
+                    learn=LearnSettings(seed=7, bid_bias=math.inf, psp_rate=1e-05,
+                                        clustering=False, baseline_sd=3.0),
+                    workers=3, scheduler="local", init_rules='odd "name"\\x.plan',
+                    adaptive=True, out="runs/x", quiet=True)
+    path = write_config(tmp_path, cfg)
+    assert path == tmp_path / "config.toml"
+    assert resolve(read_config(path)) == cfg
+    text = path.read_text()
+    assert "bid_bias = inf" in text and "psp_rate = 1e-05" in text
+    assert tomllib.loads(text)["learn"]["baseline_sd"] == 3.0
+
+
+@given(st.one_of(st.floats(), st.integers(-2**63, 2**63 - 1), st.booleans(), st.text()))
+def test_toml_value_round_trips(value):
+    back = tomllib.loads(f"x = {toml_value(value)}\n")["x"]
+    if isinstance(value, float) and math.isnan(value):
+        assert math.isnan(back)
+    else:
+        assert back == value and type(back) is type(value)
+
+
+def test_run_folder_config_gives_same_run(tmp_path, example):
+    first = tmp_path / "first"
+    assert main(["train", "--config", str(example), "--out", str(first), "--quiet"]) == 0
+    saved = first / "config.toml"
+    assert (first / "settings.json").exists()
+    cfg = resolve(read_config(saved))
+    assert cfg == resolve(read_config(example), out=str(first), quiet=True)
+    again = tmp_path / "again"
+    assert main(["train", "--config", str(saved), "--out", str(again)]) == 0
+    assert (again / "best.plan").read_text() == (first / "best.plan").read_text()
+    assert (again / "log.csv").read_text() == (first / "log.csv").read_text()
+    assert dump_config(resolve(read_config(again / "config.toml"))) == \
+        dump_config(resolve(read_config(saved), out=str(again)))

@@ -1,0 +1,150 @@
+"""``explain``: one decision taken apart, consistent with the kernel's own trace."""
+
+from __future__ import annotations
+
+import pytest
+
+from samuel.cli import main
+from samuel.cps.evaluate import evaluate
+from samuel.cps.explain import EVAL_STREAM, explain, format_explanation, rule_stats, rule_text
+from samuel.cps.rng import episode_seeds
+from samuel.domains import make
+from samuel.errors import SamuelError
+from samuel.lang.parse import parse_plan
+from samuel.lang.rule import Plan
+from samuel.lang.sensors import PatternSensor, value_text
+
+PLAN = """\
+RULE 1 born 0
+IF bearing is [8 .. 2] THEN move is [north]
+STATS move mean 0.9 var 0.01 strength 0.89 matched 10 active 5 fired 3
+
+RULE 2 born 1
+IF bearing is [3 .. 5] AND walls is "#0##" THEN move is [east, south]
+STATS move mean 0.7 var 0.04 strength 0.68 matched 20 active 9 fired 4
+
+RULE 3 parents 1 born 2
+IF zone is [corner, near] THEN move is ANY
+STATS move mean 0.4 var 0.0 strength 0.4 matched 50 active 7 fired 6
+
+RULE 4 born 2
+IF distance is [4 .. 8] AND time is [0 .. 3] THEN move is [west, stay]
+STATS move mean 0.6 var 0.09 strength 0.57 matched 2 active 1 fired 1
+
+RULE 5 born 3
+IF bearing is [6 .. 7] AND zone is [inside] THEN move is [west]
+STATS move mean 0.8 var 0.0 strength 0.8 matched 0 active 0 fired 0
+"""
+
+
+@pytest.fixture(scope="module")
+def dom():
+    return make("reach")
+
+
+@pytest.fixture(scope="module")
+def plan(dom) -> Plan:
+    return parse_plan(PLAN, dom)
+
+
+def reference(dom, plan, seed, episode):
+    seeds = episode_seeds(seed, 0, 0, episode + 1, stream=EVAL_STREAM)[episode:][None]
+    return evaluate(dom, [plan.copy()], seeds, learn=False, record=True)[0]
+
+
+def test_explanations_agree_with_trace(dom, plan):
+    kinds = set()
+    for seed, episode in [(0, 0), (0, 3), (2, 2)]:
+        trace = reference(dom, plan, seed, episode)
+        for step in range(int(trace.steps[0])):
+            ex = explain(dom, plan, seed=seed, episode=episode, step=step)
+            assert ex.steps == int(trace.steps[0]) and ex.step == step
+            chosen = [dom.controls[c].settings[int(k)]
+                      for c, k in enumerate(trace.actions[0, step])]
+            assert list(ex.chosen().values()) == chosen
+            assert ex.full_match == (not bool(trace.partial[0, step]))
+            kinds.add(ex.full_match)
+            for c, d in enumerate(ex.decisions):
+                w = int(trace.winners[0, step, c])
+                assert d.winner == (None if w < 0 else plan.rules[w].id)
+                assert d.random == (w < 0)
+                if not d.random:  # the chosen setting has the best bid (bid_bias = inf)
+                    bids = dict(d.bids)
+                    best = max(b for b in bids.values() if b is not None)
+                    assert bids[d.chosen] == best
+                    assert d.winner in d.active and set(d.active) <= set(d.candidates)
+            for r, s in zip(ex.readings, dom.sensors, strict=True):
+                x = int(trace.readings[0, step, dom.sensor_index(s.name)])
+                assert r.sensor == s.name and r.index == x
+                shown = f'"{s.text(x)}"' if isinstance(s, PatternSensor) \
+                    else value_text(s.value(x))
+                assert r.value == shown
+            assert {m.score for m in ex.match_set} == {ex.best_score}
+            assert all(m.score <= ex.best_score for m in ex.scores)
+            assert len(ex.scores) == len(plan.rules)
+    assert kinds == {True, False}  # both full and partial matches were explained
+
+
+def test_frozen_strengths(dom, plan):
+    before = [r.stats["move"].strength for r in plan.rules]
+    explain(dom, plan, step=0)
+    assert [r.stats["move"].strength for r in plan.rules] == before
+
+
+def test_empty_plan_decides_at_random(dom):
+    ex = explain(dom, Plan([]), step=0)
+    assert ex.match_set == () and not ex.full_match
+    assert all(d.random and d.winner is None for d in ex.decisions)
+    assert "at random" in format_explanation(ex)
+
+
+def test_step_beyond_episode_end(dom, plan):
+    n = int(reference(dom, plan, 0, 0).steps[0])
+    with pytest.raises(SamuelError, match=rf"decision {n} is beyond the end of episode 0"):
+        explain(dom, plan, step=n)
+
+
+def test_cli_explain(capsys, tmp_path, dom, plan):
+    path = tmp_path / "p.plan"
+    path.write_text(PLAN)
+    assert main(["explain", "reach", str(path), "--step", "1", "--episode", "2",
+                 "--seed", "3"]) == 0
+    out = capsys.readouterr().out
+    ex = explain(dom, plan, seed=3, episode=2, step=1)
+    assert out == format_explanation(ex)
+    for s in dom.sensors:
+        assert s.name in out
+    assert f"chosen: {value_text(ex.decisions[0].chosen)}" in out
+    assert ("full match" if ex.full_match else "partial match") in out
+    for m in ex.match_set:
+        assert m.text in out
+    n = ex.steps
+    code = main(["explain", "reach", str(path), "--step", str(n + 5), "--episode", "2",
+                 "--seed", "3"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.splitlines()) == 1 and "beyond the end" in err
+    assert "Traceback" not in err
+
+
+def test_rule_stats_ranking(dom, plan):
+    rows = rule_stats(plan, dom)
+    assert [r.id for r in rows] == [1, 5, 2, 4, 3]
+    top = rows[0]
+    assert (top.strength, top.mean, top.fired, top.active, top.matched, top.born) == \
+        (0.89, 0.9, 3, 5, 10, 0)
+    assert top.sd == pytest.approx(0.1)
+    assert rows[0].text == "IF bearing is [8 .. 2] THEN move is [north]"
+    assert rule_text(plan.rules[1], dom, width=20).endswith("...")
+    assert len(rule_text(plan.rules[1], dom, width=20)) == 20
+
+
+def test_cli_show_stats(capsys, tmp_path):
+    path = tmp_path / "p.plan"
+    path.write_text(PLAN)
+    for extra in ([], ["--domain", "reach"]):
+        assert main(["show", str(path), "--stats", *extra]) == 0
+        lines = capsys.readouterr().out.splitlines()
+        assert lines[0].split()[:8] == ["id", "strength", "mean", "sd", "fired", "active",
+                                        "matched", "born"]
+        assert [int(row.split()[0]) for row in lines[1:]] == [1, 5, 2, 4, 3]
+        assert lines[1].split()[1] == "0.8900"
