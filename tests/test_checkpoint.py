@@ -154,6 +154,18 @@ def test_resume_with_more_generations(capsys, tmp_path):
     assert {p.name: p.read_text() for p in out.iterdir()} == before  # nothing touched
 
 
+def test_extending_a_finished_run_equals_a_longer_run(tmp_path):
+    """A finished run resumed with more generations ends as the longer run from scratch."""
+    dom = make("reach", **OPTIONS)
+    base = dict(population=6, episodes=3, test_interval=2, test_episodes=10, seed=4)
+    longer = train(dom, LearnSettings(generations=4, **base), out=tmp_path / "long")
+    train(dom, LearnSettings(generations=2, **base), out=tmp_path / "short")
+    extended = resume(tmp_path / "short", generations=4)
+    assert extended.history == longer.history
+    assert (tmp_path / "short" / "best.plan").read_text() == \
+        (tmp_path / "long" / "best.plan").read_text()
+
+
 def test_killed_subprocess_resumes_to_same_result(tmp_path):
     cfg = tmp_path / "run.toml"
     cfg.write_text('domain = "reach"\nseed = 2\ngenerations = 40\npopulation = 8\n'

@@ -174,8 +174,9 @@ class Learner:
         elif self.best_plan is None:
             self.best_plan = self.population[int(payoffs.argmax())].copy()
         self.history.append(record)
-        if not last:
-            self._reproduce(traces, fit)
+        # reproduce after the last generation too, so a run extended later (--resume
+        # --generations) continues exactly as a longer run would have
+        self._reproduce(traces, fit)
         self.generation += 1
         for obs in self.observers:
             hook = getattr(obs, "on_generation", None)

@@ -89,8 +89,8 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
     ``best.plan`` kept current, so a run stopped at any point and resumed ends with the same
     files as one that never stopped. A new ``generations`` is written to ``settings.json``
     and ``config.toml``. Going beyond a finished run's end continues from its final
-    population (its last generation was tested and not reproduced, so this is not the same
-    as a longer run from the start); going back before the checkpoint is refused.
+    population exactly as a longer run would have (test generations aside: the old last
+    generation was tested); going back before the checkpoint is refused.
     """
     out = Path(out)
     learner = load_checkpoint(out / CHECKPOINT, backend=backend)
