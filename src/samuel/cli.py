@@ -110,6 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="runs in parallel (default: every core)")
     r.add_argument("--quiet", action="store_true")
 
+    b = sub.add_parser("bench", help="measure the engine's speed and memory")
+    b.add_argument("--domain", default="auv", help="domain to measure (default auv)")
+    b.add_argument("--quick", action="store_true", help="fewer repeats")
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+
     s = sub.add_parser("show", help="check a plan file and print it in canonical form")
     s.add_argument("plan")
     s.add_argument("--domain", help="check the plan against this domain")
@@ -302,8 +307,18 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from samuel import domains
+    from samuel.run.bench import format_bench, run_bench
+
+    domains.domain_class(args.domain)  # an unknown domain: one clear error
+    result = run_bench(args.domain, quick=args.quick)
+    print(json.dumps(result) if args.json else format_bench(result))
+    return 0
+
+
 COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show": cmd_show,
-            "reproduce": cmd_reproduce, "explain": cmd_explain}
+            "reproduce": cmd_reproduce, "explain": cmd_explain, "bench": cmd_bench}
 
 
 def main(argv: list[str] | None = None) -> int:

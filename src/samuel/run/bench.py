@@ -1,0 +1,190 @@
+"""``samuel bench``: how fast the engine runs, measured side by side in one process.
+
+Figures (keys of ``--json``; README "Benchmarks" documents them):
+
+- ``decision_steps_per_second``: {rules: median steps/s} of the whole decision loop on one
+  core (sensing with noise, matching, bids, selection, trace, world step, credit) for
+  plans of 32 and 128 random legal rules;
+- ``generations_per_second``: {workers: median generations/s} of the learning loop at
+  population 100 x 20 episodes, and ``speedup_2_workers`` (1 worker / 2 workers time);
+- ``peak_memory_mb``: peak resident memory of this process and of its worker processes;
+- ``compile_seconds``: {cold, warm}: a fresh process evaluating one plan, with empty
+  numba caches and then with the caches it left;
+- ``eval_seconds``: ``samuel eval DOMAIN <initial plan> --episodes 100`` end to end with a
+  warm cache.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any
+
+import numpy as np
+
+from samuel import domains
+from samuel.cps.evaluate import evaluate
+from samuel.cps.rng import episode_seeds
+from samuel.lang.rule import Members, Pattern, Plan, Range, Rule, general_rule
+from samuel.lang.sensors import CyclicSensor, LinearSensor, PatternSensor, StructuredSensor
+
+
+def random_condition(sensor, rng: np.random.Generator):
+    """A random legal condition for a sensor (for benchmarks and stress tests)."""
+    if isinstance(sensor, PatternSensor):
+        return Pattern("".join(rng.choice(list("01##"), sensor.length)))
+    if isinstance(sensor, StructuredSensor):
+        return Members((str(rng.choice(sensor.nodes)),))
+    names = sensor.value_names()
+    if isinstance(sensor, CyclicSensor):
+        i, j = rng.integers(0, len(names), 2)
+        return Range(names[int(i)], names[int(j)])
+    grid = len(sensor.values)
+    i, j = sorted(int(x) for x in rng.integers(0, grid, 2))
+    hi = "INF" if isinstance(sensor, LinearSensor) and sensor.none_value and \
+        rng.random() < 0.3 else names[j]
+    return Range(names[i], hi)
+
+
+def random_plan(domain, n_rules: int, rng: np.random.Generator) -> Plan:
+    """The general rule plus ``n_rules - 1`` random rules with random strengths."""
+    rules = [general_rule([c.name for c in domain.controls], domain.initial_mean())]
+    for k in range(n_rules - 1):
+        conds = {s.name: random_condition(s, rng) for s in domain.sensors if rng.random() < 0.4}
+        acts = {c.name: Members((c.settings[int(rng.integers(c.n_settings))],))
+                for c in domain.controls}
+        rules.append(Rule(conds, acts, id=k + 2))
+    lo, hi = domain.payoff_range
+    for r in rules:
+        for st in r.stats.values():
+            st.mean = st.strength = float(lo + (hi - lo) * rng.random())
+    return Plan(rules)
+
+
+def decision_rate(domain, n_rules: int, plans: int = 20, episodes: int = 20,
+                  repeats: int = 5) -> dict[str, Any]:
+    """Median decision steps per second of ``evaluate(learn=True, record=True)``."""
+    rng = np.random.default_rng(n_rules)
+    population = [random_plan(domain, n_rules, rng) for _ in range(plans)]
+    seeds = np.stack([episode_seeds(0, 0, i, episodes) for i in range(plans)])
+    evaluate(domain, [population[0].copy()], seeds[:1])  # load the kernel
+    rates = []
+    for _ in range(repeats):
+        batch = [p.copy() for p in population]
+        t = time.perf_counter()
+        traces = evaluate(domain, batch, seeds)
+        dt = time.perf_counter() - t
+        rates.append(sum(int(tr.steps.sum()) for tr in traces) / dt)
+    return {"median": statistics.median(rates), "runs": [round(r) for r in rates],
+            "mean_episode_steps": float(np.mean([tr.steps.mean() for tr in traces]))}
+
+
+def generation_rate(domain_name: str, workers: int, generations: int = 4,
+                    population: int = 100, episodes: int = 20) -> dict[str, Any]:
+    """Median generations per second of the learning loop, seeded with the domain's rules."""
+    from samuel.lang.parse import load_plan
+    from samuel.learn.loop import Learner, initial_population
+    from samuel.learn.settings import LearnSettings
+    from samuel.run.backends import make_backend
+
+    domain = domains.make(domain_name)
+    path = domain.initial_plan_path()
+    seed_plan = load_plan(path, domain, initial_mean=domain.initial_mean()) if path else None
+    settings = LearnSettings(population=population, episodes=episodes,
+                             generations=generations + 1, test_episodes=0, seed=1)
+    backend = make_backend(workers)
+    try:
+        learner = Learner(domain, settings, initial_population(domain, settings, seed_plan),
+                          backend=backend)
+        learner.step()  # start the workers, load kernels
+        times = []
+        for _ in range(generations):
+            t = time.perf_counter()
+            learner.step()
+            times.append(time.perf_counter() - t)
+    finally:
+        backend.close()
+    return {"median": 1.0 / statistics.median(times), "seconds": [round(x, 3) for x in times]}
+
+
+def _fresh_process(code: str, env: dict[str, str]) -> float:
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, env=env,
+                   stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t
+
+
+def compile_times(domain_name: str) -> dict[str, float]:
+    """Seconds for a new process to evaluate one plan: empty caches, then warm ones."""
+    code = ("import numpy as np; from samuel import domains; "
+            "from samuel.cps.evaluate import evaluate; from samuel.lang.rule import Plan, "
+            f"general_rule; d = domains.make({domain_name!r}); "
+            "evaluate(d, [Plan([general_rule([c.name for c in d.controls])])], "
+            "np.arange(1, 3, dtype=np.uint64)[None])")
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "SAMUEL_CACHE_DIR": tmp, "NUMBA_CACHE_DIR": tmp}
+        cold = _fresh_process(code, env)
+        warm = _fresh_process(code, env)
+    return {"cold": cold, "warm": warm}
+
+
+def eval_seconds(domain_name: str) -> float | None:
+    """Wall time of ``samuel eval DOMAIN <its initial plan> --episodes 100`` (warm cache)."""
+    domain = domains.make(domain_name)
+    path = domain.initial_plan_path()
+    if path is None:
+        return None
+    cmd = [sys.executable, "-m", "samuel.cli", "eval", domain_name, str(path),
+           "--episodes", "100", "--json"]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)  # warm the cache
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t
+
+
+def peak_memory_mb() -> dict[str, float]:
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return {"self": own, "largest_child": children}
+
+
+def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
+    """Every figure, measured side by side in this run."""
+    domain = domains.make(domain_name)
+    repeats = 3 if quick else 5
+    out: dict[str, Any] = {"domain": domain_name, "options": domain.options,
+                           "cpu_count": os.cpu_count()}
+    out["decision_steps_per_second"] = {
+        str(n): decision_rate(domain, n, repeats=repeats) for n in (32, 128)}
+    gens = 2 if quick else 4
+    rates = {str(w): generation_rate(domain_name, w, generations=gens) for w in (1, 2)}
+    out["generations_per_second"] = rates
+    out["speedup_2_workers"] = rates["2"]["median"] / rates["1"]["median"]
+    out["compile_seconds"] = compile_times(domain_name)
+    out["eval_seconds"] = eval_seconds(domain_name)
+    out["peak_memory_mb"] = peak_memory_mb()
+    return out
+
+
+def format_bench(result: dict[str, Any]) -> str:
+    lines = [f"domain {result['domain']} {result['options']}"]
+    for n, r in result["decision_steps_per_second"].items():
+        lines.append(f"decision loop, {n:>3} rules: {r['median']:>12,.0f} steps/s on one core "
+                     f"(episodes average {r['mean_episode_steps']:.0f} steps)")
+    for w, r in result["generations_per_second"].items():
+        lines.append(f"learning loop, {w} worker{'s' if w != '1' else ''}: "
+                     f"{r['median']:.3f} generations/s (population 100 x 20 episodes)")
+    lines.append(f"speed-up of 2 workers over 1: {result['speedup_2_workers']:.2f}")
+    c = result["compile_seconds"]
+    lines.append(f"start-up with compile: cold {c['cold']:.1f} s, warm cache {c['warm']:.1f} s")
+    if result["eval_seconds"] is not None:
+        lines.append(f"samuel eval, 100 episodes, warm: {result['eval_seconds']:.2f} s")
+    m = result["peak_memory_mb"]
+    lines.append(f"peak memory: {m['self']:.0f} MB (this process), "
+                 f"{m['largest_child']:.0f} MB (largest worker)")
+    return "\n".join(lines)
