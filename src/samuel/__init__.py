@@ -5,3 +5,12 @@ learn behaviors for autonomous vehicles").
 """
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """Lazy exports: ``samuel.Policy`` (a plan as a policy) without importing it up front."""
+    if name == "Policy":
+        from samuel.policy import Policy
+
+        return Policy
+    raise AttributeError(f"module 'samuel' has no attribute {name!r}")

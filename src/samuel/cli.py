@@ -84,6 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "'local' for a LocalCluster of --workers processes")
     t.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
                    help="a domain option, e.g. --set mines=50")
+    t.add_argument("--sensors", metavar="FILE",
+                   help="gym:ENV_ID domains: a sensor spec file (TOML, see "
+                        "samuel.domains.gym_domain); same as --set sensors=FILE")
     t.add_argument("--quiet", action="store_true",
                    help="nothing per generation (default: a progress bar on a terminal, "
                         "else one line per generation)")
@@ -94,6 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--episodes", type=_positive, default=100)
     e.add_argument("--seed", type=_nonneg, default=0)
     e.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
+    e.add_argument("--sensors", metavar="FILE", help="gym: domains: a sensor spec file")
     e.add_argument("--json", action="store_true", help="print one JSON object")
 
     r = sub.add_parser("reproduce", help="reproduce one of the paper's result tables")
@@ -190,6 +194,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     out = Path(cfg.out) if cfg.out else Path("runs") / f"{domain.name}-s{cfg.learn.seed}"
     write_config(out, replace(cfg, out=str(out)))
     backend = make_backend(cfg.workers, cfg.scheduler)
+    if getattr(domain, "episode_loop", "compiled") == "python":  # gym: evaluate plans together
+        from samuel.cps.pyloop import BatchBackend
+
+        backend = BatchBackend(backend)
     try:
         with make_progress(cfg.quiet) as progress:
             learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,))
@@ -323,6 +331,8 @@ COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show"
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if getattr(args, "sensors", None):  # --sensors FILE is --set sensors=FILE
+        args.options.append(f"sensors={args.sensors}")
     try:
         return COMMANDS[args.command](args)
     except EvaluationError as err:

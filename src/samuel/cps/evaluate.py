@@ -38,6 +38,11 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     n_p, n_e = seeds.shape
     if n_p != len(plans):
         raise ValueError("one row of episode seeds per plan")
+    if getattr(domain, "episode_loop", "compiled") == "python":  # e.g. Gymnasium domains
+        from samuel.cps.pyloop import evaluate_python
+
+        return evaluate_python(domain, plans, seeds, settings=settings, learn=learn,
+                               record=record)
     compiled = compile_plans(plans, domain)
     states = episode_states(seeds.ravel()).reshape(n_p, n_e, 4)
     n_s, n_c = len(domain.sensors), len(domain.controls)

@@ -14,7 +14,15 @@ REGISTRY: dict[str, str] = {
 """Domain name -> ``module:Class``; imported only when used."""
 
 
+GYM_PREFIX = "gym:"
+"""``gym:ENV_ID`` names any Gymnasium environment (``samuel.domains.gym_domain``)."""
+
+
 def domain_class(name: str) -> type[Domain]:
+    if name.startswith(GYM_PREFIX):
+        from samuel.domains.gym_domain import GymDomain
+
+        return GymDomain.for_env(name[len(GYM_PREFIX):])
     if name not in REGISTRY:
         raise DomainError(f"unknown domain {name!r}{did_you_mean(name, list(REGISTRY))} "
                           f"(domains: {', '.join(REGISTRY)})")

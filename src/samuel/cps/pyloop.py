@@ -1,0 +1,214 @@
+"""The episode loop for world models written in Python (Gymnasium environments).
+
+``samuel.cps.evaluate.evaluate`` dispatches here when ``domain.episode_loop == "python"``.
+The result is the one the compiled kernel (``samuel.cps.kernel.run_episodes``) gives: one
+``Trace`` per plan, the same step logs, and with ``learn`` profit sharing (``credit``)
+after every episode, written back into the plans. The decision step is the compiled
+``decide`` itself, called for a whole batch of episodes at once (``decide_batch``).
+
+Batching. The domain steps many episodes together (``domain.episode_batch(n)``, see
+``samuel.domains.gym_domain.EpisodeBatch``). With ``learn`` a plan's episodes must run in
+order, since each one's credit changes the strengths the next one bids with, so episode
+``e`` of every plan runs in one batch, then episode ``e + 1``. Without ``learn``
+strengths are frozen and the episodes are independent: all (plan, episode) pairs run
+together, ``domain.batch_size`` at a time.
+
+Determinism. Each (plan, episode) pair has its own seed word: the environment is reset
+with it and the decision's random tie-breaks draw from a xoshiro state made from it
+(``samuel.cps.rng.episode_states``), so results do not depend on batch sizes. (The
+compiled kernel shares one random stream between world model and decisions; here the
+environment owns its generator, so the two loops agree in distribution, not draw for
+draw.)
+
+Protocol a Python domain provides: ``episode_loop = "python"``, ``batch_size``,
+``max_steps``, ``sensors``, ``controls`` and ``episode_batch(n)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit
+
+from samuel.cps.compile import compile_plans, write_back
+from samuel.cps.decide import credit, decide
+from samuel.cps.rng import episode_states
+from samuel.cps.trace import RUNNING, TIMEOUT, Trace
+from samuel.lang.rule import Plan
+
+
+@njit(cache=True)
+def decide_batch(rows, plan_of, readings, cond, care, bits, slot, act, n_settings, strength,
+                 n_rules, bid_bias, rng, score, bids, choice, winners, partial, active_ep,
+                 matched, active, count):
+    """``decide`` for each row ``i`` in ``rows``: plan ``plan_of[i]``, readings ``readings[i]``,
+    random state ``rng[i]``; writes ``choice[i]``, ``winners[i]``, ``partial[i]``,
+    ``active_ep[i]``."""
+    for j in range(rows.shape[0]):
+        i = rows[j]
+        partial[i] = decide(plan_of[i], readings[i], cond, care, bits, slot, act, n_settings,
+                            strength, n_rules, bid_bias, rng[i], score, bids, choice[i],
+                            winners[i], active_ep[i], matched, active, count)
+
+
+@njit(cache=True)
+def credit_batch(plan_of, active_ep, n_rules, payoff, mean, var, strength, fired, psp_rate,
+                 strength_bias):
+    """``credit`` at the end of the episode of every row (each row's own plan)."""
+    for i in range(plan_of.shape[0]):
+        p = plan_of[i]
+        credit(p, active_ep[i], n_rules[p], payoff[i], mean, var, strength, fired, psp_rate,
+               strength_bias)
+
+
+def _groups(n_p: int, n_e: int, learn: bool, size: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(plan, episode) index arrays of the batches, in run order."""
+    if learn:
+        plans = np.arange(n_p, dtype=np.int64)
+        out = []
+        for e in range(n_e):
+            for k in range(0, n_p, size):
+                p = plans[k: k + size]
+                out.append((p, np.full(len(p), e, dtype=np.int64)))
+        return out
+    p_all = np.repeat(np.arange(n_p, dtype=np.int64), n_e)
+    e_all = np.tile(np.arange(n_e, dtype=np.int64), n_p)
+    return [(p_all[k: k + size], e_all[k: k + size]) for k in range(0, len(p_all), size)]
+
+
+def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, settings,
+                    learn: bool = True, record: bool = True) -> list[Trace]:
+    """``evaluate`` for a domain whose episodes run in Python (same arguments and result)."""
+    seeds = np.asarray(seeds, dtype=np.uint64)
+    n_p, n_e = seeds.shape
+    if n_p != len(plans):
+        raise ValueError("one row of episode seeds per plan")
+    c = compile_plans(plans, domain)
+    states = episode_states(seeds.ravel()).reshape(n_p, n_e, 4)
+    n_s, n_c = len(domain.sensors), len(domain.controls)
+    max_steps = int(domain.max_steps)
+    t_max = max_steps if record else 1
+    shape = (n_p, n_e, t_max) if record else (1, 1, 1)
+    log_read = np.zeros(shape + (n_s,), dtype=np.int64)
+    log_act = np.zeros(shape + (n_c,), dtype=np.int16)
+    log_win = np.zeros(shape + (n_c,), dtype=np.int16)
+    log_partial = np.zeros(shape, dtype=np.bool_)
+    r_max = c.cond.shape[3]
+    log_active = np.zeros((n_p, n_e, r_max, n_c) if record else (1, 1, 1, n_c), dtype=np.bool_)
+    payoffs = np.zeros((n_p, n_e))
+    status = np.zeros((n_p, n_e), dtype=np.int64)
+    steps = np.zeros((n_p, n_e), dtype=np.int64)
+    k_max = max([1, *(int(k) for k in c.n_settings)])
+    score = np.zeros(max(r_max, 1), dtype=np.int64)
+    bids = np.zeros(k_max)
+    bid_bias = float(settings.bid_bias)
+    groups = _groups(n_p, n_e, learn, max(1, int(domain.batch_size)))
+    batch = domain.episode_batch(len(groups[0][0])) if groups else None
+    for plan_of, ep_of in groups:
+        m = len(plan_of)
+        rng = states[plan_of, ep_of].copy()
+        readings = batch.reset(seeds[plan_of, ep_of])
+        choice = np.zeros((m, n_c), dtype=np.int64)
+        winners = np.zeros((m, n_c), dtype=np.int64)
+        partial = np.zeros(m, dtype=np.bool_)
+        active_ep = np.zeros((m, max(r_max, 1), n_c), dtype=np.bool_)
+        alive = np.ones(m, dtype=np.bool_)
+        pay = np.zeros(m)
+        t = 0
+        while alive.any():
+            rows = np.flatnonzero(alive)
+            decide_batch(rows, plan_of, readings, c.cond, c.care, c.bits, c.slot, c.act,
+                         c.n_settings, c.strength, c.n_rules, bid_bias, rng, score, bids,
+                         choice, winners, partial, active_ep, c.matched, c.active, learn)
+            if record:
+                pr, er = plan_of[rows], ep_of[rows]
+                log_read[pr, er, t] = readings[rows]
+                log_act[pr, er, t] = choice[rows]
+                log_win[pr, er, t] = winners[rows]
+                log_partial[pr, er, t] = partial[rows]
+            t += 1
+            readings, st, py = batch.step(choice, alive, learn)
+            if t >= max_steps:
+                st = np.where(alive & (st == RUNNING), TIMEOUT, st)
+            ended = alive & (st != RUNNING)
+            if ended.any():
+                pe, ee = plan_of[ended], ep_of[ended]
+                status[pe, ee] = st[ended]
+                payoffs[pe, ee] = py[ended]
+                steps[pe, ee] = t
+                pay[ended] = py[ended]
+            alive &= ~ended
+        if record:
+            log_active[plan_of, ep_of] = active_ep[:, :r_max]
+        if learn:
+            credit_batch(plan_of, active_ep, c.n_rules, pay, c.mean, c.var, c.strength,
+                         c.fired, float(settings.psp_rate), float(settings.strength_bias))
+    if learn:
+        write_back(plans, c, domain)
+    traces = []
+    for p in range(n_p):
+        tr = Trace(payoffs[p].copy(), status[p].copy(), steps[p].copy())
+        if record:
+            tr.readings, tr.actions = log_read[p], log_act[p]
+            tr.winners, tr.partial = log_win[p], log_partial[p]
+            tr.active = log_active[p, :, : len(plans[p].rules)]
+        traces.append(tr)
+    return traces
+
+
+class BatchBackend:
+    """Wraps an evaluation backend so one generation's plans are evaluated together.
+
+    ``Learner.evaluate_population`` makes one task per plan; for a Python domain that
+    would step one episode at a time. This backend merges the ``evaluate_task`` tasks
+    that share a domain and settings into ``inner.workers`` tasks (one per worker), maps
+    those, and splits the results back, in order. (A task is ``(domain, plans, seeds,
+    cps, learn, record[, label])``; a merged task keeps its first task's label.) Results
+    are those of the unmerged tasks: every (plan, episode) pair keeps its seed. Other
+    functions pass through.
+    """
+
+    def __init__(self, inner=None) -> None:
+        if inner is None:
+            from samuel.run.backends import SerialBackend
+
+            inner = SerialBackend()
+        self.inner = inner
+
+    @property
+    def workers(self) -> int:
+        return int(getattr(self.inner, "workers", 1) or 1)
+
+    def map(self, fn, tasks):
+        from samuel.learn.loop import evaluate_task
+
+        tasks = list(tasks)
+        if fn is not evaluate_task or len(tasks) < 2:
+            return self.inner.map(fn, tasks)
+        key0 = tasks[0]
+        same = all(t[0] is key0[0] and t[3:6] == key0[3:6] and
+                   np.asarray(t[2]).shape[1:] == np.asarray(key0[2]).shape[1:] for t in tasks)
+        if not same:
+            return self.inner.map(fn, tasks)
+        n_chunks = min(self.workers, len(tasks))
+        bounds = np.linspace(0, len(tasks), n_chunks + 1).astype(int)
+        merged = []
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+            part = tasks[a:b]
+            plans = [p for t in part for p in t[1]]
+            seeds = np.concatenate([np.asarray(t[2], dtype=np.uint64) for t in part])
+            merged.append((key0[0], plans, seeds, *key0[3:6], *part[0][6:7]))
+        results = self.inner.map(fn, merged)
+        out = []
+        for (a, b), (plans, traces) in zip(zip(bounds[:-1], bounds[1:], strict=True), results,
+                                           strict=True):
+            k = 0
+            for t in tasks[a:b]:
+                n = len(t[1])
+                out.append((plans[k: k + n], traces[k: k + n]))
+                k += n
+        return out
+
+    def close(self) -> None:
+        self.inner.close()

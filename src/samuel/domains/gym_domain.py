@@ -1,0 +1,833 @@
+"""Any Gymnasium environment as a SAMUEL domain: ``domains.make("gym:CartPole-v1")``.
+
+Description
+    Wraps a Gymnasium environment with Box, Discrete, MultiDiscrete or MultiBinary spaces
+    so that the learning module (``samuel.learn.loop.Learner``) can learn rules for it.
+    Observation dimensions become sensors (their values binned into a grid), action
+    dimensions become controls (Box actions discretized into settings), the episode's
+    return becomes the payoff. The environment is Python, not numba, so episodes run in
+    ``samuel.cps.pyloop`` (``episode_loop = "python"``), which steps many episodes at once;
+    for CartPole it uses Gymnasium's numpy-vectorized ``CartPoleVectorEnv``.
+
+Sensors
+    One per observation dimension (the observation flattened in C order; Discrete: one
+    dimension; MultiBinary: one pattern sensor over all its bits), named ``x0``, ``x1``...
+    unless the table below or a sensor spec file names them. A linear sensor has a grid of
+    values and reads the grid value *nearest* to the observation (so the bin edges lie
+    half-way between grid values; beyond the ends, the end values). Automatic grids
+    (``bins`` values per dimension): evenly spaced from the low to the high bound when both
+    are finite (and at most 1e6 in size), else the quantiles at (k + 1/2) / bins of
+    ``samples`` observations gathered with uniformly random actions (seed ``bin_seed``),
+    rounded to 3 significant digits. A Discrete dimension reads its value index.
+
+Controls
+    Discrete(n): one control ``action`` with settings 0..n-1 (the env action is
+    ``start + setting``). MultiDiscrete: one control per dimension, ``a0``, ``a1``...
+    Box: one control per dimension with ``action_bins`` settings evenly spaced from low to
+    high (finite bounds needed, else list them in a spec file).
+
+Payoff
+    The episode's return R scaled into [0, 1] by the declared range:
+    ``clip((R - return_lo) / (return_hi - return_lo), 0, 1)``. Status: SUCCESS when
+    ``R >= success``; else FAILURE when the environment terminated, TIMEOUT when it was
+    truncated (time limit). Evaluations that learn (``evaluate(..., learn=True)``, the
+    training episodes) use ``train_success`` instead of ``success`` for the status: it is
+    what the learning operators call a "successful episode" (SPECIALIZE, GENERALIZE and
+    clustered crossover act only on those), and a random walk must reach it now and then
+    for adaptive initialization to start (paper section 2.3.2.1). Tests with frozen
+    strengths always use ``success``.
+
+Starting state, episode end
+    The environment's own: ``env.reset(seed=s)`` with the episode's seed word s, so an
+    episode depends on its seed only, never on batching. An episode ends when the
+    environment terminates or truncates, or after ``max_steps`` decisions (default: the
+    environment's ``max_episode_steps``).
+
+Arguments (``--set KEY=VALUE``, or keywords of ``make``)
+    ``return_lo``, ``return_hi`` (float): the return range mapped to payoff [0, 1].
+    ``success`` (float): return threshold of a success. ``train_success`` (float): the
+    same for training episodes. ``bins`` (int, 9): values per automatic sensor grid.
+    ``action_bins`` (int, 5): settings per Box action dimension. ``samples`` (int, 5000)
+    and ``bin_seed`` (int, 0): random-action steps for quantile grids. ``max_steps`` (int,
+    0 = the environment's). ``vector`` (int, 1): use the vectorized fast path when there
+    is one. ``batch`` (int, 256): at most this many episodes stepped at once. ``table``
+    (int, 1): use the sensor/control names and grids of ``TABLE`` for a known
+    environment (0: everything automatic). ``sensors`` (str): a sensor spec file (TOML,
+    format below). ``env.KEY``: passed to ``gymnasium.make`` as keyword ``KEY`` (a string
+    value is read as JSON when it parses, so ``env.sutton_barto_reward=true`` works).
+    Precedence: ``TABLE`` < the spec file's ``[payoff]`` < options.
+
+Sensor spec file (TOML)
+    ::
+
+        [payoff]                 # optional: return range and success thresholds
+        lo = 0
+        hi = 500
+        success = 475
+        train_success = 50
+
+        [[sensor]]               # one table per sensed observation dimension; a
+        name = "pole_angle"      # dimension listed nowhere is not sensed
+        index = 2                # flattened observation dimension (default: list order)
+        kind = "linear"          # linear (default) | cyclic | structured
+        values = [-0.2, -0.1, 0.0, 0.1, 0.2]   # the grid; or lo/hi/bins; or bins alone
+                                               # (automatic), or nothing (bins option)
+
+        [[sensor]]
+        name = "heading"
+        kind = "cyclic"          # values lo, lo + (hi-lo)/bins, ... < hi; wraps at hi
+        lo = -3.14159
+        hi = 3.14159
+        bins = 8
+
+        [[sensor]]
+        name = "cell"            # structured: reading k (grid value k, or Discrete value
+        kind = "structured"      # k) is leaf k; hierarchy maps inner nodes to children
+        leaves = ["a", "b", "c"]
+        hierarchy = { any = ["left", "c"], left = ["a", "b"] }
+
+        [[control]]              # one table per action dimension, in order
+        name = "push"
+        settings = ["left", "right"]   # Discrete: names of settings 0..n-1
+        # values = [-2.0, 0.0, 2.0]    # Box: the settings (or bins = 5)
+
+    Unknown keys are rejected naming the closest known one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from samuel.cps.trace import FAILURE, SUCCESS, TIMEOUT
+from samuel.domains.base import Domain, Option
+from samuel.errors import DomainError, did_you_mean
+from samuel.lang.sensors import (
+    Control,
+    CyclicSensor,
+    LinearSensor,
+    PatternSensor,
+    StructuredSensor,
+)
+
+PREFIX = "gym:"
+
+DEFAULT_BINS = 9
+"""Values per automatic sensor grid: odd, so a symmetric range has a value at 0."""
+
+_CARTPOLE_SENSORS = (
+    {"name": "cart_position", "values": [-2.4, -1.2, 0.0, 1.2, 2.4]},
+    {"name": "cart_velocity", "values": [-1.5, -0.75, 0.0, 0.75, 1.5]},
+    {"name": "pole_angle", "values": [-0.2, -0.1, -0.05, -0.02, 0.0, 0.02, 0.05, 0.1, 0.2]},
+    {"name": "pole_velocity", "values": [-2.0, -1.0, -0.5, -0.2, 0.0, 0.2, 0.5, 1.0, 2.0]},
+)
+
+TABLE: dict[str, dict[str, Any]] = {
+    "CartPole-v1": {"return_lo": 0.0, "return_hi": 500.0, "success": 475.0,
+                    "train_success": 50.0, "sensors": _CARTPOLE_SENSORS,
+                    "controls": ({"name": "push", "settings": ["left", "right"]},)},
+    "CartPole-v0": {"return_lo": 0.0, "return_hi": 200.0, "success": 195.0,
+                    "train_success": 50.0, "sensors": _CARTPOLE_SENSORS,
+                    "controls": ({"name": "push", "settings": ["left", "right"]},)},
+    "MountainCar-v0": {"return_lo": -200.0, "return_hi": 0.0, "success": -110.0,
+                       "train_success": -199.0,
+                       "sensors": ({"name": "position"}, {"name": "velocity"}),
+                       "controls": ({"name": "push",
+                                     "settings": ["left", "none", "right"]},)},
+    "MountainCarContinuous-v0": {"return_lo": -100.0, "return_hi": 100.0, "success": 90.0,
+                                 "train_success": 0.0,
+                                 "sensors": ({"name": "position"}, {"name": "velocity"}),
+                                 "controls": ({"name": "force", "bins": 5},)},
+    "Acrobot-v1": {"return_lo": -500.0, "return_hi": 0.0, "success": -100.0,
+                   "train_success": -499.0,
+                   "sensors": tuple({"name": n} for n in (
+                       "cos1", "sin1", "cos2", "sin2", "speed1", "speed2")),
+                   "controls": ({"name": "torque", "settings": ["minus", "zero", "plus"]},)},
+    "Pendulum-v1": {"return_lo": -1700.0, "return_hi": 0.0, "success": -200.0,
+                    "train_success": -800.0,
+                    "sensors": ({"name": "cos"}, {"name": "sin"}, {"name": "speed"}),
+                    "controls": ({"name": "torque", "bins": 5},)},
+}
+"""Defaults for a few classic-control environments: return range, success thresholds
+(``success`` is Gymnasium's ``reward_threshold`` where it has one; ``train_success`` is
+a level a random walk reaches now and then), sensor names and grids, control names.
+The CartPole grids are finer near 0 for the pole, where the decisions matter. CartPole's
+``train_success`` of 50 (a random walk reaches it in about 5 % of episodes) was chosen by
+measurement (``bench/bench_cartpole.py``, seeds 0-9, default learning settings): median
+10 generations to solve, against 16 with 100."""
+
+VECTOR_STATE_COPY = frozenset({"CartPole-v0", "CartPole-v1"})
+"""Environments whose ``vector_entry_point`` env keeps its state as ``state[:, i]`` of the
+single env's ``state`` (and ``steps``/``prev_done``): the fast path starts each of its
+episodes from the state a single env reaches with ``reset(seed=s)``."""
+
+_SENSOR_KEYS = ("name", "index", "kind", "values", "lo", "hi", "bins", "leaves", "hierarchy")
+_CONTROL_KEYS = ("name", "settings", "values", "bins")
+_PAYOFF_KEYS = {"lo": "return_lo", "hi": "return_hi", "success": "success",
+                "train_success": "train_success"}
+_TOP_KEYS = ("sensor", "control", "payoff")
+
+
+def _gym():
+    try:
+        import gymnasium
+    except ImportError as e:  # pragma: no cover - a core dependency
+        raise DomainError("gym: domains need the gymnasium package (pip install gymnasium)") \
+            from e
+    return gymnasium
+
+
+# -- the spec file ----------------------------------------------------------------------------
+
+
+def _check_keys(where: str, table: dict, known: tuple[str, ...] | list[str]) -> None:
+    for key in table:
+        if key not in known:
+            raise DomainError(f"{where}: unknown key {key!r}{did_you_mean(key, list(known))} "
+                              f"(keys: {', '.join(known)})")
+
+
+def load_spec(path: str | Path) -> dict[str, Any]:
+    """Read and check a sensor spec file; errors name the file and the bad key."""
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as e:
+        raise DomainError(f"cannot read sensor spec {path}: {e.strerror or e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise DomainError(f"sensor spec {path}: {e}") from None
+    _check_keys(str(path), data, _TOP_KEYS)
+    for key, known in (("sensor", _SENSOR_KEYS), ("control", _CONTROL_KEYS)):
+        entries = data.get(key, [])
+        if not isinstance(entries, list) or not all(isinstance(t, dict) for t in entries):
+            raise DomainError(f"{path}: {key} must be a list of tables ([[{key}]])")
+        for i, t in enumerate(entries):
+            _check_keys(f"{path}: [[{key}]] {i + 1}", t, known)
+    payoff = data.get("payoff", {})
+    if not isinstance(payoff, dict):
+        raise DomainError(f"{path}: payoff must be a table ([payoff])")
+    _check_keys(f"{path}: [payoff]", payoff, list(_PAYOFF_KEYS))
+    for k, v in payoff.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise DomainError(f"{path}: [payoff] {k} must be a finite number, got {v!r}")
+    return data
+
+
+# -- grids --------------------------------------------------------------------------------------
+
+
+def _round(x: float, digits: int = 3) -> float:
+    if x == 0 or not math.isfinite(x):
+        return 0.0
+    return float(round(x, digits - 1 - int(math.floor(math.log10(abs(x))))))
+
+
+def _grid(values: Any, where: str) -> tuple[int | float, ...]:
+    if not isinstance(values, (list, tuple)) or not values or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in values):
+        raise DomainError(f"{where}: values must be a non-empty list of finite numbers")
+    if list(values) != sorted(set(values)):
+        raise DomainError(f"{where}: values must be strictly increasing")
+    return tuple(values)
+
+
+def _even(lo: float, hi: float, n: int) -> tuple[float, ...]:
+    if n == 1:
+        return (_round(0.5 * (lo + hi), 4),)
+    out: list[float] = []
+    for v in np.linspace(lo, hi, n):
+        r = _round(float(v), 4)
+        if not out or r > out[-1]:
+            out.append(r)
+    return tuple(out)
+
+
+def _quantiles(column: np.ndarray, n: int) -> tuple[float, ...]:
+    qs = np.quantile(column, (np.arange(n) + 0.5) / n)
+    out: list[float] = []
+    for q in qs:
+        r = _round(float(q))
+        if not out or r > out[-1]:
+            out.append(r)
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class _Reader:
+    """How one sensor reads its observation dimension(s)."""
+
+    kind: str  # "nearest", "cyclic", "structured", "pattern"
+    dim: int
+    values: np.ndarray  # grid (nearest/structured) or (lo, step, n) for cyclic
+    nodes: np.ndarray | None = None  # structured: node index of leaf k
+    dims: tuple[int, ...] = ()  # pattern: the bit dimensions, most significant first
+
+
+# -- the domain -----------------------------------------------------------------------------
+
+
+_GENERIC_OPTIONS: dict[str, Option] = {
+    "return_lo": Option(0.0, "return mapped to payoff 0"),
+    "return_hi": Option(0.0, "return mapped to payoff 1 (must exceed return_lo)"),
+    "success": Option(0.0, "return at or above which an episode is a success"),
+    "train_success": Option(0.0, "the same, for the training episodes' status"),
+    "bins": Option(DEFAULT_BINS, "values per automatic sensor grid", 1, 64),
+    "action_bins": Option(5, "settings per Box action dimension", 1, 64),
+    "samples": Option(5000, "random-action steps for quantile grids", 10, 10**7),
+    "bin_seed": Option(0, "seed of the random-action sampling", 0, 2**62),
+    "max_steps": Option(0, "decision limit; 0 = the environment's max_episode_steps",
+                        0, 10**7),
+    "vector": Option(1, "1: use the vectorized fast path when there is one", 0, 1),
+    "batch": Option(256, "episodes stepped at once, at most", 1, 100000),
+    "table": Option(1, "1: use TABLE's names and grids for a known environment", 0, 1),
+}
+
+
+def _parse_env_value(raw: Any) -> Any:
+    if isinstance(raw, str):
+        try:
+            return json.loads(raw)
+        except ValueError:
+            return raw
+    return raw
+
+
+class GymDomain(Domain):
+    """A Gymnasium environment as a domain (see the module docstring).
+
+    Not used directly: ``domain_class("gym:ID")`` makes a subclass bound to the
+    environment id (``env_id``), with the option defaults of ``TABLE``.
+    """
+
+    __doc__ = __doc__
+
+    env_id: ClassVar[str] = ""
+    episode_loop: ClassVar[str] = "python"
+    world_module = ""
+    payoff_range = (0.0, 1.0)
+    success_label = "solved"
+    OPTIONS = _GENERIC_OPTIONS
+
+    # -- construction -------------------------------------------------------------------
+
+    @staticmethod
+    @cache
+    def for_env(env_id: str) -> type[GymDomain]:
+        """The domain class of one environment id (an unknown id raises DomainError)."""
+        gym = _gym()
+        try:
+            spec = gym.spec(env_id)
+        except Exception as e:  # gymnasium.error.Error subclasses, NameNotFound...
+            known = [k for k in gym.registry if "/" not in k]
+            raise DomainError(f"unknown Gymnasium environment {env_id!r}"
+                              f"{did_you_mean(env_id, known)} ({e})") from None
+        opts = dict(_GENERIC_OPTIONS)
+        row = TABLE.get(env_id, {})
+        threshold = spec.reward_threshold
+        for key in ("return_lo", "return_hi", "success", "train_success"):
+            default = row.get(key)
+            if default is None and key in ("success", "train_success") and threshold:
+                default = float(threshold)
+            if default is not None:
+                opts[key] = Option(float(default), _GENERIC_OPTIONS[key].help)
+        name = f"{PREFIX}{env_id}"
+        cls = type(f"GymDomain[{env_id}]", (GymDomain,), {
+            "env_id": env_id, "name": name, "OPTIONS": opts,
+            "summary": f"the Gymnasium environment {env_id}",
+            "__module__": __name__,
+        })
+        return cls
+
+    @classmethod
+    def resolve(cls, options: dict[str, Any]) -> dict[str, Any]:
+        """Defaults < the spec file's ``[payoff]`` < ``options``; ``env.*`` pass through."""
+        options = dict(options)
+        sensors = options.pop("sensors", "") or ""
+        if not isinstance(sensors, (str, Path)):
+            raise DomainError(f"option sensors: expected a file name, got {sensors!r}")
+        env_kw = {k: _parse_env_value(v) for k, v in options.items() if k.startswith("env.")}
+        for k in env_kw:
+            if k == "env.":
+                raise DomainError("option env.KEY needs a KEY")
+            options.pop(k)
+        if sensors:
+            spec = load_spec(sensors)
+            for key, opt in _PAYOFF_KEYS.items():
+                if key in spec.get("payoff", {}) and opt not in options:
+                    options[opt] = float(spec["payoff"][key])
+        out: dict[str, Any] = super().resolve(options)
+        if sensors:  # only when given, so the usual options stay all numbers
+            out["sensors"] = str(sensors)
+        out.update(env_kw)
+        return out
+
+    def __reduce__(self):
+        # the class is made at run time: rebuild it by id in the unpickling process
+        return (_rebuild, (self.env_id, dict(self.options)))
+
+    def env_kwargs(self) -> dict[str, Any]:
+        return {k[4:]: v for k, v in self.options.items() if k.startswith("env.")}
+
+    def make_env(self, **extra: Any):
+        """A fresh environment with this domain's ``env.*`` keywords."""
+        return _gym().make(self.env_id, **{**self.env_kwargs(), **extra})
+
+    def setup(self) -> None:
+        o = self.options
+        self.return_lo, self.return_hi = float(o["return_lo"]), float(o["return_hi"])
+        if not self.return_hi > self.return_lo:
+            raise DomainError(
+                f"{self.name}: no return range is declared (return_lo={self.return_lo}, "
+                f"return_hi={self.return_hi}): set both, e.g. --set return_lo=0 --set "
+                f"return_hi=500, or give them in the sensor spec's [payoff] table")
+        self.success = float(o["success"])
+        self.train_success = float(o["train_success"])
+        spec = load_spec(o["sensors"]) if o.get("sensors") else {}
+        row = TABLE.get(self.env_id, {}) if int(o["table"]) else {}
+        try:
+            env = self.make_env()
+        except DomainError:
+            raise
+        except Exception as e:
+            raise DomainError(f"{self.name}: gymnasium.make failed: {e}") from None
+        try:
+            self.observation_space = env.observation_space
+            self.action_space = env.action_space
+            limit = int(o["max_steps"]) or (env.spec.max_episode_steps if env.spec else None)
+        finally:
+            env.close()
+        if not limit:
+            raise DomainError(f"{self.name} has no max_episode_steps: set --set max_steps=N")
+        self.max_steps = int(limit)
+        self.state_size = 0
+        sensor_specs = list(spec.get("sensor", row.get("sensors", ())))
+        control_specs = list(spec.get("control", row.get("controls", ())))
+        self._build_sensors(sensor_specs)
+        self._build_controls(control_specs)
+        self._batches: dict[tuple[str, int], Any] = {}
+
+    def params(self) -> np.ndarray:
+        return np.zeros(0)
+
+    # -- sensors ----------------------------------------------------------------------------
+
+    def _obs_layout(self):
+        """(number of flattened dims, low, high, kind) of the observation space."""
+        gym = _gym()
+        sp = self.observation_space
+        if isinstance(sp, gym.spaces.Box):
+            low = np.asarray(sp.low, dtype=float).ravel()
+            high = np.asarray(sp.high, dtype=float).ravel()
+            return low.size, low, high, "box"
+        if isinstance(sp, gym.spaces.Discrete):
+            return 1, np.array([float(sp.start)]), np.array([float(sp.start + sp.n - 1)]), \
+                "discrete"
+        if isinstance(sp, gym.spaces.MultiDiscrete):
+            nvec = np.asarray(sp.nvec).ravel()
+            start = np.asarray(sp.start).ravel().astype(float)
+            return nvec.size, start, start + nvec - 1, "discrete"
+        if isinstance(sp, gym.spaces.MultiBinary):
+            n = int(np.prod(sp.shape))
+            return n, np.zeros(n), np.ones(n), "binary"
+        raise DomainError(f"{self.name}: observation space {sp} is not supported "
+                          f"(Box, Discrete, MultiDiscrete or MultiBinary)")
+
+    def _sample(self) -> np.ndarray:
+        """Flattened observations of ``samples`` steps with uniformly random actions."""
+        n = int(self.options["samples"])
+        seed = int(self.options["bin_seed"])
+        env = self.make_env()
+        try:
+            env.action_space.seed(seed)
+            obs, _ = env.reset(seed=seed)
+            rows = [np.asarray(obs, dtype=float).ravel()]
+            k = 0
+            while len(rows) < n:
+                obs, _, term, trunc, _ = env.step(env.action_space.sample())
+                rows.append(np.asarray(obs, dtype=float).ravel())
+                if term or trunc:
+                    k += 1
+                    obs, _ = env.reset(seed=seed + k)
+                    rows.append(np.asarray(obs, dtype=float).ravel())
+        finally:
+            env.close()
+        return np.array(rows)
+
+    def _build_sensors(self, specs: list[dict[str, Any]]) -> None:
+        n_dims, low, high, kind = self._obs_layout()
+        where = f"{self.name} sensors"
+        if kind == "binary":
+            if n_dims > 62:
+                raise DomainError(f"{self.name}: MultiBinary observations of more than 62 "
+                                  f"bits are not supported")
+            name = specs[0].get("name", "bits") if specs else "bits"
+            self.sensors = (PatternSensor(name, n_dims),)
+            self._readers = (_Reader("pattern", 0, np.zeros(0), dims=tuple(range(n_dims))),)
+            self.sensed_dims = tuple(range(n_dims))
+            return
+        if not specs:
+            specs = [{} for _ in range(n_dims)]
+        samples: np.ndarray | None = None
+        sensors, readers, dims = [], [], []
+        bins_default = int(self.options["bins"])
+        for i, sp in enumerate(specs):
+            sp = dict(sp)
+            _check_keys(f"{where} {i + 1}", sp, _SENSOR_KEYS)
+            dim = int(sp.get("index", i))
+            if not 0 <= dim < n_dims:
+                raise DomainError(f"{where} {i + 1}: index {dim} is not an observation "
+                                  f"dimension (0 .. {n_dims - 1})")
+            if dim in dims:
+                raise DomainError(f"{where} {i + 1}: dimension {dim} is sensed twice")
+            name = str(sp.get("name", f"x{dim}"))
+            skind = sp.get("kind", "linear")
+            if skind not in ("linear", "cyclic", "structured"):
+                raise DomainError(f"{where} {name}: kind must be linear, cyclic or "
+                                  f"structured, got {skind!r}")
+            bins = int(sp.get("bins", bins_default))
+            if not 1 <= bins <= 64:
+                raise DomainError(f"{where} {name}: bins must be 1 .. 64")
+            lo_b, hi_b = float(low[dim]), float(high[dim])
+            if skind == "cyclic":
+                lo = float(sp.get("lo", lo_b))
+                hi = float(sp.get("hi", hi_b))
+                if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+                    raise DomainError(f"{where} {name}: a cyclic sensor needs finite lo < hi")
+                step = (hi - lo) / bins
+                values = tuple(_round(lo + k * step, 4) for k in range(bins))
+                if list(values) != sorted(set(values)):
+                    raise DomainError(f"{where} {name}: too many bins for lo .. hi")
+                sensors.append(CyclicSensor(name, values))
+                readers.append(_Reader("cyclic", dim, np.array([lo, step, bins])))
+                dims.append(dim)
+                continue
+            if "values" in sp:
+                values = _grid(sp["values"], f"{where} {name}")
+            elif kind == "discrete" and "lo" not in sp and "bins" not in sp:
+                values = tuple(int(v) for v in range(int(lo_b), int(hi_b) + 1))
+            elif "lo" in sp or "hi" in sp:
+                lo, hi = float(sp.get("lo", lo_b)), float(sp.get("hi", hi_b))
+                if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
+                    raise DomainError(f"{where} {name}: needs finite lo <= hi")
+                values = _even(lo, hi, bins)
+            elif math.isfinite(lo_b) and math.isfinite(hi_b) and hi_b - lo_b <= 1e6:
+                values = _even(lo_b, hi_b, bins)
+            else:
+                if samples is None:
+                    samples = self._sample()
+                values = _quantiles(samples[:, dim], bins)
+            grid = np.asarray(values, dtype=float)
+            if skind == "structured":
+                leaves = sp.get("leaves")
+                hierarchy = sp.get("hierarchy", {})
+                if not isinstance(leaves, list) or len(leaves) != len(values):
+                    raise DomainError(f"{where} {name}: a structured sensor needs leaves, one "
+                                      f"per value ({len(values)})")
+                if not isinstance(hierarchy, dict):
+                    raise DomainError(f"{where} {name}: hierarchy must be a table")
+                tree = {str(k): [str(c) for c in v] for k, v in hierarchy.items()}
+                if not tree:
+                    tree = {"any": [str(x) for x in leaves]}
+                sensor = StructuredSensor.of(name, tree)
+                missing = [x for x in leaves if str(x) not in sensor.nodes]
+                inner = {p for p, _ in sensor.children}
+                if missing or any(str(x) in inner for x in leaves):
+                    raise DomainError(f"{where} {name}: every leaf must be a leaf of the "
+                                      f"hierarchy (check {missing or leaves})")
+                nodes = np.array([sensor.index(str(x)) for x in leaves], dtype=np.int64)
+                sensors.append(sensor)
+                readers.append(_Reader("structured", dim, grid, nodes=nodes))
+            else:
+                sensors.append(LinearSensor(name, values))
+                readers.append(_Reader("nearest", dim, grid))
+            dims.append(dim)
+        names = [s.name for s in sensors]
+        if len(set(names)) != len(names):
+            raise DomainError(f"{where}: sensor names must be distinct, got {names}")
+        self.sensors = tuple(sensors)
+        self._readers = tuple(readers)
+        self.sensed_dims = tuple(dims)
+
+    def readings(self, obs: Any) -> np.ndarray:
+        """Sensor readings (value indices), int64 (M, S), of M observations."""
+        arr = np.asarray(obs, dtype=float)
+        m = arr.shape[0] if arr.ndim > 0 else 1
+        flat = arr.reshape(m, -1)
+        out = np.empty((m, len(self._readers)), dtype=np.int64)
+        for s, rd in enumerate(self._readers):
+            if rd.kind == "pattern":
+                bits = flat[:, list(rd.dims)] > 0.5
+                weights = (1 << np.arange(len(rd.dims) - 1, -1, -1)).astype(np.int64)
+                out[:, s] = bits.astype(np.int64) @ weights
+                continue
+            x = flat[:, rd.dim]
+            if rd.kind == "cyclic":
+                lo, step, n = rd.values
+                k = np.floor((x - lo) / step + 0.5)
+                out[:, s] = np.mod(np.nan_to_num(k), n).astype(np.int64)
+                continue
+            edges = 0.5 * (rd.values[:-1] + rd.values[1:])
+            k = np.searchsorted(edges, x, side="left").astype(np.int64)
+            out[:, s] = k if rd.nodes is None else rd.nodes[k]
+        return out
+
+    def reading(self, obs: Any) -> np.ndarray:
+        """The readings of one observation, int64 (S,)."""
+        return self.readings(np.asarray(obs)[None])[0]
+
+    # -- controls ---------------------------------------------------------------------------
+
+    def _build_controls(self, specs: list[dict[str, Any]]) -> None:
+        gym = _gym()
+        sp = self.action_space
+        where = f"{self.name} controls"
+        for i, t in enumerate(specs):
+            _check_keys(f"{where} {i + 1}", t, _CONTROL_KEYS)
+        if isinstance(sp, gym.spaces.Discrete):
+            counts, starts, kind = [int(sp.n)], [int(sp.start)], "discrete"
+        elif isinstance(sp, gym.spaces.MultiDiscrete):
+            counts = [int(n) for n in np.asarray(sp.nvec).ravel()]
+            starts = [int(s) for s in np.asarray(sp.start).ravel()]
+            kind = "multidiscrete"
+        elif isinstance(sp, gym.spaces.Box):
+            low = np.asarray(sp.low, dtype=float).ravel()
+            high = np.asarray(sp.high, dtype=float).ravel()
+            counts, starts, kind = [0] * low.size, [0] * low.size, "box"
+        else:
+            raise DomainError(f"{self.name}: action space {sp} is not supported "
+                              f"(Box, Discrete or MultiDiscrete)")
+        n = len(counts)
+        if specs and len(specs) != n:
+            raise DomainError(f"{where}: {len(specs)} control tables for {n} action "
+                              f"dimensions")
+        specs = specs or [{} for _ in range(n)]
+        controls, tables = [], []
+        default_name = "action" if kind == "discrete" else None
+        for i, t in enumerate(specs):
+            name = str(t.get("name", default_name or f"a{i}"))
+            if kind == "box":
+                if "values" in t:
+                    values = _grid(t["values"], f"{where} {name}")
+                else:
+                    if not (math.isfinite(low[i]) and math.isfinite(high[i])):
+                        raise DomainError(f"{where} {name}: unbounded Box action: list its "
+                                          f"settings as values in a sensor spec file")
+                    values = _even(low[i], high[i], int(t.get("bins",
+                                                             self.options["action_bins"])))
+                controls.append(Control(name, values))
+                tables.append(np.asarray(values, dtype=float))
+            else:
+                if "settings" in t:
+                    names = t["settings"]
+                    if not isinstance(names, list) or len(names) != counts[i]:
+                        raise DomainError(f"{where} {name}: settings must list {counts[i]} "
+                                          f"names")
+                    settings = tuple(names)
+                else:
+                    settings = tuple(range(starts[i], starts[i] + counts[i]))
+                if counts[i] > 64:
+                    raise DomainError(f"{where} {name}: {counts[i]} settings (at most 64)")
+                controls.append(Control(name, settings))
+                tables.append(np.arange(starts[i], starts[i] + counts[i]))
+        self.controls = tuple(controls)
+        self._action_kind = kind
+        self._action_tables = tables
+
+    def env_actions(self, choice: np.ndarray) -> np.ndarray:
+        """The batched environment actions (M, ...) for setting indices ``choice`` (M, C)."""
+        choice = np.asarray(choice, dtype=np.int64)
+        m = choice.shape[0]
+        if self._action_kind == "discrete":
+            return self._action_tables[0][choice[:, 0]].astype(np.int64)
+        cols = [t[choice[:, c]] for c, t in enumerate(self._action_tables)]
+        if self._action_kind == "multidiscrete":
+            return np.stack(cols, axis=1).astype(np.int64).reshape(
+                (m, *self.action_space.shape))
+        return np.stack(cols, axis=1).astype(self.action_space.dtype).reshape(
+            (m, *self.action_space.shape))
+
+    def env_action(self, choice: np.ndarray) -> Any:
+        """The environment action of one decision (setting indices, one per control)."""
+        a = self.env_actions(np.asarray(choice, dtype=np.int64)[None])[0]
+        return int(a) if self._action_kind == "discrete" else a
+
+    # -- outcomes ---------------------------------------------------------------------------
+
+    def payoff(self, returns: np.ndarray) -> np.ndarray:
+        """Episode returns scaled into [0, 1] by the declared range."""
+        span = self.return_hi - self.return_lo
+        return np.clip((np.asarray(returns, dtype=float) - self.return_lo) / span, 0.0, 1.0)
+
+    def status(self, returns: np.ndarray, terminated: np.ndarray, train: bool) -> np.ndarray:
+        """SUCCESS / FAILURE / TIMEOUT of ended episodes (``train``: the training bar)."""
+        bar = self.train_success if train else self.success
+        returns = np.asarray(returns, dtype=float)
+        return np.where(returns >= bar, SUCCESS,
+                        np.where(np.asarray(terminated, bool), FAILURE, TIMEOUT)).astype(
+            np.int64)
+
+    # -- batches of episodes (samuel.cps.pyloop) -----------------------------------------
+
+    @property
+    def batch_size(self) -> int:
+        return int(self.options["batch"])
+
+    def episode_batch(self, n: int) -> EpisodeBatch:
+        """A reusable batch of ``n`` episode slots (cached per size; not pickled)."""
+        fast = bool(self.options["vector"]) and self.env_id in VECTOR_STATE_COPY
+        key = ("vector" if fast else "single", n)
+        if key not in self._batches:
+            self._batches[key] = (_CartPoleVector if fast else _SingleEnvs)(self, n)
+        return self._batches[key]
+
+    def close(self) -> None:
+        for b in self._batches.values():
+            b.close()
+        self._batches.clear()
+
+
+_REBUILT: dict[str, GymDomain] = {}
+
+
+def _rebuild(env_id: str, options: dict[str, Any]) -> GymDomain:
+    """Unpickle a domain: one instance per (id, options) and process, so a worker that
+    gets the domain with every task sets it up (and opens its environments) once."""
+    key = json.dumps([env_id, options], sort_keys=True, default=str)
+    if key not in _REBUILT:
+        _REBUILT[key] = GymDomain.for_env(env_id)(**options)
+    return _REBUILT[key]
+
+
+def make_gym_domain(name: str, **options: Any) -> GymDomain:
+    """``make_gym_domain("gym:CartPole-v1", ...)`` (the ``gym:`` prefix is optional)."""
+    env_id = name[len(PREFIX):] if name.startswith(PREFIX) else name
+    return GymDomain.for_env(env_id)(**options)
+
+
+# -- episode batches ------------------------------------------------------------------------
+
+
+class EpisodeBatch:
+    """``n`` episode slots stepped together (the protocol ``samuel.cps.pyloop`` uses).
+
+    ``reset(seeds)`` starts ``len(seeds) <= n`` episodes and returns their readings;
+    ``step(choice, alive, train)`` applies the setting indices of the alive rows and
+    returns ``(readings, status, payoff)``: status RUNNING (0) or how the episode ended at
+    this step, payoff meaningful where it ended. Rows not alive are ignored.
+    """
+
+    def __init__(self, domain: GymDomain, n: int) -> None:
+        self.domain = domain
+        self.n = n
+        self.returns = np.zeros(n)
+        self.t = 0
+        self.m = 0
+
+    def _finish(self, obs, reward, terminated, truncated, alive, train):
+        d = self.domain
+        m = self.m
+        self.t += 1
+        alive = np.asarray(alive[:m], dtype=bool)
+        self.returns[:m][alive] += np.asarray(reward[:m], dtype=float)[alive]
+        terminated = np.asarray(terminated[:m], dtype=bool)
+        ended = alive & (terminated | np.asarray(truncated[:m], dtype=bool)
+                         | (self.t >= d.max_steps))
+        status = np.zeros(m, dtype=np.int64)
+        payoff = np.zeros(m)
+        if ended.any():
+            r = self.returns[:m][ended]
+            status[ended] = d.status(r, terminated[ended], train)
+            payoff[ended] = d.payoff(r)
+        return d.readings(np.asarray(obs)[:m]), status, payoff
+
+    def close(self) -> None:
+        pass
+
+
+class _SingleEnvs(EpisodeBatch):
+    """Generic: one environment per slot (``env.unwrapped``; the time limit is ours)."""
+
+    def __init__(self, domain: GymDomain, n: int) -> None:
+        super().__init__(domain, n)
+        self.envs = [domain.make_env().unwrapped for _ in range(n)]
+        self.obs: np.ndarray | None = None
+
+    def reset(self, seeds: np.ndarray) -> np.ndarray:
+        self.m = m = len(seeds)
+        self.t = 0
+        self.returns[:] = 0.0
+        obs = [np.asarray(self.envs[i].reset(seed=int(seeds[i]))[0]) for i in range(m)]
+        self.obs = np.stack(obs)
+        return self.domain.readings(self.obs)
+
+    def step(self, choice: np.ndarray, alive: np.ndarray, train: bool):
+        assert self.obs is not None
+        m = self.m
+        actions = self.domain.env_actions(choice[:m])
+        reward = np.zeros(m)
+        term = np.zeros(m, dtype=bool)
+        trunc = np.zeros(m, dtype=bool)
+        discrete = self.domain._action_kind == "discrete"
+        for i in np.flatnonzero(alive[:m]):
+            a = int(actions[i]) if discrete else actions[i]
+            o, r, te, tr, _ = self.envs[i].step(a)
+            self.obs[i] = np.asarray(o)
+            reward[i], term[i], trunc[i] = float(r), bool(te), bool(tr)
+        return self._finish(self.obs, reward, term, trunc, alive, train)
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
+class _CartPoleVector(EpisodeBatch):
+    """CartPole through ``make_vec(..., vectorization_mode="vector_entry_point")``.
+
+    Each slot starts from the state a single CartPole reaches with ``reset(seed=s)``, so
+    an episode depends on its seed only. The vector env's NEXT_STEP autoreset only
+    touches rows whose episode has ended, which are ignored from then on.
+    """
+
+    def __init__(self, domain: GymDomain, n: int) -> None:
+        super().__init__(domain, n)
+        gym = _gym()
+        kw = domain.env_kwargs()
+        self.vec = gym.make_vec(domain.env_id, num_envs=n,
+                                vectorization_mode="vector_entry_point",
+                                max_episode_steps=domain.max_steps + 1, **kw)
+        self.single = domain.make_env().unwrapped
+        self.vec.reset(seed=0)
+
+    def reset(self, seeds: np.ndarray) -> np.ndarray:
+        self.m = m = len(seeds)
+        self.t = 0
+        self.returns[:] = 0.0
+        u = self.vec.unwrapped
+        for i in range(m):
+            self.single.reset(seed=int(seeds[i]))
+            u.state[:, i] = self.single.state
+        u.state[:, m:] = u.state[:, :1]
+        u.steps[:] = 0
+        u.prev_done[:] = False
+        u.steps_beyond_terminated = None
+        return self.domain.readings(u.state.T[:m].astype(np.float32))
+
+    def step(self, choice: np.ndarray, alive: np.ndarray, train: bool):
+        actions = np.zeros(self.n, dtype=np.int64)
+        actions[: self.m] = self.domain.env_actions(choice[: self.m])
+        obs, reward, term, trunc, _ = self.vec.step(actions)
+        return self._finish(obs, reward, term, trunc, alive, train)
+
+    def close(self) -> None:
+        self.vec.close()
+        self.single.close()
+
+
+__all__ = ["GymDomain", "TABLE", "EpisodeBatch", "load_spec", "make_gym_domain", "PREFIX"]

@@ -1,0 +1,201 @@
+"""A plan as a policy: observation in, action out, strengths frozen.
+
+``Policy(plan, domain)`` makes the CPS decision of ``samuel.cps.decide`` (SPEC section 2:
+match, bid, select, with the plan's strengths as they are) for one observation at a time,
+so a learned plan can drive a Gymnasium environment:
+
+    env = gymnasium.make("samuel/Reach-v0")        # after import samuel.domains.gym_env
+    policy = samuel.Policy(plan, env.unwrapped.domain)
+    obs, _ = env.reset(seed=1)
+    obs, reward, terminated, truncated, info = env.step(policy(obs))
+
+Observations: the Dict of ``samuel.domains.gym_env`` for a compiled domain; for a
+``gym:`` domain the environment's own observation (binned by the domain's sensors); or
+an int array of sensor readings (value indices) for either. Actions: the MultiDiscrete
+setting indices (compiled domain) or the environment's action (``gym:`` domain).
+
+The decision is the compiled ``decide`` itself; random tie-breaks (and the uniform choice
+for a control no rule names) draw from the policy's own xoshiro generator, seeded by
+``seed`` (``reset(seed)`` starts it again). ``explain(obs)`` shows the match scores, the
+match set and each control's candidates and bids, and the action ``policy(obs)`` would
+take next, without advancing the generator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from samuel.cps.compile import compile_plans
+from samuel.cps.decide import decide
+from samuel.cps.rng import episode_states
+from samuel.lang.format import format_rule
+from samuel.lang.rule import Plan
+
+
+@dataclass
+class ControlBids:
+    """One control's auction: the candidate rules, each setting's bid, the choice."""
+
+    control: str
+    candidates: list[int]
+    """Rules (plan indices) that bid: those naming the control with the top score."""
+    top_score: int
+    """Their match score (-1 when no rule names the control: uniform random choice)."""
+    bids: dict[Any, float]
+    """Setting -> bid (the strongest candidate recommending it); settings without a bid
+    are left out."""
+    choice: Any
+    """The setting taken."""
+    winner: int
+    """The strongest candidate recommending the choice (-1 when drawn at random)."""
+    active: list[int] = field(default_factory=list)
+    """Every candidate recommending the choice (the rules the step makes active)."""
+
+
+@dataclass
+class Explanation:
+    """Why a policy takes its action for one observation (``Policy.explain``)."""
+
+    readings: dict[str, Any]
+    """Sensor name -> the value read."""
+    scores: np.ndarray
+    """Match score of each rule (conditions satisfied; a sensor not named counts)."""
+    match_set: list[int]
+    """Rules with the highest score: the full matches if any, else the best partial."""
+    full_match: bool
+    controls: list[ControlBids]
+    action: Any
+    """What ``policy(obs)`` returns next for this observation."""
+    rules: list[str]
+    """The plan's rules as text, indexed like ``scores``."""
+
+    def __str__(self) -> str:
+        lines = ["readings: " + ", ".join(f"{k}={v}" for k, v in self.readings.items()),
+                 f"match set ({'full' if self.full_match else 'partial'} match, score "
+                 f"{int(self.scores.max()) if len(self.scores) else 0}): {self.match_set}"]
+        for cb in self.controls:
+            bids = ", ".join(f"{k}: {v:.4f}" for k, v in cb.bids.items()) or "none"
+            lines.append(f"{cb.control}: bids {{{bids}}} -> {cb.choice} (rule {cb.winner})")
+        return "\n".join(lines)
+
+
+class Policy:
+    """A plan's frozen-strength CPS decision as a callable ``obs -> action``."""
+
+    def __init__(self, plan: Plan, domain: Any, *, seed: int = 0,
+                 bid_bias: float = float("inf")) -> None:
+        if isinstance(domain, str):
+            from samuel import domains
+
+            domain = domains.make(domain)
+        self.plan = plan.copy()
+        self.domain = domain
+        self.bid_bias = float(bid_bias)
+        self._c = compile_plans([self.plan], domain)
+        n_c = len(domain.controls)
+        r_max = self._c.cond.shape[3]
+        self._score = np.zeros(max(r_max, 1), dtype=np.int64)
+        self._bids = np.zeros(max([1, *(c.n_settings for c in domain.controls)]))
+        self._choice = np.zeros(n_c, dtype=np.int64)
+        self._winners = np.zeros(n_c, dtype=np.int64)
+        self._active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.bool_)
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Restart the tie-break generator (``None``: keep the policy's seed)."""
+        if seed is not None:
+            self.seed = int(seed)
+        self._rng = episode_states(np.array([self.seed % (1 << 64)], dtype=np.uint64))[0]
+
+    # -- observation -> readings -> decision ------------------------------------------------
+
+    def readings(self, obs: Any) -> np.ndarray:
+        """Sensor readings (value indices, int64) of an observation."""
+        d = self.domain
+        if isinstance(obs, dict):
+            from samuel.domains.gym_env import obs_to_readings
+
+            return obs_to_readings(d, obs)
+        if hasattr(d, "env_id"):  # a gym: domain bins the environment's observation
+            return d.reading(obs)
+        arr = np.asarray(obs)
+        r = arr.astype(np.int64).reshape(-1)
+        if r.shape != (len(d.sensors),):
+            raise ValueError(f"expected {len(d.sensors)} sensor readings, got shape "
+                             f"{arr.shape}")
+        return r
+
+    def _decide(self, readings: np.ndarray, rng: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c = self._c
+        self._active_ep[:] = False
+        decide(0, np.ascontiguousarray(readings, dtype=np.int64), c.cond, c.care, c.bits,
+               c.slot, c.act, c.n_settings, c.strength, c.n_rules, self.bid_bias, rng,
+               self._score, self._bids, self._choice, self._winners, self._active_ep,
+               c.matched, c.active, False)
+        return self._choice.copy(), self._winners.copy()
+
+    def settings(self, obs: Any) -> np.ndarray:
+        """The chosen setting index of each control (advances the generator)."""
+        return self._decide(self.readings(obs), self._rng)[0]
+
+    def _action(self, choice: np.ndarray) -> Any:
+        to_env = getattr(self.domain, "env_action", None)
+        return to_env(choice) if to_env is not None else choice
+
+    def __call__(self, obs: Any) -> Any:
+        """The action for an observation (frozen strengths)."""
+        return self._action(self.settings(obs))
+
+    act = __call__
+
+    # -- explanation ---------------------------------------------------------------------------
+
+    def explain(self, obs: Any) -> Explanation:
+        """Match scores, match set, bids and the next action, for one observation."""
+        d, c = self.domain, self._c
+        x = self.readings(obs)
+        n_r = int(c.n_rules[0])
+        scores = np.zeros(n_r, dtype=np.int64)
+        for s in range(len(d.sensors)):
+            j = int(c.slot[s])
+            if j < 0:
+                scores += c.cond[0, s, x[s], :n_r].astype(np.int64)
+            else:
+                xs = np.uint64(x[s])
+                scores += ((xs & c.care[0, j, :n_r]) == c.bits[0, j, :n_r]).astype(np.int64)
+        best = int(scores.max()) if n_r else -1
+        choice, winners = self._decide(x, self._rng.copy())
+        controls = []
+        for k, control in enumerate(d.controls):
+            names = c.act[0, k, :n_r] != 0
+            top = int(scores[names].max()) if names.any() else -1
+            cands = [int(r) for r in np.flatnonzero(names & (scores == top))] if top >= 0 \
+                else []
+            bids: dict[Any, float] = {}
+            for i, setting in enumerate(control.settings):
+                vals = [float(c.strength[0, r, k]) for r in cands
+                        if (int(c.act[0, k, r]) >> i) & 1]
+                if vals:
+                    bids[setting] = max(vals)
+            ch = int(choice[k])
+            active = [r for r in cands if (int(c.act[0, k, r]) >> ch) & 1]
+            controls.append(ControlBids(control.name, cands, top, bids, control.settings[ch],
+                                        int(winners[k]), active))
+        values = {}
+        for s, sensor in zip(range(len(d.sensors)), d.sensors, strict=True):
+            if sensor.kind == "pattern":
+                values[sensor.name] = sensor.text(int(x[s]))
+            else:
+                values[sensor.name] = sensor.value(int(x[s]))
+        return Explanation(
+            readings=values, scores=scores,
+            match_set=[int(r) for r in np.flatnonzero(scores == best)] if n_r else [],
+            full_match=bool(n_r) and best == len(d.sensors), controls=controls,
+            action=self._action(choice),
+            rules=[format_rule(r, d) for r in self.plan.rules])
+
+
+__all__ = ["ControlBids", "Explanation", "Policy"]
