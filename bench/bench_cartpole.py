@@ -108,7 +108,6 @@ SAMUEL_OPTIONS: dict[str, str] = {}
 
 def run_samuel(seed: int, generations: int, verbose: bool = False) -> dict:
     from samuel import domains
-    from samuel.cps.pyloop import BatchBackend
     from samuel.learn.loop import Learner, initial_population
     from samuel.learn.settings import LearnSettings
 
@@ -116,7 +115,7 @@ def run_samuel(seed: int, generations: int, verbose: bool = False) -> dict:
     s = LearnSettings(generations=generations, test_interval=1, test_episodes=TEST_EPISODES,
                       seed=seed)
     t0 = time.perf_counter()
-    learner = Learner(domain, s, initial_population(domain, s), backend=BatchBackend())
+    learner = Learner(domain, s, initial_population(domain, s))
     tested = {}
     test_plan = learner.test_plan
 

@@ -11,7 +11,6 @@ import pytest
 from samuel import domains
 from samuel.cli import main
 from samuel.cps.evaluate import CPSSettings, evaluate
-from samuel.cps.pyloop import BatchBackend
 from samuel.cps.rng import episode_seeds
 from samuel.cps.trace import FAILURE, SUCCESS, TIMEOUT
 from samuel.domains.gym_domain import GymDomain, load_spec
@@ -21,6 +20,7 @@ from samuel.lang.parse import parse_plan
 from samuel.lang.rule import Plan, general_rule
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
+from samuel.run.backends import SerialBackend
 
 CRUDE = ("IF pole_velocity is [0.2 .. 2.0] THEN push is [right]\n"
          "IF pole_velocity is [-2.0 .. 0.0] THEN push is [left]\n")
@@ -220,12 +220,18 @@ def test_results_do_not_depend_on_batching_and_credit_follows_psp() -> None:
     assert st.active == tr.steps.sum() and tr.active[:, 0, 0].all()
 
 
-def test_batch_backend_changes_nothing_but_speed() -> None:
+class _ThreeWorkers(SerialBackend):
+    """Serial, but says it has three workers: the population is split into three tasks."""
+
+    workers = 3
+
+
+def test_grouping_plans_into_tasks_changes_nothing_but_speed() -> None:
     d = domains.make("gym:CartPole-v1")
     s = LearnSettings(population=6, episodes=3, generations=3, test_interval=3,
                       test_episodes=5, seed=4)
     runs = []
-    for backend in (None, BatchBackend()):
+    for backend in (None, _ThreeWorkers()):
         learner = Learner(d, s, initial_population(d, s), backend=backend)
         learner.run()
         runs.append((learner.history, [format_plan(p, d) for p in learner.population]))
@@ -239,7 +245,7 @@ def test_learning_on_cartpole_from_the_general_rule() -> None:
     assert d.train_success == 50
     s = LearnSettings(population=30, episodes=10, generations=15, test_interval=15,
                       test_episodes=50, seed=1)
-    learner = Learner(d, s, initial_population(d, s), backend=BatchBackend())
+    learner = Learner(d, s, initial_population(d, s))
     learner.run()
     first, last = learner.history[0], learner.history[-1]
     assert first["test_payoff"] * 500 < 40

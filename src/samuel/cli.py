@@ -191,13 +191,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     elif not cfg.adaptive and domain.initial_plan_path() is not None:
         seed_plan = load_plan(domain.initial_plan_path(), domain,
                               initial_mean=domain.initial_mean())
-    out = Path(cfg.out) if cfg.out else Path("runs") / f"{domain.name}-s{cfg.learn.seed}"
+    folder = domain.name.replace(":", "-").replace("/", "-")
+    out = Path(cfg.out) if cfg.out else Path("runs") / f"{folder}-s{cfg.learn.seed}"
     write_config(out, replace(cfg, out=str(out)))
     backend = make_backend(cfg.workers, cfg.scheduler)
-    if getattr(domain, "episode_loop", "compiled") == "python":  # gym: evaluate plans together
-        from samuel.cps.pyloop import BatchBackend
-
-        backend = BatchBackend(backend)
     try:
         with make_progress(cfg.quiet) as progress:
             learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,))

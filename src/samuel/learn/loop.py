@@ -130,14 +130,28 @@ class Learner:
         return self.next_id - 1
 
     def evaluate_population(self) -> list[Trace]:
+        """Evaluate every plan on its own episodes; returns the traces in plan order.
+
+        A compiled domain gets one task per plan (fine-grained balance over workers); a
+        Python-stepped one (Gymnasium) one task per worker, so its episode loop can step
+        many plans' episodes together. The split never changes the results.
+        """
         s = self.settings
         cps = cps_settings(s)
-        tasks = [(self.domain, [plan],
-                  episode_seeds(s.seed, self.generation, i, s.episodes, TRAIN_STREAM)[None],
-                  cps, True, True, i) for i, plan in enumerate(self.population)]
+        n = len(self.population)
+        group = 1
+        if getattr(self.domain, "episode_loop", "compiled") == "python":
+            workers = int(getattr(self.backend, "workers", 1) or 1)
+            group = -(-n // workers)
+        tasks = []
+        for a in range(0, n, group):
+            part = self.population[a : a + group]
+            seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
+                                            TRAIN_STREAM) for k in range(len(part))])
+            tasks.append((self.domain, part, seeds, cps, True, True, a))
         results = self._map(evaluate_task, tasks)
-        self.population = [plans[0] for plans, _ in results]
-        return [traces[0] for _, traces in results]
+        self.population = [p for plans, _ in results for p in plans]
+        return [t for _, traces in results for t in traces]
 
     def test_plan(self, plan: Plan, episodes: int, stream: int = TEST_STREAM,
                   key: int | None = None) -> Trace:
