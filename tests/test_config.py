@@ -197,3 +197,13 @@ def test_run_folder_config_gives_same_run(tmp_path, example):
     assert (again / "log.csv").read_text() == (first / "log.csv").read_text()
     assert dump_config(resolve(read_config(again / "config.toml"))) == \
         dump_config(resolve(read_config(saved), out=str(again)))
+
+
+def test_gym_options_with_strings_and_dotted_keys_read_back(tmp_path):
+    """A gym: run's options (an env.* keyword) survive config.toml and --resume."""
+    cfg = resolve(parse_config('domain = "gym:CartPole-v1"\n[options]\n'
+                               '"env.max_episode_steps" = 200\n'))
+    assert cfg.options["env.max_episode_steps"] == 200
+    path = write_config(tmp_path, cfg)
+    assert '"env.max_episode_steps" = 200' in path.read_text()
+    assert resolve(read_config(path)) == cfg

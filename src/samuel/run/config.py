@@ -56,7 +56,7 @@ class RunConfig:
     """Everything ``samuel train`` needs to start a run, resolved (defaults filled in)."""
 
     domain: str
-    options: dict[str, int | float] = field(default_factory=dict)
+    options: dict[str, Any] = field(default_factory=dict)
     learn: LearnSettings = field(default_factory=LearnSettings)
     workers: int | None = None
     scheduler: str | None = None
@@ -72,7 +72,7 @@ class ConfigFile:
 
     path: str
     run: dict[str, Any] = field(default_factory=dict)
-    options: dict[str, int | float] = field(default_factory=dict)
+    options: dict[str, Any] = field(default_factory=dict)
     learn: dict[str, Any] = field(default_factory=dict)
 
 
@@ -143,9 +143,9 @@ def parse_config(text: str, path: str = "<config>") -> ConfigFile:
     except ConfigError as e:
         raise ConfigError(f"{path}: {e}") from None
     for key, value in data.get("options", {}).items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{path}: option {key} must be a number, got {_kind(value)} "
-                              f"({value!r})")
+        if not isinstance(value, (int, float, str, bool)):  # the domain checks the type
+            raise ConfigError(f"{path}: option {key} must be a number, string or boolean, "
+                              f"got {_kind(value)} ({value!r})")
         cfg.options[key] = value
     if domain is not None:
         _check_options(path, domain, cfg.options)
@@ -156,7 +156,13 @@ def _check_options(where: str, domain: str, options: dict[str, Any]) -> dict[str
     from samuel import domains
 
     try:
-        return domains.domain_class(domain).resolve(options)
+        cls = domains.domain_class(domain)
+        for key, value in options.items():  # a number option written as a string or bool
+            declared = cls.OPTIONS.get(key)
+            if declared is not None and isinstance(value, (str, bool)):
+                raise ConfigError(f"option {key} must be a number, got {_kind(value)} "
+                                  f"({value!r})")
+        return cls.resolve(options)
     except SamuelError as e:
         raise type(e)(f"{where}: {e}") from None
 
@@ -239,9 +245,10 @@ def toml_value(value: Any) -> str:
 def toml_table(items: dict[str, Any]) -> list[str]:
     lines = []
     for key, value in items.items():
-        if not key.replace("_", "").replace("-", "").isalnum() or not key.isascii():
+        if not key or not key.isascii() or '"' in key or "\\" in key:
             raise ValueError(f"cannot write TOML key {key!r}")
-        lines.append(f"{key} = {toml_value(value)}")
+        bare = key.replace("_", "").replace("-", "").isalnum()
+        lines.append(f"{key if bare else chr(34) + key + chr(34)} = {toml_value(value)}")
     return lines
 
 
