@@ -10,6 +10,7 @@ from samuel.errors import DomainError, did_you_mean
 
 REGISTRY: dict[str, str] = {
     "reach": "samuel.domains.reach:ReachDomain",
+    "auv": "samuel.domains.auv:AUVDomain",
 }
 """Domain name -> ``module:Class``; imported only when used."""
 

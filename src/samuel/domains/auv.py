@@ -1,0 +1,660 @@
+"""AUV: steer an underwater vehicle through a mine field to a rendezvous point (paper 2.1).
+
+Description
+    A 2-D autonomous underwater vehicle starts centred in front of a random mine field and
+    must reach a stationary rendezvous point on the far side without hitting a mine and
+    before its fuel (time) runs out. Each decision it sets a turning rate and a speed; it
+    senses its last turn, the time, range and bearing to the goal, its speed and seven
+    active sonar cells.
+
+    Coordinates: ``x`` to the right (east), ``y`` up the field (north); the AUV starts at
+    the origin heading up the field (+y). Headings are degrees counter-clockwise from +x
+    (90 = up the field). Bearings and sonar angles are measured clockwise from the heading,
+    as on a clock face.
+
+    Turn sign: a POSITIVE ``turn`` turns the AUV counter-clockwise, to its LEFT; a negative
+    turn turns it to the right. This is what makes the paper's initial rules sensible: the
+    goal on the right (bearing 2..6) gives ``turn -30`` (turn right, towards it), the goal
+    on the left (bearing 6..10) gives ``turn 30``, and an object dead ahead gives ``turn 30``
+    (swerve left).
+
+    The mine field is a band across the field, ``field_w`` = 130 units wide, and it repeats
+    sideways: the world is an endless strip of copies of that one tile holding ``mines``
+    mines (the AUV's ``x`` is not folded, the mines' are, both for sonar and for collision).
+    So there is no way round the band, and ``mines`` sets the density of the field, which is
+    what the paper's "density of 25 mines" says.
+
+Sensors (in this order; a reading is the index of its value)
+    ====  =========  ======  =========================================================
+    #     name       kind    values
+    ====  =========  ======  =========================================================
+    0     last-turn  linear  -60..60 step 10 (13): the heading change over the last
+                             decision step, in degrees, positive = to the left. A
+                             decision is two simulation ticks and ``turn`` is the
+                             change per tick, so the reading is exactly 2 x the last
+                             ``turn`` setting (turn -30 -> -60); 0 at the start. Its
+                             index equals the index of the last turn setting.
+    1     time       linear  0..steps step 1: decisions taken so far (the fuel used).
+    2     range      linear  0..1500 step 100 (16): estimated distance to the goal,
+                             nearest bin, capped at 1500.
+    3     bearing    cyclic  1..12 (clock): the estimated direction of the goal, 12 =
+                             dead ahead (within +-15 degrees), 3 = to the right, 6 =
+                             behind, 9 = to the left; index = value - 1.
+    4     speed      linear  0..40 step 5 (9): the current speed (the last ``speed``
+                             setting; 20 at the start).
+    5-11  asonar1..  linear  0..200 step 10 (21) plus "nothing sensed" (index 21, INF in
+          asonar7            rules): the range to the nearest mine seen by the cell.
+                             Seven cells of 10 degrees cover 70 degrees ahead:
+                             ``asonar1`` is the leftmost (-35..-25 degrees), ``asonar4``
+                             the centre (-5..5), ``asonar7`` the rightmost (25..35).
+                             A cell sees a mine when the mine's disc (collision
+                             radius) overlaps the cell's sector within sonar range; the
+                             reported range is that of the mine's centre, so a mine on
+                             the heading line at distance d reads d in ``asonar4``.
+    ====  =========  ======  =========================================================
+
+    Noise (all scaled by the ``noise`` option; 0 gives exact sensors):
+
+    - the goal position is known with a gaussian error (sd ``goal_sd`` per axis, drawn
+      once per episode) and the AUV's own position with a fresh gaussian error each
+      decision (sd ``pos_sd`` per axis); range and bearing come from these estimates;
+    - each sonar return (a mine in a cell) is missed with probability ``miss``, and its
+      range has gaussian noise (sd ``sonar_sd``); a return whose noisy range exceeds 200
+      is not reported;
+    - each cell, each decision, reads a ghost object with probability ``ghost``, at a
+      range uniform in 0..200 (the cell reports the nearer of ghost and real returns).
+
+Controls
+    ``turn``: -30..30 step 5 (13), degrees of heading change per tick, positive = left.
+    ``speed``: 0..40 step 5 (9), units moved per decision (half per tick). Both take
+    effect at once; the AUV can stop, and turns on the spot at speed 0.
+
+Payoff
+    1.0 on success; otherwise 50 / (50 + range), the TRUE range to the goal where the AUV
+    was lost (where it touched the mine, or where it was when the time ran out): always
+    below 0.5.
+
+Starting state
+    AUV at (0, 0), heading 90 (up the field), speed 20, last turn 0, time 0. Mines uniform
+    in the tile x in [-65, 65), y in [200, 1300]. Goal uniform in x in [-65, 65], y in
+    [1380, 1480] (so 1380..1482 from the start, within the range sensor's 1500; redrawn
+    if farther than 1500, which this geometry never is), beyond the band.
+
+Episode end
+    Each decision: mines drift (option ``drift``), then two ticks; in each tick the
+    heading changes by ``turn`` and the AUV moves speed/2 along the new heading. The
+    segment it moves along is checked against every mine (collision radius 10) and the
+    goal (radius 50), so a fast AUV never jumps over a mine; the first contact along the
+    segment ends the episode there:
+
+    - SUCCESS (1): within 50 units of the goal;
+    - FAILURE (2): within 10 units of a mine's centre (a drifting mine that moves onto a
+      stopped AUV counts);
+    - TIMEOUT (3): ``time`` reaches ``steps`` = 120 decisions (fuel). ``max_steps`` is
+      ``steps + 2`` so the runner's own cap never bites first.
+
+Arguments (``--set KEY=VALUE``)
+    ``mines`` (int, 25, 0..500): mines per field tile (the paper's 25; 50 doubles the
+              density). ``state_size`` grows with it.
+    ``drift`` (float, 0.0, 0..50): every decision each mine moves this far in a uniformly
+              random direction (a random walk; the paper's "drifting mines" are 7).
+    ``noise`` (float, 1.0, 0..5): scale of every noise level below (sds and
+              probabilities); 0 = exact sensors (used by tests).
+
+Parameters chosen (SPEC leaves them open; ``CHOSEN``)
+    ``field_w`` 130, ``band_y0`` 200, ``band_y1`` 1300, ``radius`` 10, ``steps`` 120 and
+    the noise levels were calibrated together (see Calibration). Why these values:
+
+    - collision radius 10: SPEC's "about 10 units" (combined size of AUV and mine);
+    - rendezvous radius 50, sonar range 200, range 0..1500: the paper;
+    - band 200..1300: "a few hundred units ahead", and as deep as the range sensor allows
+      while leaving the goal 80..180 beyond it. The initial rules' success depends mostly
+      on how many mines lie across their path (mines per unit of band width), a good
+      plan's on the density; a deep, narrow tile makes the first low (8 %) while keeping
+      the density (25 mines per 130 x 1100, mean spacing ~76) passable for a plan that
+      uses all seven cells and gentle turns;
+    - tile width 130 (repeating): the width that brings the initial rules to the paper's
+      8 %; 150 gives 15 %, 120 gives 4 %. Repeating it sideways keeps learned plans from
+      simply going round a narrow band;
+    - goal 1380..1480 up the field, x within the tile: always beyond the band, at most
+      1482 away, inside the range sensor's 1500;
+    - steps 120: a direct course at middle speed (20) needs at most 72 decisions, so
+      there is 67 % room to spare. Careful plans crawl near mines and need it: the
+      reference plan below reaches 55 % at 50 mines with 120, 28 % with 100 and 6 % with
+      85 (time-outs), while the initial rules hardly ever run out of fuel (8.1 % success
+      with 100, 4.7 % with 85);
+    - two ticks per decision, ``turn`` per tick: gives ``last-turn`` its -60..60 range;
+    - start speed 20 (middle speed): only the ``speed`` sensor's first reading;
+    - sonar: a cell sees a mine whose disc overlaps its 10-degree sector, so the centre
+      cell alone sees every mine on the heading line, at any range; range = centre's;
+    - ``pos_sd`` 10 (fresh each decision), ``goal_sd`` 10 (per episode): the goal is
+      found reliably (error well inside the 50-unit rendezvous radius), bearings flicker
+      near the goal;
+    - ``sonar_sd`` 5 (half a sonar bin), ``miss`` 0.05, ``ghost`` 0.01: "a small
+      probability" of missing a mine and of a ghost; a mine is missed for a whole step
+      only if every cell that covers it misses. More noise lowers every plan and does
+      not separate them better (initial / reference at 25 mines: ghost 0.05 5.4 / 91 %,
+      miss 0.2 9.1 / 85 %, sonar_sd 10 5.9 / 90 %, pos_sd 30 7.8 / 91 %), so the noise
+      stays small and the field does the calibrating;
+    - drift: a fresh random direction each decision, moved before the AUV moves.
+
+Calibration
+    ``python -m samuel.domains.auv`` (``calibrate()``: 1000 episodes per row, seeds
+    ``episode_seeds(0, 0, 0, 1000)``, frozen strengths, 25 mines unless said):
+
+    ==============  ===========  =======  ======  ======  ======
+    plan            condition    success  mine    fuel    payoff
+    ==============  ===========  =======  ======  ======  ======
+    initial rules   25 mines       0.082   0.918   0.000   0.136
+    initial rules   50 mines       0.000   1.000   0.000   0.044
+    initial rules   25 drifting    0.019   0.981   0.000   0.072
+    initial rules   50 drifting    0.000   1.000   0.000   0.043
+    random walk     25 mines       0.000   0.565   0.435   0.036
+    random walk     50 mines       0.000   0.618   0.382   0.036
+    reference plan  25 mines       0.938   0.055   0.007   0.943
+    reference plan  50 mines       0.554   0.283   0.163   0.602
+    reference plan  25 drifting    0.379   0.619   0.002   0.424
+    reference plan  50 drifting    0.033   0.963   0.004   0.085
+    ==============  ===========  =======  ======  ======  ======
+
+    ("mine" = collision, "fuel" = time-out; "drifting" = ``drift=7``.) Over other seeds
+    (1, 2, 3) the initial rules score 7.3, 6.4 and 8.5 % at 25 mines and the reference
+    plan 94.3, 91.9 and 92.8 %; the random walk never succeeds (it dithers near the
+    start: the goal is ~1400 away).
+
+    Paper (Table 1): initial rules 8 % / 1 % (50 mines) / 1 % (25 drifting) / 0 % (50
+    drifting); learned 96 / 46 / 91 / 41 %. The initial rules die on mines (about 92 % of
+    episodes): they only look at the centre cell, swerve 60 degrees per decision (left
+    only) into water the sonar has not seen, and fly at random speed. The random walk
+    never gets near the goal. The hand-written ``REFERENCE_PLAN`` (gentle turns away from
+    the nearer side, slow near mines, fast in clear water; rule strengths fix the
+    priorities) shows what learning can reach at 25 and 50 mines. Drifting mines are much
+    harsher here than in the paper for every plan: the field is dense, so good plans pass
+    mines with little margin, and a mine moving 7 units a decision closes it.
+
+State layout (float64[11 + 2 * mines])
+    ``[x, y, heading, speed, last_turn, time, gx, gy, gex, gey, n_mines, m1x, m1y, ...]``:
+    AUV position, heading (degrees CCW from +x), speed, heading change over the last
+    decision, decisions taken, true goal, estimated goal (per-episode error), number of
+    mines, then the mines' centres (``S_MINES + 2 i``, ``+1``). Mine x is folded into the
+    tile only where it is used, so drifting mines may leave [-65, 65).
+
+Params layout (float64[20])
+    ``[mines, drift, steps, noise, radius, goal_radius, sonar_range, pos_sd, goal_sd,
+    sonar_sd, miss, ghost, field_w, band_y0, band_y1, goal_w, goal_y0, goal_y1,
+    max_range, start_speed]`` (``P_*`` constants).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from samuel.cps.rng import normal as _rand_normal
+from samuel.cps.rng import uniform as _rand_uniform
+from samuel.cps.trace import FAILURE, RUNNING, SUCCESS, TIMEOUT
+from samuel.domains.base import Domain, Option
+from samuel.lang.sensors import Control, CyclicSensor, LinearSensor, grid
+
+# -- fixed layout ---------------------------------------------------------------------------
+
+(P_MINES, P_DRIFT, P_STEPS, P_NOISE, P_RADIUS, P_GOAL_RADIUS, P_SONAR_RANGE, P_POS_SD,
+ P_GOAL_SD, P_SONAR_SD, P_MISS, P_GHOST, P_FIELD_W, P_BAND_Y0, P_BAND_Y1, P_GOAL_W,
+ P_GOAL_Y0, P_GOAL_Y1, P_MAX_RANGE, P_START_SPEED) = range(20)
+N_PARAMS = 20
+
+(S_X, S_Y, S_HEADING, S_SPEED, S_LAST_TURN, S_TIME, S_GX, S_GY, S_GEX, S_GEY,
+ S_N_MINES) = range(11)
+S_MINES = 11
+"""Mine ``i`` is at ``state[S_MINES + 2 i]`` (x), ``state[S_MINES + 2 i + 1]`` (y)."""
+
+SENSOR_NAMES = ("last-turn", "time", "range", "bearing", "speed", "asonar1", "asonar2",
+                "asonar3", "asonar4", "asonar5", "asonar6", "asonar7")
+R_LAST_TURN, R_TIME, R_RANGE, R_BEARING, R_SPEED, R_SONAR = 0, 1, 2, 3, 4, 5
+"""Reading indices; sonar cell k (1..7) is ``R_SONAR + k - 1``."""
+
+N_CELLS = 7
+CELL_DEG = 10.0
+SONAR_BINS = 21
+"""Sonar values 0, 10, ..., 200 are indices 0..20; index 21 is "nothing sensed" (INF)."""
+SONAR_NONE = SONAR_BINS
+RANGE_BINS = 16
+TICKS = 2
+"""Simulation ticks per decision step; ``turn`` is the heading change per tick."""
+
+TURN_SETTINGS = grid(-30, 30, 5)
+SPEED_SETTINGS = grid(0, 40, 5)
+
+# -- chosen parameters (see the docstring's "Parameters chosen") ------------------------------
+
+CHOSEN: dict[str, float] = {
+    "steps": 120,  # decision (fuel) limit
+    "radius": 10.0,  # collision radius of a mine (SPEC: about 10)
+    "goal_radius": 50.0,  # rendezvous radius (paper)
+    "sonar_range": 200.0,  # sonar maximum range (paper: 0..200)
+    "pos_sd": 10.0,  # per-axis sd of the AUV's own position estimate, fresh each decision
+    "goal_sd": 10.0,  # per-axis sd of the goal position estimate, drawn once per episode
+    "sonar_sd": 5.0,  # sd of a sonar return's range
+    "miss": 0.05,  # probability that a cell misses a mine it covers
+    "ghost": 0.01,  # probability per cell and decision of a ghost return
+    "field_w": 130.0,  # width of the mine-field tile; the field repeats sideways
+    "band_y0": 200.0,  # the mine band runs from y0 ...
+    "band_y1": 1300.0,  # ... to y1
+    "goal_w": 130.0,  # goal x uniform in [-w/2, w/2]
+    "goal_y0": 1380.0,  # goal y uniform in [y0, y1]
+    "goal_y1": 1480.0,
+    "max_range": 1500.0,  # goal within this distance of the start (redrawn otherwise)
+    "start_speed": 20.0,  # speed at the start
+}
+
+
+# -- world model (numba) --------------------------------------------------------------------
+
+
+@njit(cache=True)
+def world_reset(params, state, rng):
+    n = int(params[P_MINES])
+    state[S_X] = 0.0
+    state[S_Y] = 0.0
+    state[S_HEADING] = 90.0
+    state[S_SPEED] = params[P_START_SPEED]
+    state[S_LAST_TURN] = 0.0
+    state[S_TIME] = 0.0
+    while True:
+        gx = (_rand_uniform(rng) - 0.5) * params[P_GOAL_W]
+        gy = params[P_GOAL_Y0] + _rand_uniform(rng) * (params[P_GOAL_Y1] - params[P_GOAL_Y0])
+        if gx * gx + gy * gy <= params[P_MAX_RANGE] ** 2:
+            break
+    state[S_GX] = gx
+    state[S_GY] = gy
+    sd = params[P_GOAL_SD] * params[P_NOISE]
+    state[S_GEX] = gx
+    state[S_GEY] = gy
+    if sd > 0.0:
+        state[S_GEX] += sd * _rand_normal(rng)
+        state[S_GEY] += sd * _rand_normal(rng)
+    state[S_N_MINES] = n
+    w = params[P_FIELD_W]
+    y0 = params[P_BAND_Y0]
+    depth = params[P_BAND_Y1] - y0
+    for i in range(n):
+        state[S_MINES + 2 * i] = (_rand_uniform(rng) - 0.5) * w
+        state[S_MINES + 2 * i + 1] = y0 + _rand_uniform(rng) * depth
+
+
+@njit(cache=True)
+def _clockwise(heading, dx, dy):
+    """Direction of (dx, dy) seen from ``heading``: degrees clockwise, in [-180, 180)."""
+    rel = heading - math.degrees(math.atan2(dy, dx))
+    return (rel + 180.0) % 360.0 - 180.0
+
+
+@njit(cache=True)
+def _wrap(dx, w):
+    """``dx`` folded into [-w/2, w/2): the mine field repeats sideways every ``w``."""
+    return (dx + 0.5 * w) % w - 0.5 * w
+
+
+@njit(cache=True)
+def _sonar_return(best, rng, rel, d, radius, ssd, miss, smax):
+    """Enter a mine at direction ``rel`` (clockwise), distance ``d`` into the cells it covers."""
+    half = 0.5 * N_CELLS * CELL_DEG
+    hw = math.degrees(math.asin(min(1.0, radius / d))) if d > 0.0 else 90.0
+    if rel + hw < -half or rel - hw >= half:
+        return
+    c0 = max(0, int(math.floor((rel - hw + half) / CELL_DEG)))
+    c1 = min(N_CELLS - 1, int(math.floor((rel + hw + half) / CELL_DEG)))
+    for c in range(c0, c1 + 1):
+        if miss > 0.0 and _rand_uniform(rng) < miss:
+            continue
+        dn = d
+        if ssd > 0.0:
+            dn += ssd * _rand_normal(rng)
+        if dn <= smax and dn < best[c]:
+            best[c] = dn
+
+
+@njit(cache=True)
+def world_sense(params, state, rng, readings):
+    noise = params[P_NOISE]
+    x = state[S_X]
+    y = state[S_Y]
+    h = state[S_HEADING]
+    readings[R_LAST_TURN] = min(max(int(round(state[S_LAST_TURN] / 10.0)) + 6, 0), 12)
+    readings[R_TIME] = min(int(state[S_TIME]), int(params[P_STEPS]))
+    readings[R_SPEED] = min(max(int(round(state[S_SPEED] / 5.0)), 0), 8)
+    # range and bearing, from the estimated positions of AUV and goal
+    sd = params[P_POS_SD] * noise
+    ex = x
+    ey = y
+    if sd > 0.0:
+        ex += sd * _rand_normal(rng)
+        ey += sd * _rand_normal(rng)
+    dx = state[S_GEX] - ex
+    dy = state[S_GEY] - ey
+    dist = math.sqrt(dx * dx + dy * dy)
+    readings[R_RANGE] = min(int(dist / 100.0 + 0.5), RANGE_BINS - 1)
+    sector = 0
+    if dist > 0.0:
+        sector = int(math.floor((_clockwise(h, dx, dy) + 15.0) / 30.0)) % 12
+    readings[R_BEARING] = 11 if sector == 0 else sector - 1
+    # sonar
+    best = np.full(N_CELLS, np.inf)
+    smax = params[P_SONAR_RANGE]
+    radius = params[P_RADIUS]
+    ssd = params[P_SONAR_SD] * noise
+    miss = params[P_MISS] * noise
+    ghost = params[P_GHOST] * noise
+    reach = smax + 4.0 * ssd + radius
+    w = params[P_FIELD_W]
+    images = int(math.ceil(reach / w))
+    n = int(state[S_N_MINES])
+    for i in range(n):
+        mx0 = _wrap(state[S_MINES + 2 * i] - x, w)
+        my = state[S_MINES + 2 * i + 1] - y
+        if abs(my) > reach:
+            continue
+        for k in range(-images, images + 1):
+            mx = mx0 + k * w
+            d = math.sqrt(mx * mx + my * my)
+            if d <= reach:
+                _sonar_return(best, rng, _clockwise(h, mx, my), d, radius, ssd, miss, smax)
+    for c in range(N_CELLS):
+        if ghost > 0.0 and _rand_uniform(rng) < ghost:
+            dg = _rand_uniform(rng) * smax
+            if dg < best[c]:
+                best[c] = dg
+        if best[c] == np.inf:
+            readings[R_SONAR + c] = SONAR_NONE
+        else:
+            readings[R_SONAR + c] = min(int(max(best[c], 0.0) / 10.0 + 0.5), SONAR_BINS - 1)
+
+
+@njit(cache=True)
+def _first_contact(x0, y0, vx, vy, cx, cy, r):
+    """Smallest t in [0, 1] with |(x0, y0) + t (vx, vy) - (cx, cy)| <= r, else 2.0."""
+    fx = x0 - cx
+    fy = y0 - cy
+    c = fx * fx + fy * fy - r * r
+    if c <= 0.0:
+        return 0.0
+    a = vx * vx + vy * vy
+    b = fx * vx + fy * vy
+    if a <= 0.0 or b >= 0.0:
+        return 2.0
+    disc = b * b - a * c
+    if disc < 0.0:
+        return 2.0
+    t = (-b - math.sqrt(disc)) / a
+    return t if t <= 1.0 else 2.0
+
+
+@njit(cache=True)
+def world_step(params, state, action, rng):
+    turn = -30.0 + 5.0 * action[0]
+    speed = 5.0 * action[1]
+    n = int(state[S_N_MINES])
+    drift = params[P_DRIFT]
+    if drift > 0.0:
+        for i in range(n):
+            a = 2.0 * math.pi * _rand_uniform(rng)
+            state[S_MINES + 2 * i] += drift * math.cos(a)
+            state[S_MINES + 2 * i + 1] += drift * math.sin(a)
+    r = params[P_RADIUS]
+    w = params[P_FIELD_W]
+    rg = params[P_GOAL_RADIUS]
+    gx = state[S_GX]
+    gy = state[S_GY]
+    x = state[S_X]
+    y = state[S_Y]
+    h0 = state[S_HEADING]
+    h = h0
+    step = speed / TICKS
+    status = RUNNING
+    for _tick in range(TICKS):
+        h += turn
+        rad = math.radians(h)
+        vx = step * math.cos(rad)
+        vy = step * math.sin(rad)
+        t_hit = 2.0
+        for i in range(n):
+            cx = x + _wrap(state[S_MINES + 2 * i] - x, w)
+            cy = state[S_MINES + 2 * i + 1]
+            for k in range(-1, 2):
+                t = _first_contact(x, y, vx, vy, cx + k * w, cy, r)
+                if t < t_hit:
+                    t_hit = t
+        t_goal = _first_contact(x, y, vx, vy, gx, gy, rg)
+        if t_goal <= 1.0 and t_goal <= t_hit:
+            x += t_goal * vx
+            y += t_goal * vy
+            status = SUCCESS
+            break
+        if t_hit <= 1.0:
+            x += t_hit * vx
+            y += t_hit * vy
+            status = FAILURE
+            break
+        x += vx
+        y += vy
+    state[S_X] = x
+    state[S_Y] = y
+    state[S_HEADING] = (h + 180.0) % 360.0 - 180.0
+    state[S_SPEED] = speed
+    state[S_LAST_TURN] = h - h0
+    state[S_TIME] += 1.0
+    if status == RUNNING and state[S_TIME] >= params[P_STEPS]:
+        status = TIMEOUT
+    return status
+
+
+@njit(cache=True)
+def world_payoff(params, state, status):
+    if status == SUCCESS:
+        return 1.0
+    dx = state[S_GX] - state[S_X]
+    dy = state[S_GY] - state[S_Y]
+    return 50.0 / (50.0 + math.sqrt(dx * dx + dy * dy))
+
+
+# -- the domain -----------------------------------------------------------------------------
+
+
+class AUVDomain(Domain):
+    __doc__ = __doc__
+
+    name = "auv"
+    summary = "steer an AUV through a mine field to a rendezvous point (paper section 2.1)"
+    world_module = "samuel.domains.auv"
+    payoff_range = (0.0, 1.0)
+    success_label = "rendezvous"
+    initial_plan = "auv_initial.plan"
+    OPTIONS = {
+        "mines": Option(25, "mines per field tile (the paper's density: 25; 50 doubles it)",
+                        0, 500),
+        "drift": Option(0.0, "each mine's random-walk step per decision (paper: 7)", 0.0, 50.0),
+        "noise": Option(1.0, "scale of every sensor noise level (0 = exact sensors)", 0.0, 5.0),
+    }
+
+    def __init__(self, cfg: dict[str, float] | None = None, **options) -> None:
+        """``cfg`` overrides entries of ``CHOSEN`` (calibration experiments only)."""
+        unknown = set(cfg or {}) - set(CHOSEN)
+        if unknown:
+            raise KeyError(f"unknown AUV parameters: {sorted(unknown)}")
+        self.cfg = {**CHOSEN, **(cfg or {})}
+        super().__init__(**options)
+
+    def setup(self) -> None:
+        self.mines = int(self.options["mines"])
+        self.drift = float(self.options["drift"])
+        self.noise = float(self.options["noise"])
+        self.steps = int(self.cfg["steps"])
+        sonar = grid(0, 200, 10)
+        self.sensors = (
+            LinearSensor("last-turn", grid(-60, 60, 10)),
+            LinearSensor("time", grid(0, self.steps, 1)),
+            LinearSensor("range", grid(0, 1500, 100)),
+            CyclicSensor("bearing", grid(1, 12, 1)),
+            LinearSensor("speed", grid(0, 40, 5)),
+        ) + tuple(LinearSensor(f"asonar{k}", sonar, none_value=True)
+                  for k in range(1, N_CELLS + 1))
+        self.controls = (Control("turn", TURN_SETTINGS), Control("speed", SPEED_SETTINGS))
+        self.state_size = S_MINES + 2 * self.mines
+        self.max_steps = self.steps + 2
+
+    def params(self) -> np.ndarray:
+        c = self.cfg
+        p = np.zeros(N_PARAMS, dtype=np.float64)
+        p[P_MINES] = self.mines
+        p[P_DRIFT] = self.drift
+        p[P_STEPS] = self.steps
+        p[P_NOISE] = self.noise
+        p[P_RADIUS] = c["radius"]
+        p[P_GOAL_RADIUS] = c["goal_radius"]
+        p[P_SONAR_RANGE] = c["sonar_range"]
+        p[P_POS_SD] = c["pos_sd"]
+        p[P_GOAL_SD] = c["goal_sd"]
+        p[P_SONAR_SD] = c["sonar_sd"]
+        p[P_MISS] = c["miss"]
+        p[P_GHOST] = c["ghost"]
+        p[P_FIELD_W] = c["field_w"]
+        p[P_BAND_Y0] = c["band_y0"]
+        p[P_BAND_Y1] = c["band_y1"]
+        p[P_GOAL_W] = c["goal_w"]
+        p[P_GOAL_Y0] = c["goal_y0"]
+        p[P_GOAL_Y1] = c["goal_y1"]
+        p[P_MAX_RANGE] = c["max_range"]
+        p[P_START_SPEED] = c["start_speed"]
+        return p
+
+
+# -- calibration ----------------------------------------------------------------------------
+
+REFERENCE_PLAN = """\
+# A hand-written reference plan (not an initial plan): gentle turns away from
+# the nearer mines, slow near mines, fast in clear water. The strengths only
+# order the rules: the strongest matching rule sets each control.
+# Something very close at the front left or right: turn away (20 degrees).
+IF asonar2 is [0 .. 30] THEN turn is [-10]
+STATS turn mean 0.90 strength 0.90
+IF asonar6 is [0 .. 30] THEN turn is [10]
+STATS turn mean 0.85 strength 0.85
+# A mine ahead: ease round it on the goal's side.
+IF asonar4 is [0 .. 160] AND bearing is [12 .. 5] THEN turn is [-5]
+STATS turn mean 0.80 strength 0.80
+IF asonar4 is [0 .. 160] AND bearing is [6 .. 11] THEN turn is [5]
+STATS turn mean 0.75 strength 0.75
+# Mines left of centre: ease right; right of centre: ease left.
+IF asonar3 is [0 .. 130] THEN turn is [-5]
+STATS turn mean 0.70 strength 0.70
+IF asonar2 is [0 .. 50] THEN turn is [-5]
+STATS turn mean 0.65 strength 0.65
+IF asonar1 is [0 .. 10] THEN turn is [-5]
+STATS turn mean 0.60 strength 0.60
+IF asonar5 is [0 .. 130] THEN turn is [5]
+STATS turn mean 0.55 strength 0.55
+IF asonar6 is [0 .. 50] THEN turn is [5]
+STATS turn mean 0.50 strength 0.50
+IF asonar7 is [0 .. 10] THEN turn is [5]
+STATS turn mean 0.45 strength 0.45
+# Just swerved: hold the heading a step before turning back to the goal.
+IF last-turn is [-60 .. -10] AND bearing is [7 .. 11] THEN turn is [0]
+STATS turn mean 0.40 strength 0.40
+IF last-turn is [10 .. 60] AND bearing is [1 .. 5] THEN turn is [0]
+STATS turn mean 0.35 strength 0.35
+# Clear water: gentle turns towards the goal.
+IF bearing is [12 .. 12] THEN turn is [0]
+STATS turn mean 0.30 strength 0.30
+IF bearing is [1 .. 1] THEN turn is [-10]
+STATS turn mean 0.25 strength 0.25
+IF bearing is [11 .. 11] THEN turn is [10]
+STATS turn mean 0.20 strength 0.20
+IF bearing is [2 .. 6] THEN turn is [-10]
+STATS turn mean 0.15 strength 0.15
+IF bearing is [7 .. 10] THEN turn is [10]
+STATS turn mean 0.10 strength 0.10
+# Speed: crawl (5) when a mine is close in any cell ...
+IF asonar1 is [0 .. 10] THEN speed is [5]
+STATS speed mean 0.90 strength 0.90
+IF asonar2 is [0 .. 40] THEN speed is [5]
+STATS speed mean 0.85 strength 0.85
+IF asonar3 is [0 .. 30] THEN speed is [5]
+STATS speed mean 0.80 strength 0.80
+IF asonar4 is [0 .. 50] THEN speed is [5]
+STATS speed mean 0.75 strength 0.75
+IF asonar5 is [0 .. 30] THEN speed is [5]
+STATS speed mean 0.70 strength 0.70
+IF asonar6 is [0 .. 40] THEN speed is [5]
+STATS speed mean 0.65 strength 0.65
+IF asonar7 is [0 .. 10] THEN speed is [5]
+STATS speed mean 0.60 strength 0.60
+# ... cruise (20) when one is near the heading line (cells 3 to 5) ...
+IF asonar3 is [0 .. 130] THEN speed is [20]
+STATS speed mean 0.55 strength 0.55
+IF asonar4 is [0 .. 80] THEN speed is [20]
+STATS speed mean 0.50 strength 0.50
+IF asonar5 is [0 .. 130] THEN speed is [20]
+STATS speed mean 0.45 strength 0.45
+# ... and run (40) otherwise.
+IF THEN speed is [40]
+STATS speed mean 0.40 strength 0.40
+"""
+"""A hand-written plan for comparison (not shipped as an initial plan): see Calibration."""
+
+CONDITIONS: tuple[tuple[str, dict[str, float]], ...] = (
+    ("25 mines", {}),
+    ("50 mines", {"mines": 50}),
+    ("25 drifting", {"drift": 7.0}),
+    ("50 drifting", {"mines": 50, "drift": 7.0}),
+)
+
+
+def calibrate(episodes: int = 1000, seed: int = 0, cfg: dict[str, float] | None = None,
+              conditions=CONDITIONS) -> list[dict]:
+    """Success, collision and time-out rates and mean payoff of the calibration plans.
+
+    Rows for the paper's initial rules, the random walk (the maximally general rule alone)
+    and ``REFERENCE_PLAN``, each under ``conditions``; episodes seeded by
+    ``episode_seeds(seed, 0, 0, episodes)``, strengths frozen.
+    """
+    from samuel.cps.evaluate import evaluate
+    from samuel.cps.rng import episode_seeds
+    from samuel.lang.parse import load_plan, parse_plan
+    from samuel.lang.rule import Plan, general_rule
+
+    seeds = episode_seeds(seed, 0, 0, episodes)[None]
+    rows = []
+    for label, opts in conditions:
+        dom = AUVDomain(cfg=cfg, **opts)
+        path = dom.initial_plan_path()
+        assert path is not None
+        plans = {
+            "initial rules": load_plan(path, dom, initial_mean=0.5),
+            "random walk": Plan([general_rule(["turn", "speed"])]),
+            "reference plan": parse_plan(REFERENCE_PLAN, dom, filename="<REFERENCE_PLAN>"),
+        }
+        for name, plan in plans.items():
+            tr = evaluate(dom, [plan], seeds, learn=False, record=False)[0]
+            rows.append({
+                "plan": name, "condition": label,
+                "success": float((tr.status == SUCCESS).mean()),
+                "collision": float((tr.status == FAILURE).mean()),
+                "timeout": float((tr.status == TIMEOUT).mean()),
+                "payoff": float(tr.payoffs.mean()),
+            })
+    return rows
+
+
+def format_table(rows: list[dict]) -> str:
+    lines = [f"{'plan':<15} {'condition':<12} {'success':>7} {'mine':>6} {'fuel':>6} "
+             f"{'payoff':>6}"]
+    for r in rows:
+        lines.append(f"{r['plan']:<15} {r['condition']:<12} {r['success']:7.3f} "
+                     f"{r['collision']:6.3f} {r['timeout']:6.3f} {r['payoff']:6.3f}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(format_table(calibrate()))

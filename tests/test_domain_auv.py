@@ -1,0 +1,310 @@
+"""The ``auv`` domain: sensors in hand-made situations, episode ends, drift, calibration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from samuel.cps.evaluate import evaluate
+from samuel.cps.rng import episode_seeds, episode_states, integer
+from samuel.cps.trace import FAILURE, RUNNING, SUCCESS, TIMEOUT
+from samuel.domains import auv as A
+from samuel.domains import make, names
+from samuel.errors import DomainError
+from samuel.lang.parse import load_plan, parse_plan
+from samuel.lang.rule import Plan, general_rule
+from samuel.lang.sensors import INF, CyclicSensor, LinearSensor
+
+TURN0 = A.TURN_SETTINGS.index(0)
+
+
+def rng(seed: int = 7) -> np.ndarray:
+    return episode_states(episode_seeds(seed, 0, 0, 1))[0].copy()
+
+
+@pytest.fixture(scope="module")
+def exact():
+    """No noise, 3 mines, a wide field tile (no repeated mine images nearby)."""
+    return A.AUVDomain(cfg={"field_w": 5000.0}, mines=3, noise=0.0)
+
+
+def placed(dom, x=0.0, y=0.0, heading=90.0, goal=(0.0, 1400.0), mines=(), speed=20.0):
+    """A state with the AUV at (x, y), the goal, and mines (others parked far away)."""
+    st = np.zeros(dom.state_size)
+    st[A.S_X], st[A.S_Y], st[A.S_HEADING], st[A.S_SPEED] = x, y, heading, speed
+    st[A.S_GX], st[A.S_GEX] = goal[0], goal[0]
+    st[A.S_GY], st[A.S_GEY] = goal[1], goal[1]
+    st[A.S_N_MINES] = dom.mines
+    for i in range(dom.mines):
+        mx, my = mines[i] if i < len(mines) else (0.0, -5000.0 - 100.0 * i)
+        st[A.S_MINES + 2 * i] = mx
+        st[A.S_MINES + 2 * i + 1] = my
+    return st
+
+
+def sense(dom, st, r=None) -> np.ndarray:
+    out = np.full(len(dom.sensors), -1, dtype=np.int64)
+    A.world_sense(dom.params(), st, rng() if r is None else r, out)
+    return out
+
+
+def act(dom, turn: int, speed: int) -> np.ndarray:
+    return np.array([dom.controls[0].index(turn), dom.controls[1].index(speed)],
+                    dtype=np.int64)
+
+
+def value(dom, readings, name):
+    i = dom.sensor_index(name)
+    return dom.sensors[i].value(int(readings[i]))
+
+
+def test_registry_and_layout():
+    assert "auv" in names()
+    dom = make("auv")
+    assert isinstance(dom, A.AUVDomain)
+    assert [s.name for s in dom.sensors] == list(A.SENSOR_NAMES)
+    s = {x.name: x for x in dom.sensors}
+    assert s["last-turn"].values == tuple(range(-60, 61, 10))
+    assert s["time"].values == tuple(range(0, dom.steps + 1))
+    assert s["range"].values == tuple(range(0, 1501, 100)) and s["range"].n_values == 16
+    assert isinstance(s["bearing"], CyclicSensor) and s["bearing"].values == tuple(range(1, 13))
+    assert s["speed"].values == tuple(range(0, 41, 5))
+    for k in range(1, 8):
+        sonar = s[f"asonar{k}"]
+        assert isinstance(sonar, LinearSensor) and sonar.none_value
+        assert sonar.values == tuple(range(0, 201, 10)) and sonar.n_values == 22
+        assert sonar.index(INF) == A.SONAR_NONE
+    assert [c.name for c in dom.controls] == ["turn", "speed"]
+    assert dom.controls[0].settings == tuple(range(-30, 31, 5))
+    assert dom.controls[1].settings == tuple(range(0, 41, 5))
+    assert dom.state_size == A.S_MINES + 2 * 25 and dom.max_steps == dom.steps + 2
+    assert make("auv", mines=50).state_size == A.S_MINES + 100
+    assert make("auv", mines=0).state_size == A.S_MINES
+    p = dom.params()
+    assert p.dtype == np.float64 and p.shape == (A.N_PARAMS,)
+    assert p[A.P_MINES] == 25 and p[A.P_DRIFT] == 0.0 and p[A.P_RADIUS] == 10.0
+    assert dom.initial_plan_path() is not None and dom.initial_plan_path().exists()
+    for section in ("Description", "Sensors", "Controls", "Payoff", "Starting state",
+                    "Episode end", "Arguments", "Parameters chosen", "Calibration"):
+        assert section in (A.AUVDomain.__doc__ or "")
+
+
+def test_options():
+    d = make("auv", mines=50, drift=7, noise=0.5)
+    assert d.mines == 50 and d.drift == 7.0 and d.noise == 0.5
+    for bad in ({"mines": 501}, {"mines": -1}, {"drift": -1.0}, {"noise": 6.0}, {"mine": 3}):
+        with pytest.raises(DomainError):
+            make("auv", **bad)
+    with pytest.raises(KeyError):
+        A.AUVDomain(cfg={"no_such": 1.0})
+
+
+def test_bearing_clock(exact):
+    st = placed(exact, goal=(0.0, 1000.0))
+    assert value(exact, sense(exact, st), "bearing") == 12
+    assert value(exact, sense(exact, placed(exact, goal=(800.0, 0.0))), "bearing") == 3
+    assert value(exact, sense(exact, placed(exact, goal=(-800.0, 0.0))), "bearing") == 9
+    assert value(exact, sense(exact, placed(exact, goal=(0.0, -800.0))), "bearing") == 6
+    # 40 degrees to the right of the heading is "1 o'clock"; heading matters
+    g = (800 * math.sin(math.radians(40)), 800 * math.cos(math.radians(40)))
+    assert value(exact, sense(exact, placed(exact, goal=g)), "bearing") == 1
+    assert value(exact, sense(exact, placed(exact, heading=0.0, goal=(800.0, 0.0))),
+                 "bearing") == 12
+    r = sense(exact, placed(exact, goal=(0.0, 1000.0)))
+    assert value(exact, r, "range") == 1000
+    assert value(exact, sense(exact, placed(exact, goal=(0.0, 2400.0))), "range") == 1500
+
+
+def test_sonar_cells(exact):
+    # nothing in range: every cell reads "nothing sensed" (the last index)
+    r = sense(exact, placed(exact))
+    assert list(r[A.R_SONAR:]) == [A.SONAR_NONE] * 7
+    assert value(exact, r, "asonar4") == INF
+    # a mine 100 ahead reads 100 in the centre cell; its 10-unit disc (+-5.7 degrees) just
+    # reaches into cells 3 and 5; at 200 (+-2.9 degrees) only the centre cell sees it
+    r = sense(exact, placed(exact, mines=[(0.0, 100.0)]))
+    assert value(exact, r, "asonar4") == 100
+    assert [value(exact, r, f"asonar{k}") for k in range(1, 8)] == \
+        [INF, INF, 100, 100, 100, INF, INF]
+    r = sense(exact, placed(exact, mines=[(0.0, 200.0)]))
+    assert [value(exact, r, f"asonar{k}") for k in range(1, 8)] == [INF] * 3 + [200] + [INF] * 3
+    # 20 degrees to the left at 150 -> asonar2 (asonar1 is the leftmost cell)
+    m = (-150 * math.sin(math.radians(20)), 150 * math.cos(math.radians(20)))
+    r = sense(exact, placed(exact, mines=[m]))
+    assert value(exact, r, "asonar2") == 150 and value(exact, r, "asonar4") == INF
+    # 30 degrees to the right -> asonar7; out of the 70-degree cone -> nothing
+    m = (150 * math.sin(math.radians(30)), 150 * math.cos(math.radians(30)))
+    assert value(exact, sense(exact, placed(exact, mines=[m])), "asonar7") == 150
+    m = (150 * math.sin(math.radians(60)), 150 * math.cos(math.radians(60)))
+    assert list(sense(exact, placed(exact, mines=[m]))[A.R_SONAR:]) == [A.SONAR_NONE] * 7
+    # beyond 200 -> nothing; the nearer of two mines in a cell
+    assert sense(exact, placed(exact, mines=[(0.0, 260.0)]))[A.R_SONAR + 3] == A.SONAR_NONE
+    r = sense(exact, placed(exact, mines=[(0.0, 180.0), (0.0, 60.0)]))
+    assert value(exact, r, "asonar4") == 60
+    # a close mine's disc covers several cells
+    r = sense(exact, placed(exact, mines=[(0.0, 20.0)]))
+    assert [value(exact, r, f"asonar{k}") for k in range(1, 8)] == [20] * 7
+
+
+def test_field_repeats_sideways():
+    dom = make("auv", mines=1, noise=0.0)
+    w = dom.cfg["field_w"]
+    # a mine one tile over is also dead ahead, for the sonar and for collisions
+    assert value(dom, sense(dom, placed(dom, mines=[(w, 100.0)])), "asonar4") == 100
+    assert value(dom, sense(dom, placed(dom, x=-2 * w, mines=[(0.0, 100.0)])),
+                 "asonar4") == 100
+    st = placed(dom, mines=[(-w, 25.0)])
+    assert A.world_step(dom.params(), st, act(dom, 0, 40), rng()) == FAILURE
+
+
+def test_sonar_noise_roughly_right():
+    dom = make("auv", mines=1)
+    st = placed(dom, mines=[(0.0, 100.0)])
+    r = rng(3)
+    vals = [value(dom, sense(dom, st, r), "asonar4") for _ in range(400)]
+    hits = [v for v in vals if v != INF]
+    assert 0.85 < len(hits) / len(vals) < 0.999  # misses (5 %) happen, not often
+    assert abs(np.median(hits) - 100) <= 10
+
+
+def test_goal_reached_pays_one(exact):
+    st = placed(exact, goal=(0.0, 85.0))
+    p = exact.params()
+    status = A.world_step(p, st, act(exact, 0, 40), rng())
+    assert status == SUCCESS
+    assert st[A.S_Y] == pytest.approx(35.0)  # stopped where it entered the 50-unit circle
+    assert A.world_payoff(p, st, status) == 1.0
+
+
+def test_collision_ends_with_partial_payoff(exact):
+    st = placed(exact, goal=(0.0, 1000.0), mines=[(0.0, 24.0)])
+    p = exact.params()
+    status = A.world_step(p, st, act(exact, 0, 30), rng())
+    assert status == FAILURE
+    assert st[A.S_Y] == pytest.approx(14.0)  # the contact point, not the segment's end
+    assert A.world_payoff(p, st, status) == pytest.approx(50.0 / (50.0 + 986.0))
+    assert A.world_payoff(p, st, status) < 0.5
+
+
+def test_fast_auv_does_not_jump_over_a_mine(exact):
+    # tick end points (0, 20) and (0, 40) are both > 10 from the mine; the path is not
+    st = placed(exact, mines=[(3.0, 30.0)])
+    assert math.hypot(3.0, 10.0) > 10.0
+    assert A.world_step(exact.params(), st, act(exact, 0, 40), rng()) == FAILURE
+    # the same move beside it is safe
+    st = placed(exact, mines=[(14.0, 30.0)])
+    assert A.world_step(exact.params(), st, act(exact, 0, 40), rng()) == RUNNING
+    assert st[A.S_Y] == pytest.approx(40.0)
+
+
+def test_turn_sign_last_turn_and_speed(exact):
+    p = exact.params()
+    st = placed(exact)
+    assert A.world_step(p, st, act(exact, -30, 20), rng()) == RUNNING
+    assert st[A.S_HEADING] == pytest.approx(30.0)  # negative turn = clockwise = right
+    assert st[A.S_X] > 0.0
+    r = sense(exact, st)
+    assert value(exact, r, "last-turn") == -60 and value(exact, r, "speed") == 20
+    st = placed(exact)
+    A.world_step(p, st, act(exact, 15, 0), rng())
+    assert st[A.S_HEADING] == pytest.approx(120.0) and st[A.S_X] == 0.0  # turns on the spot
+    r = sense(exact, st)
+    assert value(exact, r, "last-turn") == 30 and value(exact, r, "speed") == 0
+    assert value(exact, sense(exact, placed(exact)), "last-turn") == 0
+
+
+def test_time_out(exact):
+    p = exact.params()
+    st = placed(exact, goal=(0.0, 1000.0))
+    r = rng()
+    status = RUNNING
+    for t in range(exact.steps):
+        assert value(exact, sense(exact, st, r), "time") == t
+        status = A.world_step(p, st, act(exact, 0, 0), r)
+        if status != RUNNING:
+            break
+    assert status == TIMEOUT and st[A.S_TIME] == exact.steps
+    assert A.world_payoff(p, st, status) == pytest.approx(50.0 / 1050.0)
+
+
+def test_drift_moves_mines():
+    dom = make("auv", mines=3, drift=7.0, noise=0.0)
+    st = placed(dom, mines=[(0.0, 500.0), (50.0, 600.0), (-40.0, 700.0)])
+    before = st[A.S_MINES:].reshape(-1, 2).copy()
+    A.world_step(dom.params(), st, act(dom, 0, 0), rng())
+    moved = np.hypot(*(st[A.S_MINES:].reshape(-1, 2) - before).T)
+    assert moved == pytest.approx([7.0, 7.0, 7.0])
+    still = make("auv", mines=3, noise=0.0)
+    st = placed(still, mines=[(0.0, 500.0)])
+    before = st.copy()
+    A.world_step(still.params(), st, act(still, 0, 0), rng())
+    assert np.array_equal(st[A.S_MINES:], before[A.S_MINES:])
+
+
+def test_reset_and_determinism():
+    dom = make("auv")
+    p = dom.params()
+    a, b = np.zeros(dom.state_size), np.zeros(dom.state_size)
+    ra, rb = rng(11), rng(11)
+    A.world_reset(p, a, ra)
+    A.world_reset(p, b, rb)
+    assert np.array_equal(a, b)
+    assert (a[A.S_X], a[A.S_Y], a[A.S_HEADING]) == (0.0, 0.0, 90.0)
+    assert 1380 <= a[A.S_GY] <= 1480 and math.hypot(a[A.S_GX], a[A.S_GY]) <= 1500
+    mines = a[A.S_MINES:].reshape(-1, 2)
+    assert np.all((mines[:, 1] >= 200) & (mines[:, 1] <= 1300))
+    assert np.all(np.abs(mines[:, 0]) <= dom.cfg["field_w"] / 2)
+    action = act(dom, 10, 25)
+    for _ in range(20):
+        assert np.array_equal(sense(dom, a, ra), sense(dom, b, rb))
+        assert A.world_step(p, a, action, ra) == A.world_step(p, b, action, rb)
+        assert np.array_equal(a, b)
+    c = np.zeros(dom.state_size)
+    A.world_reset(p, c, rng(12))
+    assert not np.array_equal(a[A.S_GX:], c[A.S_GX:])
+
+
+def test_readings_always_in_range():
+    dom = make("auv", mines=50, drift=7.0, noise=2.0)
+    p = dom.params()
+    limits = np.array([s.n_values for s in dom.sensors])
+    st = np.zeros(dom.state_size)
+    readings = np.zeros(len(dom.sensors), dtype=np.int64)
+    for e in range(20):
+        r = rng(100 + e)
+        A.world_reset(p, st, r)
+        status = RUNNING
+        while status == RUNNING:
+            A.world_sense(p, st, r, readings)
+            assert np.all(readings >= 0) and np.all(readings < limits)
+            action = np.array([integer(r, 13), integer(r, 9)], dtype=np.int64)
+            status = A.world_step(p, st, action, r)
+        pay = A.world_payoff(p, st, status)
+        assert 0.0 < pay <= 1.0 and (pay == 1.0) == (status == SUCCESS)
+
+
+def test_reference_plan_parses_and_beats_the_initial_rules():
+    dom = make("auv")
+    plan = parse_plan(A.REFERENCE_PLAN, dom)
+    assert len(plan) > 10
+    seeds = episode_seeds(5, 0, 0, 200)[None]
+    good = evaluate(dom, [plan], seeds, learn=False, record=False)[0]
+    assert good.success_rate() >= 0.8
+
+
+def test_calibration_band():
+    """The paper's initial rules succeed rarely (8 % at 1000 episodes), a random walk never."""
+    dom = make("auv")
+    path = dom.initial_plan_path()
+    assert path is not None
+    initial = load_plan(path, dom, initial_mean=0.5)
+    walk = Plan([general_rule(["turn", "speed"])])
+    seeds = episode_seeds(1, 0, 0, 300)[None]
+    t_init, t_walk = (evaluate(dom, [pl], seeds, learn=False, record=False)[0]
+                      for pl in (initial, walk))
+    assert 0.02 <= t_init.success_rate() <= 0.16
+    assert t_walk.success_rate() <= 0.04
+    assert t_init.fitness() > t_walk.fitness()
+    assert np.all((t_init.payoffs > 0) & (t_init.payoffs <= 1))
