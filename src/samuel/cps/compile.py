@@ -58,21 +58,80 @@ def _act_bits(control: Control, action: Action) -> int:
     return sum(1 << int(k) for k in np.flatnonzero(mask))
 
 
-def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
-    """Arrays for ``plans`` over the domain signature ``sig`` (conditions must be legal)."""
-    sensors, controls = list(sig.sensors), list(sig.controls)
-    n_p, n_s, n_c = len(plans), len(sensors), len(controls)
-    r_max = max((len(p.rules) for p in plans), default=0)
-    r_max = max(r_max, 1)
-    slot = np.full(n_s, -1, dtype=np.int64)
+@dataclass(frozen=True)
+class _Layout:
+    """Where each sensor goes in the arrays, for one signature."""
+
+    slot: np.ndarray
+    n_pat: int
+    v_max: int
+
+
+_LAYOUTS: dict[int, tuple[Signature, _Layout]] = {}
+_COLUMNS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+_COLUMNS_LIMIT = 1 << 16
+
+
+def _layout(sig: Signature) -> _Layout:
+    held = _LAYOUTS.get(id(sig))
+    if held is not None and held[0] is sig:
+        return held[1]
+    sensors = list(sig.sensors)
+    slot = np.full(len(sensors), -1, dtype=np.int64)
     n_pat = 0
     for i, s in enumerate(sensors):
         if isinstance(s, PatternSensor):
             slot[i] = n_pat
             n_pat += 1
     v_max = max([s.n_values for s in sensors if not isinstance(s, PatternSensor)] + [1])
-    cond = np.zeros((n_p, n_s, v_max, r_max), dtype=np.uint8)
-    care = np.zeros((n_p, max(n_pat, 1), r_max), dtype=np.uint64)
+    layout = _Layout(slot, n_pat, v_max)
+    _LAYOUTS[id(sig)] = (sig, layout)
+    return layout
+
+
+def _columns(sig: Signature, layout: _Layout, rule) -> tuple[np.ndarray, ...]:
+    """One rule's column of every array: cond (S, V), care and bits (S_pattern,), act (C,).
+
+    Memoized by the rule's conditions and actions: most rules of a generation were
+    compiled in the one before.
+    """
+    key = (id(sig), tuple(rule.conditions.items()), tuple(rule.actions.items()))
+    hit = _COLUMNS.get(key)
+    if hit is not None:
+        return hit
+    sensors, controls = sig.sensors, sig.controls
+    cond = np.zeros((len(sensors), layout.v_max), dtype=np.uint8)
+    care = np.zeros(max(layout.n_pat, 1), dtype=np.uint64)
+    bits = np.zeros_like(care)
+    act = np.zeros(len(controls), dtype=np.uint64)
+    for i, sensor in enumerate(sensors):
+        c = rule.conditions.get(sensor.name)
+        j = layout.slot[i]
+        if j >= 0:
+            if c is not None:
+                care[j], bits[j] = _pattern(sensor, c)
+        elif c is None:
+            cond[i, : sensor.n_values] = 1
+        else:
+            cond[i, : sensor.n_values] = _cond_set(sensor, c)
+    for j, control in enumerate(controls):
+        a = rule.actions.get(control.name)
+        if a is not None:
+            act[j] = np.uint64(_act_bits(control, a))
+    if len(_COLUMNS) >= _COLUMNS_LIMIT:
+        _COLUMNS.clear()
+    _COLUMNS[key] = (cond, care, bits, act)
+    return cond, care, bits, act
+
+
+def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
+    """Arrays for ``plans`` over the domain signature ``sig`` (conditions must be legal)."""
+    layout = _layout(sig)
+    controls = list(sig.controls)
+    n_p, n_s, n_c = len(plans), len(sig.sensors), len(controls)
+    r_max = max(max((len(p.rules) for p in plans), default=0), 1)
+    cond = np.zeros((n_p, n_s, layout.v_max, r_max), dtype=np.uint8)
+    care = np.zeros((n_p, max(layout.n_pat, 1), r_max), dtype=np.uint64)
     bits = np.zeros_like(care)
     act = np.zeros((n_p, n_c, r_max), dtype=np.uint64)
     stats = {f: np.zeros((n_p, r_max, n_c), dtype=np.int64 if f in ("matched", "active", "fired")
@@ -80,27 +139,20 @@ def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
     n_rules = np.array([len(p.rules) for p in plans], dtype=np.int64)
     for p, plan in enumerate(plans):
         for r, rule in enumerate(plan.rules):
-            for i, sensor in enumerate(sensors):
-                c = rule.conditions.get(sensor.name)
-                if slot[i] >= 0:
-                    if c is not None:
-                        care[p, slot[i], r], bits[p, slot[i], r] = _pattern(sensor, c)
-                elif c is None:
-                    cond[p, i, : sensor.n_values, r] = 1
-                else:
-                    cond[p, i, : sensor.n_values, r] = _cond_set(sensor, c)
+            c_col, care_col, bits_col, act_col = _columns(sig, layout, rule)
+            cond[p, :, :, r] = c_col
+            care[p, :, r] = care_col
+            bits[p, :, r] = bits_col
+            act[p, :, r] = act_col
             for j, control in enumerate(controls):
-                a = rule.actions.get(control.name)
-                if a is None:
-                    continue
-                act[p, j, r] = np.uint64(_act_bits(control, a))
-                st = rule.stats[control.name]
-                for f in STAT_FIELDS:
-                    stats[f][p, r, j] = getattr(st, f)
+                st = rule.stats.get(control.name)
+                if st is not None and act_col[j]:
+                    for f in STAT_FIELDS:
+                        stats[f][p, r, j] = getattr(st, f)
     n_settings = np.array([c.n_settings for c in controls], dtype=np.int64)
-    return CompiledPlans(cond, care, bits, slot, act, n_settings, stats["mean"], stats["var"],
-                         stats["strength"], stats["matched"], stats["active"], stats["fired"],
-                         n_rules)
+    return CompiledPlans(cond, care, bits, layout.slot, act, n_settings, stats["mean"],
+                         stats["var"], stats["strength"], stats["matched"], stats["active"],
+                         stats["fired"], n_rules)
 
 
 def write_back(plans: Sequence[Plan], compiled: CompiledPlans, sig: Signature) -> None:

@@ -9,7 +9,7 @@ the profit-sharing statistics of SPEC section 3.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from samuel.lang.sensors import Value
 
@@ -69,7 +69,8 @@ class ControlStats:
         return ControlStats(mean=mean, var=var, strength=mean - strength_bias * sd)
 
     def copy(self) -> ControlStats:
-        return replace(self)
+        return ControlStats(self.mean, self.var, self.strength, self.matched, self.active,
+                            self.fired)
 
 
 @dataclass

@@ -60,13 +60,12 @@ def evaluate_task(task: tuple) -> tuple[list[Plan], list[Trace]]:
     """
     domain, plans, seeds, cps, learn, record = task[:6]
     label = task[6] if len(task) > 6 else 0
-    originals = [p.copy() for p in plans]
     try:
         traces = evaluate(domain, plans, seeds, settings=cps, learn=learn, record=record)
     except SamuelError:
         raise
-    except Exception as err:
-        raise _locate_failure(domain, originals, seeds, cps, label, err) from err
+    except Exception as err:  # the plans are untouched: statistics are written back last
+        raise _locate_failure(domain, plans, seeds, cps, label, err) from err
     return plans, traces
 
 

@@ -138,8 +138,33 @@ def _put(conds: dict[str, Condition], sensor: Sensor, cond: Condition | None) ->
         conds[sensor.name] = cond
 
 
+_MEMO: dict[tuple, _Any] = {}
+_MEMO_LIMIT = 1 << 17
+
+
+def _memo(key: tuple, make: Callable[[], _Any]) -> _Any:
+    """A bounded memo of per-rule derived values (rules are re-examined every generation).
+
+    Keys hold the domain object (hashed by identity), so two domains never share
+    entries; the values must not be mutated by callers.
+    """
+    try:
+        return _MEMO[key]
+    except KeyError:
+        pass
+    if len(_MEMO) >= _MEMO_LIMIT:
+        _MEMO.clear()
+    value = _MEMO[key] = make()
+    return value
+
+
 def _rule_sets(domain, conditions: dict[str, Condition]) -> dict[str, _Any]:
     """Per named sensor whose condition is not full: its value set (see ``_cond_set``)."""
+    key = ("sets", domain, tuple(conditions.items()))
+    return _memo(key, lambda: _rule_sets_of(domain, conditions))
+
+
+def _rule_sets_of(domain, conditions: dict[str, Condition]) -> dict[str, _Any]:
     sensors = _sensor_map(domain)
     out = {}
     for name, cond in conditions.items():
@@ -150,16 +175,22 @@ def _rule_sets(domain, conditions: dict[str, Condition]) -> dict[str, _Any]:
 
 
 def _actions_key(domain, actions: dict[str, Action]) -> tuple:
-    controls = _control_map(domain)
-    return tuple(sorted((name, action_mask(controls[name], act).tobytes())
-                        for name, act in actions.items()))
+    def make() -> tuple:
+        controls = _control_map(domain)
+        return tuple(sorted((name, action_mask(controls[name], act).tobytes())
+                            for name, act in actions.items()))
+
+    return _memo(("actions", domain, tuple(actions.items())), make)
 
 
 def _behaviour_key(domain, conditions: dict[str, Condition], actions: dict[str, Action]):
     """Hashable key of what a rule does: equal keys = same condition sets and actions."""
-    sets = _rule_sets(domain, conditions)
-    ck = tuple(sorted((name, s.tobytes() if isinstance(s, np.ndarray) else s)
-                      for name, s in sets.items()))
+    def make() -> tuple:
+        sets = _rule_sets(domain, conditions)
+        return tuple(sorted((name, s.tobytes() if isinstance(s, np.ndarray) else s)
+                            for name, s in sets.items()))
+
+    ck = _memo(("behaviour", domain, tuple(conditions.items())), make)
     return ck, _actions_key(domain, actions)
 
 
