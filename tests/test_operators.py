@@ -466,6 +466,20 @@ def test_delete_respects_age_and_goes_weakest_first():
     assert plan == before
 
 
+def test_delete_counts_rules_idle_in_the_latest_evaluation_as_inactive():
+    """'Has not fired recently': a rule that fired long ago but not in the last evaluation."""
+    rules = [rule({"range": Range(0, 100 * k)}, {"turn": Members((5 * k,))}, mean=0.8, rid=k,
+                  born=0, fired=9) for k in (1, 2, 3)]
+    plan = Plan(rules)
+    active = np.zeros((4, 3, 2), dtype=bool)
+    active[:, 0, 0] = active[1, 2, 0] = True  # rule 2 idle in every episode
+    trace = Trace(np.zeros(4), np.zeros(4, dtype=np.int64), np.ones(4, dtype=np.int64),
+                  active=active)
+    out = delete(plan, ctx_for(plan, generation=10, delete_trigger=2), trace)
+    assert [r.id for r in out.rules] == [1, 3]
+    assert len(delete(plan, ctx_for(plan, generation=10, delete_trigger=2))) == 3
+
+
 def test_delete_never_empties_and_keeps_a_subsumer():
     twins = [rule({"time": Range(0, 5)}, mean=0.8, rid=i) for i in (1, 2, 3)]
     out = delete(Plan(twins), ctx_for(Plan(twins), generation=10, delete_trigger=1))

@@ -46,4 +46,4 @@ def modify(plan: Plan, trace: Trace, rng: np.random.Generator, ctx: OpContext) -
             added += 1
             if added >= want:
                 break
-    return delete(out, ctx)
+    return delete(out, ctx, trace)

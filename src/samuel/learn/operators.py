@@ -867,10 +867,12 @@ def merge(plan: Plan, trace: Trace, rng: np.random.Generator, ctx: OpContext) ->
 # DELETE
 # --------------------------------------------------------------------------------------
 
-def delete(plan: Plan, ctx: OpContext) -> Plan:
+def delete(plan: Plan, ctx: OpContext, trace: Trace | None = None) -> Plan:
     """DELETE: shrink a plan above ``delete_trigger`` rules back to the trigger.
 
-    Candidates (never a rule younger than ``min_age`` generations): inactive (never fired),
+    Candidates (never a rule younger than ``min_age`` generations): inactive (not active
+    in any episode of the latest evaluation, ``trace``, whose rules are the plan's first
+    ones; without a trace: never fired),
     weak (strength below ``lo + delete_strength * (hi - lo)`` of the payoff range) or
     subsumed (another rule still in the plan, at least as strong, with the same actions and
     conditions admitting a superset for every sensor). Candidates go weakest first (ties:
@@ -886,6 +888,11 @@ def delete(plan: Plan, ctx: OpContext) -> Plan:
     lo, hi = domain.payoff_range
     threshold = lo + s.delete_strength * (hi - lo)
     strengths = [r.strength() for r in rules]
+    idle = [r.fired() == 0 for r in rules]
+    if trace is not None and trace.active is not None:
+        recent = trace.active.any(axis=(0, 2))
+        for i in range(min(len(recent), n)):
+            idle[i] = not bool(recent[i])
     sets = [_rule_sets(domain, r.conditions) for r in rules]
     akeys = [_actions_key(domain, r.actions) for r in rules]
     alive = [True] * n
@@ -905,7 +912,7 @@ def delete(plan: Plan, ctx: OpContext) -> Plan:
             break
         if ctx.generation - rules[i].born < s.min_age:
             continue
-        if rules[i].fired() == 0 or strengths[i] < threshold or subsumed(i):
+        if idle[i] or strengths[i] < threshold or subsumed(i):
             alive[i] = False
             count -= 1
     return Plan([r for r, keep in zip(rules, alive, strict=True) if keep])
