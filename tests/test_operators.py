@@ -358,10 +358,15 @@ def test_generalize_cyclic_extends_the_nearer_side():
 
 
 def test_generalize_needs_a_partial_match_in_a_success():
+    """Partial per control: the winner itself does not match the step's readings."""
     plan = Plan([rule({"range": Range(300, 600)})])
     reads = readings_of(range=800)
     rng = np.random.default_rng(0)
-    assert generalize(plan, one_step_trace(reads, partial=False), rng, ctx_for(plan)) is None
+    full = one_step_trace(readings_of(range=500), partial=False)
+    assert generalize(plan, full, rng, ctx_for(plan)) is None
+    # another control's rule may have matched fully at that step: still a partial win
+    assert generalize(plan, one_step_trace(reads, partial=False), rng, ctx_for(plan)) \
+        is not None
     assert generalize(plan, one_step_trace(reads, partial=True, status=FAILURE), rng,
                       ctx_for(plan)) is None
 

@@ -595,7 +595,35 @@ def _strength_table(plan: Plan, controls: Sequence[Control]) -> np.ndarray:
     return table
 
 
-def _candidates(plan: Plan, trace: Trace, controls, *, partial: bool, low: bool) -> np.ndarray:
+def _won_by_partial_match(plan: Plan, trace: Trace, ok: np.ndarray, sensors) -> np.ndarray:
+    """ok-shaped: the winning rule of (e, t, c) does not match step (e, t) fully.
+
+    Per control, not per step: a rule can win a control by partial match (the fallback
+    of SPEC section 2) while another rule matches fully for another control.
+    """
+    out = np.zeros_like(ok)
+    winners = np.asarray(trace.winners)
+    readings = np.asarray(trace.readings)
+    for w in np.unique(winners[ok]):
+        rule = plan.rules[int(w)]
+        where = ok & (winners == w)
+        e, t, _ = np.nonzero(where)
+        full = np.ones(len(e), dtype=bool)
+        for s, sensor in enumerate(sensors):
+            cond = rule.conditions.get(sensor.name)
+            if cond is None:
+                continue
+            x = readings[e, t, s]
+            if isinstance(sensor, PatternSensor):
+                care, bits = pattern_bits(sensor, cond)
+                full &= (x.astype(np.uint64) & np.uint64(care)) == np.uint64(bits)
+            else:
+                full &= condition_mask(sensor, cond)[x]
+        out[where] = ~full
+    return out
+
+
+def _candidates(plan: Plan, trace: Trace, domain, *, partial: bool, low: bool) -> np.ndarray:
     """(e, t, c) rows: episode e successful, step t recorded, a plan rule won control c."""
     if trace.readings is None or trace.winners is None or trace.actions is None:
         return np.zeros((0, 3), dtype=np.int64)
@@ -604,12 +632,10 @@ def _candidates(plan: Plan, trace: Trace, controls, *, partial: bool, low: bool)
     ok = (winners >= 0) & (winners < len(plan))
     ok &= (np.asarray(trace.status)[:n_e] == SUCCESS)[:, None, None]
     ok &= (np.arange(n_t)[None, :] < np.asarray(trace.steps)[:n_e, None])[:, :, None]
-    if partial:
-        if trace.partial is None:
-            return np.zeros((0, 3), dtype=np.int64)
-        ok &= np.asarray(trace.partial, dtype=bool)[:, :, None]
+    if partial and ok.any():
+        ok &= _won_by_partial_match(plan, trace, ok, list(domain.sensors))
     if low and ok.any():
-        table = _strength_table(plan, controls)
+        table = _strength_table(plan, domain.controls)
         strength = table[np.clip(winners, 0, max(len(plan) - 1, 0)),
                          np.arange(winners.shape[2])[None, None, :]]
         ok &= strength < np.asarray(trace.payoffs, dtype=float)[:n_e, None, None]
@@ -713,7 +739,7 @@ def specialize(plan: Plan, trace: Trace, rng: np.random.Generator,
     candidate or a duplicate.
     """
     domain = ctx.domain
-    cands = _candidates(plan, trace, domain.controls, partial=False, low=True)
+    cands = _candidates(plan, trace, domain, partial=False, low=True)
     if len(cands) == 0:
         return None
     e, t, c = (int(x) for x in cands[int(rng.integers(len(cands)))])
@@ -763,8 +789,9 @@ def generalize(plan: Plan, trace: Trace, rng: np.random.Generator,
                ctx: OpContext) -> Rule | None:
     """GENERALIZE: a rule that won by partial match in a success, widened to match fully.
 
-    Candidates are (episode, step, control) of successful episodes where no rule matched
-    fully and a plan rule won the control. Draws: one candidate (uniform); for a cyclic
+    Candidates are (episode, step, control) of successful episodes where a plan rule won
+    the control without matching the step's readings fully (per control: another rule may
+    have matched fully for another control). Draws: one candidate (uniform); for a cyclic
     reading missed by the same number of steps on both sides, the side to extend (1/2).
     Each failing condition is widened just enough: linear, the bound on the reading's side
     moves to it; cyclic, the nearer end of the arc; structured (or a list of values), the
@@ -772,7 +799,7 @@ def generalize(plan: Plan, trace: Trace, rng: np.random.Generator,
     mean/variance per control are the winner's. None when no candidate or a duplicate.
     """
     domain = ctx.domain
-    cands = _candidates(plan, trace, domain.controls, partial=True, low=False)
+    cands = _candidates(plan, trace, domain, partial=True, low=False)
     if len(cands) == 0:
         return None
     e, t, c = (int(x) for x in cands[int(rng.integers(len(cands)))])
