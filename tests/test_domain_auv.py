@@ -189,14 +189,15 @@ def test_collision_ends_with_partial_payoff(exact):
 
 
 def test_fast_auv_does_not_jump_over_a_mine(exact):
-    # tick end points (0, 20) and (0, 40) are both > 10 from the mine; the path is not
+    # speed is units per tick: tick end points (0, 40) and (0, 80) are both > 10 from the
+    # mine; the path is not
     st = placed(exact, mines=[(3.0, 30.0)])
     assert math.hypot(3.0, 10.0) > 10.0
     assert A.world_step(exact.params(), st, act(exact, 0, 40), rng()) == FAILURE
     # the same move beside it is safe
     st = placed(exact, mines=[(14.0, 30.0)])
     assert A.world_step(exact.params(), st, act(exact, 0, 40), rng()) == RUNNING
-    assert st[A.S_Y] == pytest.approx(40.0)
+    assert st[A.S_Y] == pytest.approx(80.0)  # two ticks of 40
 
 
 def test_turn_sign_last_turn_and_speed(exact):
@@ -235,6 +236,21 @@ def test_drift_moves_mines():
     before = st[A.S_MINES:].reshape(-1, 2).copy()
     A.world_step(dom.params(), st, act(dom, 0, 0), rng())
     moved = np.hypot(*(st[A.S_MINES:].reshape(-1, 2) - before).T)
+    # two ticks of 3.5 units, each in a fresh direction
+    assert np.all((moved > 0.0) & (moved <= 7.0 + 1e-9))
+    r = rng(4)
+    steps = []
+    for _ in range(300):
+        before = st[A.S_MINES:].reshape(-1, 2).copy()
+        A.world_step(dom.params(), st, act(dom, 0, 0), r)
+        steps.append(np.hypot(*(st[A.S_MINES:].reshape(-1, 2) - before).T))
+    rms = math.sqrt(np.mean(np.square(steps)))
+    assert rms == pytest.approx(7.0 / math.sqrt(2.0), rel=0.1)  # random walk, 7 a decision
+    once = A.AUVDomain(cfg={"drift_ticks": 0.0}, mines=3, drift=7.0, noise=0.0)
+    st = placed(once, mines=[(0.0, 500.0), (50.0, 600.0), (-40.0, 700.0)])
+    before = st[A.S_MINES:].reshape(-1, 2).copy()
+    A.world_step(once.params(), st, act(once, 0, 0), rng())
+    moved = np.hypot(*(st[A.S_MINES:].reshape(-1, 2) - before).T)
     assert moved == pytest.approx([7.0, 7.0, 7.0])
     still = make("auv", mines=3, noise=0.0)
     st = placed(still, mines=[(0.0, 500.0)])
@@ -252,9 +268,11 @@ def test_reset_and_determinism():
     A.world_reset(p, b, rb)
     assert np.array_equal(a, b)
     assert (a[A.S_X], a[A.S_Y], a[A.S_HEADING]) == (0.0, 0.0, 90.0)
-    assert 1380 <= a[A.S_GY] <= 1480 and math.hypot(a[A.S_GX], a[A.S_GY]) <= 1500
+    c = dom.cfg
+    assert c["goal_y0"] <= a[A.S_GY] <= c["goal_y1"] and c["goal_y0"] > c["band_y1"]
+    assert math.hypot(a[A.S_GX], a[A.S_GY]) <= 1500
     mines = a[A.S_MINES:].reshape(-1, 2)
-    assert np.all((mines[:, 1] >= 200) & (mines[:, 1] <= 1300))
+    assert np.all((mines[:, 1] >= c["band_y0"]) & (mines[:, 1] <= c["band_y1"]))
     assert np.all(np.abs(mines[:, 0]) <= dom.cfg["field_w"] / 2)
     action = act(dom, 10, 25)
     for _ in range(20):
@@ -289,13 +307,15 @@ def test_reference_plan_parses_and_beats_the_initial_rules():
     dom = make("auv")
     plan = parse_plan(A.REFERENCE_PLAN, dom)
     assert len(plan) > 10
+    assert load_plan(A.REFERENCE_PLAN_PATH, dom) == plan
     seeds = episode_seeds(5, 0, 0, 200)[None]
     good = evaluate(dom, [plan], seeds, learn=False, record=False)[0]
     assert good.success_rate() >= 0.8
 
 
 def test_calibration_band():
-    """The paper's initial rules succeed rarely (8 % at 1000 episodes), a random walk never."""
+    """The initial rules succeed rarely (11 % at 1000 episodes), a random walk never, the
+    reference plan mostly, also with drifting mines."""
     dom = make("auv")
     path = dom.initial_plan_path()
     assert path is not None
@@ -308,3 +328,12 @@ def test_calibration_band():
     assert t_walk.success_rate() <= 0.04
     assert t_init.fitness() > t_walk.fitness()
     assert np.all((t_init.payoffs > 0) & (t_init.payoffs <= 1))
+    ref = parse_plan(A.REFERENCE_PLAN, dom)
+    t_ref = evaluate(dom, [ref], seeds, learn=False, record=False)[0]
+    assert 0.82 <= t_ref.success_rate()
+    drifting = make("auv", drift=7.0)
+    t_init_d, t_ref_d = (evaluate(drifting, [pl], seeds, learn=False, record=False)[0]
+                         for pl in (load_plan(path, drifting, initial_mean=0.5),
+                                    parse_plan(A.REFERENCE_PLAN, drifting)))
+    assert t_init_d.success_rate() <= 0.16
+    assert 0.65 <= t_ref_d.success_rate()

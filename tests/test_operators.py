@@ -37,6 +37,7 @@ from samuel.learn.operators import (
     OpContext,
     creep,
     delete,
+    generality,
     generalize,
     merge,
     mutation,
@@ -177,6 +178,23 @@ def test_specialize_covers_a_reading_the_condition_misses():
     assert new.conditions["range"] == Range(600, 1000)
     assert new.conditions["object"] == Members(("dog",))
     assert matches(DOM, new, reads) == len(DOM.sensors)
+
+
+def test_specialize_only_general_rules():
+    """The paper specializes general rules: a rule already narrow on most sensors is not."""
+    narrow = rule({"range": Range(200, 400), "time": Range(2, 5), "bearing": Range(3, 5),
+                   "asonar4": Range(10, 50)}, mean=0.2)
+    broad = rule({"range": Range(200, 400)}, mean=0.2)
+    reads = readings_of(range=300, time=3, bearing=4, asonar4=20)
+    rng = np.random.default_rng(0)
+    assert generality(DOM, broad) > 0.75 > generality(DOM, narrow)
+    gate = {"specialize_generality": 0.75}
+    assert specialize(Plan([narrow]), one_step_trace(reads), rng,
+                      ctx_for(Plan([narrow]), **gate)) is None
+    assert specialize(Plan([narrow]), one_step_trace(reads), rng,
+                      ctx_for(Plan([narrow]))) is not None  # the gate is off by default
+    assert specialize(Plan([broad]), one_step_trace(reads), rng,
+                      ctx_for(Plan([broad]), **gate)) is not None
 
 
 def test_specialize_needs_success_and_low_strength():

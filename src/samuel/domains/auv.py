@@ -18,7 +18,7 @@ Description
     on the left (bearing 6..10) gives ``turn 30``, and an object dead ahead gives ``turn 30``
     (swerve left).
 
-    The mine field is a band across the field, ``field_w`` = 130 units wide, and it repeats
+    The mine field is a band across the field, ``field_w`` = 145 units wide, and it repeats
     sideways: the world is an endless strip of copies of that one tile holding ``mines``
     mines (the AUV's ``x`` is not folded, the mines' are, both for sonar and for collision).
     So there is no way round the band, and ``mines`` sets the density of the field, which is
@@ -66,8 +66,9 @@ Sensors (in this order; a reading is the index of its value)
 
 Controls
     ``turn``: -30..30 step 5 (13), degrees of heading change per tick, positive = left.
-    ``speed``: 0..40 step 5 (9), units moved per decision (half per tick). Both take
-    effect at once; the AUV can stop, and turns on the spot at speed 0.
+    ``speed``: 0..40 step 5 (9), units moved per tick, so 2 x speed per decision
+    (``speed_scale`` 2: speed 40 covers 80 units a decision). Both take effect at once;
+    the AUV can stop, and turns on the spot at speed 0.
 
 Payoff
     1.0 on success; otherwise 50 / (50 + range), the TRUE range to the goal where the AUV
@@ -76,53 +77,57 @@ Payoff
 
 Starting state
     AUV at (0, 0), heading 90 (up the field), speed 20, last turn 0, time 0. Mines uniform
-    in the tile x in [-65, 65), y in [200, 1300]. Goal uniform in x in [-65, 65], y in
-    [1380, 1480] (so 1380..1482 from the start, within the range sensor's 1500; redrawn
-    if farther than 1500, which this geometry never is), beyond the band.
+    in the tile x in [-72.5, 72.5), y in [100, 1400]. Goal uniform in x in [-65, 65], y
+    in [1430, 1490] (so 1430..1492 from the start, within the range sensor's 1500;
+    redrawn if farther than 1500, which this geometry never is), beyond the band.
 
 Episode end
-    Each decision: mines drift (option ``drift``), then two ticks; in each tick the
-    heading changes by ``turn`` and the AUV moves speed/2 along the new heading. The
-    segment it moves along is checked against every mine (collision radius 10) and the
-    goal (radius 50), so a fast AUV never jumps over a mine; the first contact along the
-    segment ends the episode there:
+    Each decision is two ticks; in each tick the mines drift (option ``drift``: each
+    moves drift/2 in a fresh random direction), then the heading changes by ``turn`` and
+    the AUV moves ``speed`` along the new heading. The segment it moves along is checked
+    against every mine (collision radius 10) and the goal (radius 50), so a fast AUV
+    never jumps over a mine; the first contact along the segment ends the episode there:
 
     - SUCCESS (1): within 50 units of the goal;
     - FAILURE (2): within 10 units of a mine's centre (a drifting mine that moves onto a
       stopped AUV counts);
-    - TIMEOUT (3): ``time`` reaches ``steps`` = 120 decisions (fuel). ``max_steps`` is
+    - TIMEOUT (3): ``time`` reaches ``steps`` = 80 decisions (fuel). ``max_steps`` is
       ``steps + 2`` so the runner's own cap never bites first.
 
 Arguments (``--set KEY=VALUE``)
     ``mines`` (int, 25, 0..500): mines per field tile (the paper's 25; 50 doubles the
               density). ``state_size`` grows with it.
-    ``drift`` (float, 0.0, 0..50): every decision each mine moves this far in a uniformly
-              random direction (a random walk; the paper's "drifting mines" are 7).
+    ``drift`` (float, 0.0, 0..50): the mines' random-walk speed, units per decision:
+              each tick each mine moves drift/2 in a fresh uniformly random direction
+              (the paper's "drifting mines" are 7).
     ``noise`` (float, 1.0, 0..5): scale of every noise level below (sds and
               probabilities); 0 = exact sensors (used by tests).
 
 Parameters chosen (SPEC leaves them open; ``CHOSEN``)
-    ``field_w`` 130, ``band_y0`` 200, ``band_y1`` 1300, ``radius`` 10, ``steps`` 120 and
-    the noise levels were calibrated together (see Calibration). Why these values:
+    ``field_w`` 145, ``band_y0`` 100, ``band_y1`` 1400, ``radius`` 10, ``steps`` 80,
+    ``speed_scale`` 2 (speed = units per tick), ``drift_ticks`` 1 (drift applied per tick)
+    and the noise levels were calibrated together (see Calibration). Why these values:
 
     - collision radius 10: SPEC's "about 10 units" (combined size of AUV and mine);
     - rendezvous radius 50, sonar range 200, range 0..1500: the paper;
-    - band 200..1300: "a few hundred units ahead", and as deep as the range sensor allows
-      while leaving the goal 80..180 beyond it. The initial rules' success depends mostly
-      on how many mines lie across their path (mines per unit of band width), a good
-      plan's on the density; a deep, narrow tile makes the first low (8 %) while keeping
-      the density (25 mines per 130 x 1100, mean spacing ~76) passable for a plan that
-      uses all seven cells and gentle turns;
-    - tile width 130 (repeating): the width that brings the initial rules to the paper's
-      8 %; 150 gives 15 %, 120 gives 4 %. Repeating it sideways keeps learned plans from
+    - speed = units per tick, two ticks per decision (80 units a decision at speed 40,
+      so the sonar's 200 is 2.5 decisions at full speed): the paper's units are arbitrary.
+      The AUV outruns a drifting mine even at its crawl (speed 5 = 10 units a decision,
+      mines 7), and the naive initial rules, at random speeds averaging 40 units a
+      decision, swerve further into water their one sonar cell has not seen (at 130 x
+      1100 and one unit a decision per speed unit they made 7.7 %; with two, 4.7 %);
+    - band 100..1400: "a few hundred units ahead" is not possible as deep as this, but
+      the initial rules' success depends on how many mines lie across their path, and a
+      deep band lets the density be lower for the same 8-10 %; the goal stays 30..90
+      beyond the band and inside the range sensor's 1500;
+    - tile width 145 (repeating): brings the initial rules to 10.6 % (140: 9.2 %,
+      150: 13.8 %) with the band above. Repeating it sideways keeps learned plans from
       simply going round a narrow band;
-    - goal 1380..1480 up the field, x within the tile: always beyond the band, at most
-      1482 away, inside the range sensor's 1500;
-    - steps 120: a direct course at middle speed (20) needs at most 72 decisions, so
-      there is 67 % room to spare. Careful plans crawl near mines and need it: the
-      reference plan below reaches 55 % at 50 mines with 120, 28 % with 100 and 6 % with
-      85 (time-outs), while the initial rules hardly ever run out of fuel (8.1 % success
-      with 100, 4.7 % with 85);
+    - goal 1430..1490 up the field, x within [-65, 65]: always beyond the band, at most
+      1492 away, inside the range sensor's 1500;
+    - steps 80: a direct course at middle speed (20, i.e. 40 units a decision) needs at
+      most 38 decisions, so there is 110 % room to spare; careful plans crawl near mines
+      and use it (the reference plan times out in 11 % of the 50-mine episodes);
     - two ticks per decision, ``turn`` per tick: gives ``last-turn`` its -60..60 range;
     - start speed 20 (middle speed): only the ``speed`` sensor's first reading;
     - sonar: a cell sees a mine whose disc overlaps its 10-degree sector, so the centre
@@ -132,62 +137,75 @@ Parameters chosen (SPEC leaves them open; ``CHOSEN``)
       near the goal;
     - ``sonar_sd`` 5 (half a sonar bin), ``miss`` 0.05, ``ghost`` 0.01: "a small
       probability" of missing a mine and of a ghost; a mine is missed for a whole step
-      only if every cell that covers it misses. More noise lowers every plan and does
-      not separate them better (initial / reference at 25 mines: ghost 0.05 5.4 / 91 %,
-      miss 0.2 9.1 / 85 %, sonar_sd 10 5.9 / 90 %, pos_sd 30 7.8 / 91 %), so the noise
-      stays small and the field does the calibrating;
-    - drift: a fresh random direction each decision, moved before the AUV moves.
+      only if every cell that covers it misses. More noise lowers every plan and hardly
+      moves the initial rules (at 180..200 wide tiles, ghost 0.05, miss 0.15 or pos_sd
+      30 change them by at most 3 points), so the noise stays small and the field does
+      the calibrating;
+    - drift: "random walks at a speed of seven units" = 7 units per decision step, in a
+      fresh random direction every tick (3.5 units a tick). A fresh direction only once
+      a decision (7 units at once) is also a reading; it is harsher (rms displacement 7
+      instead of 4.9 per decision): the earlier reference plan fell from 57 % to 40 %
+      at 25 drifting mines in the old geometry.
 
 Calibration
     ``python -m samuel.domains.auv`` (``calibrate()``: 1000 episodes per row, seeds
-    ``episode_seeds(0, 0, 0, 1000)``, frozen strengths, 25 mines unless said):
+    ``episode_seeds(0, 0, 0, 1000)``, frozen strengths, 25 mines unless said; about 0.1 s
+    for 1000 episodes of the initial rules, 0.2..0.5 s of the reference plan):
 
     ==============  ===========  =======  ======  ======  ======
     plan            condition    success  mine    fuel    payoff
     ==============  ===========  =======  ======  ======  ======
-    initial rules   25 mines       0.082   0.918   0.000   0.136
-    initial rules   50 mines       0.000   1.000   0.000   0.044
-    initial rules   25 drifting    0.019   0.981   0.000   0.072
-    initial rules   50 drifting    0.000   1.000   0.000   0.043
-    random walk     25 mines       0.000   0.565   0.435   0.036
-    random walk     50 mines       0.000   0.618   0.382   0.036
-    reference plan  25 mines       0.938   0.055   0.007   0.943
-    reference plan  50 mines       0.554   0.283   0.163   0.602
-    reference plan  25 drifting    0.379   0.619   0.002   0.424
-    reference plan  50 drifting    0.033   0.963   0.004   0.085
+    initial rules   25 mines       0.106   0.894   0.000   0.161
+    initial rules   50 mines       0.004   0.996   0.000   0.046
+    initial rules   25 drifting    0.089   0.911   0.000   0.143
+    initial rules   50 drifting    0.001   0.999   0.000   0.043
+    random walk     25 mines       0.000   0.798   0.202   0.036
+    random walk     50 mines       0.000   0.846   0.154   0.035
+    random walk     25 drifting    0.000   0.815   0.185   0.036
+    random walk     50 drifting    0.000   0.876   0.124   0.036
+    reference plan  25 mines       0.916   0.074   0.010   0.923
+    reference plan  50 mines       0.517   0.371   0.112   0.563
+    reference plan  25 drifting    0.768   0.224   0.008   0.790
+    reference plan  50 drifting    0.273   0.687   0.040   0.326
     ==============  ===========  =======  ======  ======  ======
 
     ("mine" = collision, "fuel" = time-out; "drifting" = ``drift=7``.) Over other seeds
-    (1, 2, 3) the initial rules score 7.3, 6.4 and 8.5 % at 25 mines and the reference
-    plan 94.3, 91.9 and 92.8 %; the random walk never succeeds (it dithers near the
-    start: the goal is ~1400 away).
+    (1, 2, 3) the initial rules score 11.0, 13.0 and 10.7 % at 25 mines and the reference
+    plan 88.9, 91.5 and 89.7 %; the random walk never succeeds (it dithers near the
+    start: the goal is ~1450 away).
 
     Paper (Table 1): initial rules 8 % / 1 % (50 mines) / 1 % (25 drifting) / 0 % (50
-    drifting); learned 96 / 46 / 91 / 41 %. The initial rules die on mines (about 92 % of
+    drifting); learned 96 / 46 / 91 / 41 %. The initial rules die on mines (about 89 % of
     episodes): they only look at the centre cell, swerve 60 degrees per decision (left
     only) into water the sonar has not seen, and fly at random speed. The random walk
-    never gets near the goal. The hand-written ``REFERENCE_PLAN`` (gentle turns away from
-    the nearer side, slow near mines, fast in clear water; rule strengths fix the
-    priorities) shows what learning can reach at 25 and 50 mines. Drifting mines are much
-    harsher here than in the paper for every plan: the field is dense, so good plans pass
-    mines with little margin, and a mine moving 7 units a decision closes it.
+    never gets near the goal. ``REFERENCE_PLAN`` (``plans/auv_reference.plan``: gentle
+    turns away from the nearer side, slow near mines, fast in clear water; rule strengths
+    fix the priorities; thresholds hill-climbed over all four conditions) shows what a
+    reactive plan can reach. It is NOT up to the paper's learned plan under drift: at
+    the density where the initial rules make ~8 %, a plan must crawl close past mines,
+    and a random-walking mine closes that margin. Lower densities (wider tiles) let a
+    plan keep 95 % with 25 drifting mines (tile 200, old speed units: 98.5 / 78 / 95 /
+    54 %) but the initial rules then succeed 39 %, and none of sonar noise, ghosts,
+    misses, position noise or speed per decision pulls them back to 8 % without pulling
+    good plans down as much.
 
 State layout (float64[11 + 2 * mines])
     ``[x, y, heading, speed, last_turn, time, gx, gy, gex, gey, n_mines, m1x, m1y, ...]``:
     AUV position, heading (degrees CCW from +x), speed, heading change over the last
     decision, decisions taken, true goal, estimated goal (per-episode error), number of
     mines, then the mines' centres (``S_MINES + 2 i``, ``+1``). Mine x is folded into the
-    tile only where it is used, so drifting mines may leave [-65, 65).
+    tile only where it is used, so drifting mines may leave [-72.5, 72.5).
 
-Params layout (float64[20])
+Params layout (float64[22])
     ``[mines, drift, steps, noise, radius, goal_radius, sonar_range, pos_sd, goal_sd,
     sonar_sd, miss, ghost, field_w, band_y0, band_y1, goal_w, goal_y0, goal_y1,
-    max_range, start_speed]`` (``P_*`` constants).
+    max_range, start_speed, speed_scale, drift_ticks]`` (``P_*`` constants).
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -202,8 +220,8 @@ from samuel.lang.sensors import Control, CyclicSensor, LinearSensor, grid
 
 (P_MINES, P_DRIFT, P_STEPS, P_NOISE, P_RADIUS, P_GOAL_RADIUS, P_SONAR_RANGE, P_POS_SD,
  P_GOAL_SD, P_SONAR_SD, P_MISS, P_GHOST, P_FIELD_W, P_BAND_Y0, P_BAND_Y1, P_GOAL_W,
- P_GOAL_Y0, P_GOAL_Y1, P_MAX_RANGE, P_START_SPEED) = range(20)
-N_PARAMS = 20
+ P_GOAL_Y0, P_GOAL_Y1, P_MAX_RANGE, P_START_SPEED, P_SPEED_SCALE, P_DRIFT_TICKS) = range(22)
+N_PARAMS = 22
 
 (S_X, S_Y, S_HEADING, S_SPEED, S_LAST_TURN, S_TIME, S_GX, S_GY, S_GEX, S_GEY,
  S_N_MINES) = range(11)
@@ -230,7 +248,7 @@ SPEED_SETTINGS = grid(0, 40, 5)
 # -- chosen parameters (see the docstring's "Parameters chosen") ------------------------------
 
 CHOSEN: dict[str, float] = {
-    "steps": 120,  # decision (fuel) limit
+    "steps": 80,  # decision (fuel) limit
     "radius": 10.0,  # collision radius of a mine (SPEC: about 10)
     "goal_radius": 50.0,  # rendezvous radius (paper)
     "sonar_range": 200.0,  # sonar maximum range (paper: 0..200)
@@ -239,14 +257,16 @@ CHOSEN: dict[str, float] = {
     "sonar_sd": 5.0,  # sd of a sonar return's range
     "miss": 0.05,  # probability that a cell misses a mine it covers
     "ghost": 0.01,  # probability per cell and decision of a ghost return
-    "field_w": 130.0,  # width of the mine-field tile; the field repeats sideways
-    "band_y0": 200.0,  # the mine band runs from y0 ...
-    "band_y1": 1300.0,  # ... to y1
+    "field_w": 145.0,  # width of the mine-field tile; the field repeats sideways
+    "band_y0": 100.0,  # the mine band runs from y0 ...
+    "band_y1": 1400.0,  # ... to y1
     "goal_w": 130.0,  # goal x uniform in [-w/2, w/2]
-    "goal_y0": 1380.0,  # goal y uniform in [y0, y1]
-    "goal_y1": 1480.0,
+    "goal_y0": 1430.0,  # goal y uniform in [y0, y1]
+    "goal_y1": 1490.0,
     "max_range": 1500.0,  # goal within this distance of the start (redrawn otherwise)
     "start_speed": 20.0,  # speed at the start
+    "speed_scale": 2.0,  # units moved per decision per unit of speed (speed is per tick)
+    "drift_ticks": 1.0,  # 1: drift/TICKS per tick, fresh direction; 0: one step per decision
 }
 
 
@@ -392,16 +412,23 @@ def _first_contact(x0, y0, vx, vy, cx, cy, r):
 
 
 @njit(cache=True)
+def _drift(state, n, dist, rng):
+    """Every mine moves ``dist`` in a fresh uniformly random direction."""
+    for i in range(n):
+        a = 2.0 * math.pi * _rand_uniform(rng)
+        state[S_MINES + 2 * i] += dist * math.cos(a)
+        state[S_MINES + 2 * i + 1] += dist * math.sin(a)
+
+
+@njit(cache=True)
 def world_step(params, state, action, rng):
     turn = -30.0 + 5.0 * action[0]
     speed = 5.0 * action[1]
     n = int(state[S_N_MINES])
     drift = params[P_DRIFT]
-    if drift > 0.0:
-        for i in range(n):
-            a = 2.0 * math.pi * _rand_uniform(rng)
-            state[S_MINES + 2 * i] += drift * math.cos(a)
-            state[S_MINES + 2 * i + 1] += drift * math.sin(a)
+    per_tick = params[P_DRIFT_TICKS] > 0.0
+    if drift > 0.0 and not per_tick:
+        _drift(state, n, drift, rng)
     r = params[P_RADIUS]
     w = params[P_FIELD_W]
     rg = params[P_GOAL_RADIUS]
@@ -411,9 +438,11 @@ def world_step(params, state, action, rng):
     y = state[S_Y]
     h0 = state[S_HEADING]
     h = h0
-    step = speed / TICKS
+    step = speed * params[P_SPEED_SCALE] / TICKS
     status = RUNNING
     for _tick in range(TICKS):
+        if drift > 0.0 and per_tick:
+            _drift(state, n, drift / TICKS, rng)
         h += turn
         rad = math.radians(h)
         vx = step * math.cos(rad)
@@ -527,81 +556,17 @@ class AUVDomain(Domain):
         p[P_GOAL_Y1] = c["goal_y1"]
         p[P_MAX_RANGE] = c["max_range"]
         p[P_START_SPEED] = c["start_speed"]
+        p[P_SPEED_SCALE] = c["speed_scale"]
+        p[P_DRIFT_TICKS] = c["drift_ticks"]
         return p
 
 
 # -- calibration ----------------------------------------------------------------------------
 
-REFERENCE_PLAN = """\
-# A hand-written reference plan (not an initial plan): gentle turns away from
-# the nearer mines, slow near mines, fast in clear water. The strengths only
-# order the rules: the strongest matching rule sets each control.
-# Something very close at the front left or right: turn away (20 degrees).
-IF asonar2 is [0 .. 30] THEN turn is [-10]
-STATS turn mean 0.90 strength 0.90
-IF asonar6 is [0 .. 30] THEN turn is [10]
-STATS turn mean 0.85 strength 0.85
-# A mine ahead: ease round it on the goal's side.
-IF asonar4 is [0 .. 160] AND bearing is [12 .. 5] THEN turn is [-5]
-STATS turn mean 0.80 strength 0.80
-IF asonar4 is [0 .. 160] AND bearing is [6 .. 11] THEN turn is [5]
-STATS turn mean 0.75 strength 0.75
-# Mines left of centre: ease right; right of centre: ease left.
-IF asonar3 is [0 .. 130] THEN turn is [-5]
-STATS turn mean 0.70 strength 0.70
-IF asonar2 is [0 .. 50] THEN turn is [-5]
-STATS turn mean 0.65 strength 0.65
-IF asonar1 is [0 .. 10] THEN turn is [-5]
-STATS turn mean 0.60 strength 0.60
-IF asonar5 is [0 .. 130] THEN turn is [5]
-STATS turn mean 0.55 strength 0.55
-IF asonar6 is [0 .. 50] THEN turn is [5]
-STATS turn mean 0.50 strength 0.50
-IF asonar7 is [0 .. 10] THEN turn is [5]
-STATS turn mean 0.45 strength 0.45
-# Just swerved: hold the heading a step before turning back to the goal.
-IF last-turn is [-60 .. -10] AND bearing is [7 .. 11] THEN turn is [0]
-STATS turn mean 0.40 strength 0.40
-IF last-turn is [10 .. 60] AND bearing is [1 .. 5] THEN turn is [0]
-STATS turn mean 0.35 strength 0.35
-# Clear water: gentle turns towards the goal.
-IF bearing is [12 .. 12] THEN turn is [0]
-STATS turn mean 0.30 strength 0.30
-IF bearing is [1 .. 1] THEN turn is [-10]
-STATS turn mean 0.25 strength 0.25
-IF bearing is [11 .. 11] THEN turn is [10]
-STATS turn mean 0.20 strength 0.20
-IF bearing is [2 .. 6] THEN turn is [-10]
-STATS turn mean 0.15 strength 0.15
-IF bearing is [7 .. 10] THEN turn is [10]
-STATS turn mean 0.10 strength 0.10
-# Speed: crawl (5) when a mine is close in any cell ...
-IF asonar1 is [0 .. 10] THEN speed is [5]
-STATS speed mean 0.90 strength 0.90
-IF asonar2 is [0 .. 40] THEN speed is [5]
-STATS speed mean 0.85 strength 0.85
-IF asonar3 is [0 .. 30] THEN speed is [5]
-STATS speed mean 0.80 strength 0.80
-IF asonar4 is [0 .. 50] THEN speed is [5]
-STATS speed mean 0.75 strength 0.75
-IF asonar5 is [0 .. 30] THEN speed is [5]
-STATS speed mean 0.70 strength 0.70
-IF asonar6 is [0 .. 40] THEN speed is [5]
-STATS speed mean 0.65 strength 0.65
-IF asonar7 is [0 .. 10] THEN speed is [5]
-STATS speed mean 0.60 strength 0.60
-# ... cruise (20) when one is near the heading line (cells 3 to 5) ...
-IF asonar3 is [0 .. 130] THEN speed is [20]
-STATS speed mean 0.55 strength 0.55
-IF asonar4 is [0 .. 80] THEN speed is [20]
-STATS speed mean 0.50 strength 0.50
-IF asonar5 is [0 .. 130] THEN speed is [20]
-STATS speed mean 0.45 strength 0.45
-# ... and run (40) otherwise.
-IF THEN speed is [40]
-STATS speed mean 0.40 strength 0.40
-"""
-"""A hand-written plan for comparison (not shipped as an initial plan): see Calibration."""
+REFERENCE_PLAN_PATH = Path(__file__).resolve().parent.parent / "plans" / "auv_reference.plan"
+REFERENCE_PLAN = REFERENCE_PLAN_PATH.read_text()
+"""A hand-written plan for comparison (``auv_reference.plan``, not an initial plan): see
+Calibration."""
 
 CONDITIONS: tuple[tuple[str, dict[str, float]], ...] = (
     ("25 mines", {}),

@@ -623,6 +623,26 @@ def _won_by_partial_match(plan: Plan, trace: Trace, ok: np.ndarray, sensors) -> 
     return out
 
 
+def generality(domain, rule: Rule) -> float:
+    """How general a rule is: the mean, over the domain's sensors, of the fraction of the
+    sensor's values its condition admits (1 for the maximally general rule, about 0.5 for
+    a rule SPECIALIZE made from it). Memoized per rule behaviour."""
+    def make() -> float:
+        total = 0.0
+        for sensor in domain.sensors:
+            cond = rule.conditions.get(sensor.name)
+            if cond is None:
+                total += 1.0
+            elif isinstance(sensor, PatternSensor):
+                care, _ = pattern_bits(sensor, cond)
+                total += 2.0 ** -int(care).bit_count()
+            else:
+                total += float(condition_mask(sensor, cond).mean())
+        return total / max(len(domain.sensors), 1)
+
+    return _memo(("generality", domain, tuple(rule.conditions.items())), make)
+
+
 def _candidates(plan: Plan, trace: Trace, domain, *, partial: bool, low: bool) -> np.ndarray:
     """(e, t, c) rows: episode e successful, step t recorded, a plan rule won control c."""
     if trace.readings is None or trace.winners is None or trace.actions is None:
@@ -718,14 +738,16 @@ def _specialize_condition(sensor: Sensor, cond: Condition | None, r: int, rng) -
 
 def specialize(plan: Plan, trace: Trace, rng: np.random.Generator,
                ctx: OpContext) -> Rule | None:
-    """SPECIALIZE: a rule that beat its prediction in a success, narrowed to that step.
+    """SPECIALIZE: a general rule that beat its prediction in a success, narrowed to a step.
 
     Candidates are (episode, step, control) of successful episodes whose winning rule for
-    the control has a strength for it below the episode's payoff. Draws: one candidate
-    (uniform); for a pattern sensor, which half (rounded up) of the ``#`` positions get fixed
-    to the reading's bits (uniform without replacement); for a structured sensor, among
-    equally deep nodes at the middle depth (uniform); for a cyclic reading the rule's arc
-    misses at equal distance on both sides, the side to extend (1/2 each).
+    the control has a strength for it below the episode's payoff and is general: its
+    ``generality`` is at least ``specialize_generality`` (0 turns the test off). Draws:
+    one candidate (uniform); for a pattern sensor, which half (rounded up) of the ``#``
+    positions get fixed to the reading's bits (uniform without replacement); for a
+    structured sensor, among equally deep nodes at the middle depth (uniform); for a
+    cyclic reading the rule's arc misses at equal distance on both sides, the side to
+    extend (1/2 each).
 
     Every sensor of the domain gets the winner's condition (or the full set when it names
     none) with both bounds moved halfway towards the reading, rounding towards it in index
@@ -740,6 +762,10 @@ def specialize(plan: Plan, trace: Trace, rng: np.random.Generator,
     """
     domain = ctx.domain
     cands = _candidates(plan, trace, domain, partial=False, low=True)
+    if len(cands) and ctx.settings.specialize_generality > 0:
+        general = np.array([generality(domain, r) >= ctx.settings.specialize_generality
+                            for r in plan.rules])
+        cands = cands[general[trace.winners[cands[:, 0], cands[:, 1], cands[:, 2]]]]
     if len(cands) == 0:
         return None
     e, t, c = (int(x) for x in cands[int(rng.integers(len(cands)))])

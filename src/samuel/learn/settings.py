@@ -28,6 +28,7 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "rate_generalize": (0.0, 1e6),
     "rate_merge": (0.0, 1e6),
     "specialize_boost": (0.0, 1.0),
+    "specialize_generality": (0.0, 1.0),
     "crossover_rate": (0.0, 1.0),
     "baseline_rate": (0.0, 1.0),
     "baseline_sd": (0.0, 100.0),
@@ -43,6 +44,10 @@ _BOUNDS: dict[str, tuple[float, float]] = {
 @dataclass(frozen=True)
 class LearnSettings:
     """Settings of the generational loop (paper section 2.3; SPEC section 3).
+
+    ``specialize_generality`` > 0 lets SPECIALIZE act only on rules at least that general
+    (``samuel.learn.operators.generality``); off by default: on the reach domain 0.75
+    lowered the population's success at generation 40 from 0.44 to 0.32 (3 seeds).
 
     ``delete_strength`` is a fraction of the domain's payoff range: a rule whose strength
     lies below ``lo + delete_strength * (hi - lo)`` is weak.
@@ -62,6 +67,7 @@ class LearnSettings:
     rate_generalize: float = 1.0
     rate_merge: float = 1.0
     specialize_boost: float = 1.0
+    specialize_generality: float = 0.0
     crossover_rate: float = 1.0
     clustering: bool = True
     baseline_rate: float = 0.1
