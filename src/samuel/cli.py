@@ -1,5 +1,6 @@
 """The ``samuel`` command line: list domains, train (from a config file, or resuming a
-checkpoint), evaluate, explain decisions and show plans.
+checkpoint), evaluate, explain decisions, show plans and draw pictures (learning curves,
+episodes).
 
 Bad input (an unknown domain or option, a malformed plan file, a value out of range) is
 reported in one message naming what is wrong, with exit status 2 and no traceback.
@@ -133,6 +134,22 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--episode", type=_nonneg, default=0, help="episode number (default 0)")
     x.add_argument("--step", type=_nonneg, default=0, help="decision number (default 0)")
     x.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
+
+    pl = sub.add_parser("plot", help="draw the learning curve of a run folder")
+    pl.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by 'samuel train'")
+    pl.add_argument("--out", metavar="FILE",
+                    help="PNG or SVG by the extension (default RUN_DIR/learning_curve.png)")
+
+    rd = sub.add_parser("render", help="draw one episode of a plan (frozen strengths)")
+    rd.add_argument("domain")
+    rd.add_argument("plan")
+    rd.add_argument("--seed", type=_nonneg, default=0,
+                    help="episode seeds as in 'samuel eval --seed' (default 0)")
+    rd.add_argument("--episode", type=_nonneg, default=0, help="episode number (default 0)")
+    rd.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
+    rd.add_argument("--out", metavar="FILE.gif|FILE.png",
+                    help="a still picture of the whole episode (.png) or an animation (.gif) "
+                         "(default: PLAN's folder, PLANNAME_episodeE.png)")
     return p
 
 
@@ -322,8 +339,34 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_plot(args: argparse.Namespace) -> int:
+    from samuel.viz.plot import plot_run
+
+    print(f"wrote {plot_run(args.run_dir, args.out)}")
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from samuel import domains
+    from samuel.lang.parse import load_plan
+    from samuel.viz.render import check_output, render, scene_for
+
+    domain = domains.make(args.domain, **_options(args.options))
+    scene_for(domain.name)  # no renderer: say so before reading the plan
+    plan_path = Path(args.plan)
+    out = Path(args.out) if args.out else \
+        plan_path.with_name(f"{plan_path.stem}_episode{args.episode}.png")
+    check_output(out)
+    plan = load_plan(args.plan, domain, initial_mean=domain.initial_mean())
+    path, ep = render(domain, plan, out, seed=args.seed, episode=args.episode)
+    print(f"wrote {path} ({domain.name}, episode {args.episode} of --seed {args.seed}: "
+          f"{ep.outcome()} after {ep.steps} decisions, payoff {ep.payoff:.4f})")
+    return 0
+
+
 COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show": cmd_show,
-            "reproduce": cmd_reproduce, "explain": cmd_explain, "bench": cmd_bench}
+            "reproduce": cmd_reproduce, "explain": cmd_explain, "bench": cmd_bench,
+            "plot": cmd_plot, "render": cmd_render}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -11,6 +11,9 @@ from samuel.errors import DomainError, did_you_mean
 REGISTRY: dict[str, str] = {
     "reach": "samuel.domains.reach:ReachDomain",
     "auv": "samuel.domains.auv:AUVDomain",
+    "evasion": "samuel.domains.evasion:EvasionDomain",
+    "dogfight": "samuel.domains.dogfight:DogfightDomain",
+    "tracking": "samuel.domains.tracking:TrackingDomain",
 }
 """Domain name -> ``module:Class``; imported only when used."""
 

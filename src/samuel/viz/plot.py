@@ -1,0 +1,139 @@
+"""The learning curve of one run folder (``samuel plot RUN_DIR``), from its ``log.csv``.
+
+The thick line is the test success of the extracted plan (the generations where it was
+tested: the ``test_success`` column is blank in the others); the thinner lines are the
+population's training success (``success_rate``) and, on the right-hand axis, its mean
+payoff (``mean_payoff``). Drawn with matplotlib's Agg backend; the format follows the
+file name's extension (``.png`` or ``.svg``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from samuel.errors import SamuelError
+
+FORMATS = (".png", ".svg")
+DEFAULT_NAME = "learning_curve.png"
+REQUIRED = ("generation", "success_rate", "mean_payoff", "test_success")
+
+
+@dataclass
+class RunLog:
+    """The columns of a run's ``log.csv`` the curve needs (NaN where a cell is blank)."""
+
+    generation: list[int]
+    success_rate: list[float]
+    mean_payoff: list[float]
+    test_success: list[float]
+    domain: str = ""
+    seed: int | None = None
+
+
+def _number(text: str | None) -> float:
+    if text is None or not text.strip():
+        return math.nan
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
+def read_log(run_dir: str | Path) -> RunLog:
+    """Read ``RUN_DIR/log.csv`` (and the domain and seed from ``settings.json`` if there)."""
+    run = Path(run_dir)
+    if not run.is_dir():
+        raise SamuelError(f"{run} is not a run folder (no such directory)")
+    path = run / "log.csv"
+    if not path.is_file():
+        raise SamuelError(f"{run} has no log.csv: not a run folder of 'samuel train'")
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        missing = [k for k in REQUIRED if k not in (reader.fieldnames or [])]
+        if missing:
+            raise SamuelError(f"{path}: not a training log (no column "
+                              f"{', '.join(missing)})")
+        rows = list(reader)
+    log = RunLog([], [], [], [])
+    for i, row in enumerate(rows, start=2):
+        g = _number(row["generation"])
+        if math.isnan(g):
+            raise SamuelError(f"{path}, line {i}: generation {row['generation']!r} is not a "
+                              f"number")
+        log.generation.append(int(g))
+        log.success_rate.append(_number(row["success_rate"]))
+        log.mean_payoff.append(_number(row["mean_payoff"]))
+        log.test_success.append(_number(row["test_success"]))
+    if not log.generation:
+        raise SamuelError(f"{path} has no generations yet")
+    settings = run / "settings.json"
+    if settings.is_file():
+        try:
+            data = json.loads(settings.read_text())
+            log.domain = str(data.get("domain", ""))
+            seed = data.get("learn", {}).get("seed")
+            log.seed = int(seed) if seed is not None else None
+        except (ValueError, AttributeError, TypeError):
+            pass  # the title is a nicety; the log is what counts
+    return log
+
+
+def output_path(run_dir: str | Path, out: str | Path | None) -> Path:
+    """``out`` checked for a known extension; default ``RUN_DIR/learning_curve.png``."""
+    path = Path(out) if out else Path(run_dir) / DEFAULT_NAME
+    if path.suffix.lower() not in FORMATS:
+        raise SamuelError(f"--out {path}: the picture format follows the extension, which "
+                          f"must be one of {', '.join(FORMATS)}")
+    return path
+
+
+def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
+    """Draw the run's learning curve to ``out`` (see the module docstring); returns it."""
+    log = read_log(run_dir)
+    path = output_path(run_dir, out)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    g = log.generation
+    tested = [(x, y * 100.0) for x, y in zip(g, log.test_success, strict=True)
+              if not math.isnan(y)]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=100)
+    ax.plot(g, [y * 100.0 for y in log.success_rate], color="tab:green", lw=1.0, alpha=0.85,
+            label="population training success")
+    if tested:
+        tx, ty = zip(*tested, strict=True)
+        ax.plot(tx, ty, color="tab:blue", lw=2.2, marker="o", ms=5,
+                label="extracted plan, test success")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 100)
+    ax.set_xlim(min(g), max(max(g), min(g) + 1))
+    ax.grid(alpha=0.3)
+    right = ax.twinx()
+    right.plot(g, log.mean_payoff, color="tab:orange", lw=1.0, ls="--", alpha=0.9,
+               label="population mean payoff")
+    right.set_ylabel("mean payoff", color="tab:orange")
+    right.tick_params(axis="y", colors="tab:orange")
+    lo = min((v for v in log.mean_payoff if not math.isnan(v)), default=0.0)
+    hi = max((v for v in log.mean_payoff if not math.isnan(v)), default=1.0)
+    right.set_ylim(min(0.0, lo), hi * 1.1 if hi > 0 else 1.0)
+    handles = ax.get_legend_handles_labels()[0] + right.get_legend_handles_labels()[0]
+    ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.9)
+    title = log.domain or Path(run_dir).name
+    if log.seed is not None:
+        title += f", seed {log.seed}"
+    best = max((y for _, y in tested), default=None)
+    if best is not None:
+        title += f": best test success {best:.0f}%"
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path

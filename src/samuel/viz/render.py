@@ -1,0 +1,452 @@
+"""Pictures of one episode (``samuel render DOMAIN PLAN``): a PNG or an animated GIF.
+
+``record_episode`` runs one episode with frozen strengths exactly as ``samuel eval`` runs
+it (episode E of ``--seed S`` has seed word ``episode_seeds(S, 0, 0, E + 1, stream=9)[E]``;
+the world model and the CPS decision draw from the same xoshiro stream, in the kernel's
+order), stepping the domain's compiled ``world_*`` functions from Python and keeping a
+copy of ``state`` after the reset and after every step, with the sensor readings taken in
+each of those states and the settings chosen.
+
+A *scene* (``SCENES``, one per domain) maps that record to matplotlib artists:
+``scene(ax, episode, k, final)`` draws the world as it was in ``episode.states[k]`` and
+the track up to it; ``final`` is True for the still picture of the whole episode. Limits
+are taken from the whole episode, so every frame of an animation has the same view.
+
+- ``auv``: the mines (every copy of the repeating tile in view), the goal and its
+  rendezvous circle, the sonar fan (7 cells of 10 degrees, range 200; a cell that reads a
+  return is shaded, with a tick at the range it reads) at the current position (in the
+  still picture: the last one), and the track, coloured by the episode's outcome;
+- ``reach``: the grid, the goal cell and the path;
+- ``evasion``, ``dogfight``, ``tracking``: both aircraft's tracks (plane and missile,
+  learner and adversary, tracker and prey), with their headings now.
+
+Formats by extension: ``.png`` (the final frame: the whole track) or ``.gif``
+(``matplotlib.animation`` with ``PillowWriter``; at most ``MAX_FRAMES`` frames, the steps
+subsampled evenly, the last frame held; dpi 80).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from samuel.cps.compile import compile_plans
+from samuel.cps.decide import decide
+from samuel.cps.evaluate import CPSSettings
+from samuel.cps.explain import EVAL_STREAM
+from samuel.cps.rng import episode_seeds, episode_states
+from samuel.cps.trace import FAILURE, RUNNING, SUCCESS, TIMEOUT
+from samuel.domains.base import Domain
+from samuel.errors import SamuelError
+from samuel.lang.rule import Plan
+
+FORMATS = (".png", ".gif")
+MAX_FRAMES = 60
+HOLD_FRAMES = 6
+"""Extra copies of the last frame at the end of a GIF (within ``MAX_FRAMES``)."""
+GIF_DPI = 80
+PNG_DPI = 100
+FPS = 8
+
+OUTCOME_COLOURS = {SUCCESS: "tab:green", FAILURE: "tab:red", TIMEOUT: "tab:orange",
+                   RUNNING: "tab:gray"}
+STATUS_NAMES = {RUNNING: "running", SUCCESS: "success", FAILURE: "failure",
+                TIMEOUT: "timeout"}
+OUTCOME_WORDS: dict[str, dict[int, str]] = {
+    "auv": {FAILURE: "hit a mine", TIMEOUT: "out of fuel"},
+    "reach": {TIMEOUT: "out of time"},
+    "evasion": {FAILURE: "hit"},
+    "dogfight": {FAILURE: "shot down", TIMEOUT: "draw"},
+    "tracking": {FAILURE: "captured", TIMEOUT: "lost (mean range too large)"},
+}
+"""How an episode ended, in each domain's words (success: ``Domain.success_label``)."""
+
+
+@dataclass
+class Episode:
+    """One recorded episode: ``states[k]`` is the world after k decisions (0: the reset)."""
+
+    domain: Domain
+    params: np.ndarray
+    states: np.ndarray
+    """float64 (steps + 1, state_size)."""
+    readings: np.ndarray
+    """int64 (steps + 1, sensors): what the sensors read in ``states[k]`` (the last row,
+    after the episode ended, from a copy of the generator, as ``SamuelEnv`` does)."""
+    actions: np.ndarray
+    """int64 (steps, controls): the setting indices chosen at decision k."""
+    status: int
+    payoff: float
+    seed: int
+    episode: int
+
+    @property
+    def steps(self) -> int:
+        return len(self.actions)
+
+    def outcome(self) -> str:
+        """How the episode ended, in the domain's words (``OUTCOME_WORDS``)."""
+        words = OUTCOME_WORDS.get(self.domain.name, {})
+        if self.status in words:
+            return words[self.status]
+        if self.status == SUCCESS:
+            return self.domain.success_label
+        return STATUS_NAMES.get(self.status, str(self.status))
+
+    def colour(self) -> str:
+        return OUTCOME_COLOURS.get(self.status, "tab:gray")
+
+
+def eval_seed_word(seed: int, episode: int) -> int:
+    """The seed word of episode ``episode`` of ``samuel eval --seed seed``."""
+    return int(episode_seeds(seed, 0, 0, episode + 1, stream=EVAL_STREAM)[episode])
+
+
+def record_episode(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0,
+                   settings: CPSSettings | None = None) -> Episode:
+    """Run episode ``episode`` of ``samuel eval --seed seed`` with frozen strengths."""
+    if getattr(domain, "episode_loop", "compiled") != "compiled":
+        raise SamuelError(f"no renderer for domain {domain.name} (it has no compiled "
+                          f"world model to replay)")
+    if episode < 0:
+        raise SamuelError("--episode must be >= 0")
+    settings = settings or CPSSettings()
+    mod = importlib.import_module(domain.world_module)
+    params = domain.params()
+    c = compile_plans([plan.copy()], domain)
+    n_s, n_c = len(domain.sensors), len(domain.controls)
+    r_max = c.cond.shape[3]
+    k_max = max([1, *(ctl.n_settings for ctl in domain.controls)])
+    score = np.zeros(max(r_max, 1), dtype=np.int64)
+    bids = np.zeros(k_max)
+    choice = np.zeros(n_c, dtype=np.int64)
+    winners = np.zeros(n_c, dtype=np.int64)
+    active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.bool_)
+    word = np.array([eval_seed_word(seed, episode)], dtype=np.uint64)
+    rng = episode_states(word)[0].copy()
+    state = np.zeros(domain.state_size, dtype=np.float64)
+    readings = np.zeros(n_s, dtype=np.int64)
+    mod.world_reset(params, state, rng)
+    states, reads, acts = [state.copy()], [], []
+    t = 0
+    while True:  # the loop of samuel.cps.kernel.run_episodes, one episode
+        mod.world_sense(params, state, rng, readings)
+        reads.append(readings.copy())
+        decide(0, readings, c.cond, c.care, c.bits, c.slot, c.act, c.n_settings, c.strength,
+               c.n_rules, float(settings.bid_bias), rng, score, bids, choice, winners,
+               active_ep, c.matched, c.active, False)
+        acts.append(choice.copy())
+        t += 1
+        st = int(mod.world_step(params, state, choice, rng))
+        states.append(state.copy())
+        if st != RUNNING:
+            break
+        if t >= domain.max_steps:
+            st = TIMEOUT
+            break
+    payoff = float(mod.world_payoff(params, state, st))
+    mod.world_sense(params, state, rng.copy(), readings)
+    reads.append(readings.copy())
+    return Episode(domain, params, np.array(states), np.array(reads, dtype=np.int64),
+                   np.array(acts, dtype=np.int64).reshape(-1, n_c), st, payoff, seed, episode)
+
+
+# -- scenes -----------------------------------------------------------------------------------
+
+Scene = Callable[[Any, Episode, int, bool], list]
+
+
+def _settings_text(ep: Episode, k: int) -> str:
+    """The settings chosen at decision k (the move that leads out of state k)."""
+    if k >= ep.steps:
+        return ""
+    return ", ".join(f"{ctl.name} {ctl.settings[int(i)]}"
+                     for ctl, i in zip(ep.domain.controls, ep.actions[k], strict=True))
+
+
+def _caption(ax, ep: Episode, k: int, final: bool) -> list:
+    head = f"{ep.domain.name}, episode {ep.episode} of --seed {ep.seed}"
+    if final or k >= ep.steps:
+        tail = f"{ep.outcome()} after {ep.steps} decisions, payoff {ep.payoff:.3f}"
+    else:
+        tail = f"decision {k}: {_settings_text(ep, k)}"
+    return [ax.set_title(f"{head}\n{tail}", fontsize=9,
+                         color=ep.colour() if final or k >= ep.steps else "black")]
+
+
+def _track(ax, xs, ys, colour, **kw) -> list:
+    arts = ax.plot(xs, ys, color=colour, lw=kw.pop("lw", 1.8), **kw)
+    return list(arts)
+
+
+def scene_auv(ax, ep: Episode, k: int, final: bool) -> list:
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle, Wedge
+
+    from samuel.domains import auv as A
+
+    p, s = ep.params, ep.states
+    w = p[A.P_FIELD_W]
+    n = int(s[0, A.S_N_MINES])
+    gx, gy = s[0, A.S_GX], s[0, A.S_GY]
+    reach = p[A.P_SONAR_RANGE]
+    # one view for every frame: the whole track, the goal, a tile to either side
+    x_lo = min(s[:, A.S_X].min(), gx) - max(w, reach)
+    x_hi = max(s[:, A.S_X].max(), gx) + max(w, reach)
+    y_lo = min(s[:, A.S_Y].min(), 0.0) - 60.0
+    y_hi = max(s[:, A.S_Y].max() + reach, gy + p[A.P_GOAL_RADIUS] + 40.0)
+    ax.set_xlim(x_lo, x_hi)
+    ax.set_ylim(y_lo, y_hi)
+    ax.set_aspect("equal")
+    ax.set_facecolor("#eef4fa")
+    arts: list = []
+    cur = s[k]
+    r = p[A.P_RADIUS]
+    mines = []
+    for i in range(n):
+        mx, my = cur[A.S_MINES + 2 * i], cur[A.S_MINES + 2 * i + 1]
+        mx0 = mx - w * math.floor((mx + w / 2.0) / w)  # folded into the tile
+        j_lo = math.floor((x_lo - r - mx0) / w)
+        j_hi = math.ceil((x_hi + r - mx0) / w)
+        for j in range(j_lo, j_hi + 1):
+            cx = mx0 + j * w
+            if x_lo - r <= cx <= x_hi + r:
+                mines.append(Circle((cx, my), r))
+    coll = PatchCollection(mines, facecolor="#333333", edgecolor="none", alpha=0.8, zorder=3)
+    ax.add_collection(coll)
+    arts.append(coll)
+    if ep.status == FAILURE and (final or k >= ep.steps) and mines:
+        centres = np.array([m.center for m in mines])
+        hit = centres[np.argmin(np.hypot(centres[:, 0] - cur[A.S_X],
+                                         centres[:, 1] - cur[A.S_Y]))]
+        arts.append(ax.add_patch(Circle(tuple(hit), 2.2 * r, facecolor="none",
+                                        edgecolor="tab:red", lw=1.5, zorder=6)))
+    # the tile edges, faintly
+    for j in range(math.floor((x_lo + w / 2) / w), math.ceil((x_hi + w / 2) / w) + 1):
+        arts.append(ax.axvline(j * w - w / 2.0, color="#9bb0c4", lw=0.5, ls=":", zorder=0))
+    arts.append(ax.add_patch(Circle((gx, gy), p[A.P_GOAL_RADIUS], facecolor="#b6e3b6",
+                                    edgecolor="tab:green", lw=1.2, zorder=1)))
+    arts += ax.plot([gx], [gy], marker="*", color="tab:green", ms=10, zorder=3)
+    # the sonar fan at the current position; cell c covers clockwise angles
+    # [-35 + 10 c, -25 + 10 c] from the heading (c = 0: asonar1, the leftmost)
+    x, y, h = cur[A.S_X], cur[A.S_Y], cur[A.S_HEADING]
+    for c in range(A.N_CELLS):
+        lo_cw = -35.0 + A.CELL_DEG * c
+        theta1, theta2 = h - (lo_cw + A.CELL_DEG), h - lo_cw
+        reading = int(ep.readings[k, A.R_SONAR + c])
+        seen = reading != A.SONAR_NONE
+        arts.append(ax.add_patch(Wedge((x, y), reach, theta1, theta2,
+                                       facecolor="#f2c14e" if seen else "#fff3c4",
+                                       edgecolor="#c9a227", lw=0.5,
+                                       alpha=0.75 if seen else 0.45, zorder=2)))
+        if seen:
+            d = reading * 10.0
+            arts.append(ax.add_patch(Wedge((x, y), d + 3.0, theta1, theta2, width=6.0,
+                                           facecolor="#b5651d", edgecolor="none",
+                                           zorder=2)))
+    colour = ep.colour() if final or k >= ep.steps else "tab:blue"
+    arts += _track(ax, s[: k + 1, A.S_X], s[: k + 1, A.S_Y], colour, zorder=4,
+                   marker="o", ms=2.2)
+    rad = math.radians(h)
+    arts.append(ax.annotate("", xy=(x + 40 * math.cos(rad), y + 40 * math.sin(rad)),
+                            xytext=(x, y), zorder=5,
+                            arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 1.5}))
+    arts += ax.plot([s[0, A.S_X]], [s[0, A.S_Y]], marker="s", color="black", ms=5, zorder=5)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y (up the field)")
+    arts += _caption(ax, ep, k, final)
+    return arts
+
+
+def scene_reach(ax, ep: Episode, k: int, final: bool) -> list:
+    from matplotlib.patches import Rectangle
+
+    from samuel.domains import reach as R
+
+    size = int(ep.params[R.P_SIZE])
+    s = ep.states
+    ax.set_xlim(-0.5, size - 0.5)
+    ax.set_ylim(size - 0.5, -0.5)  # row 0 (north) at the top
+    ax.set_aspect("equal")
+    ax.set_xticks(range(size))
+    ax.set_yticks(range(size))
+    ax.tick_params(labelsize=7)
+    arts: list = []
+    for i in range(size + 1):
+        arts.append(ax.axhline(i - 0.5, color="#cccccc", lw=0.6, zorder=0))
+        arts.append(ax.axvline(i - 0.5, color="#cccccc", lw=0.6, zorder=0))
+    gx, gy = s[0, R.S_GX], s[0, R.S_GY]
+    arts.append(ax.add_patch(Rectangle((gx - 0.5, gy - 0.5), 1, 1, facecolor="#b6e3b6",
+                                       edgecolor="tab:green", lw=1.5, zorder=1)))
+    colour = ep.colour() if final or k >= ep.steps else "tab:blue"
+    xs = s[: k + 1, R.S_AX]
+    ys = s[: k + 1, R.S_AY]
+    arts += _track(ax, xs, ys, colour, marker="o", ms=3, zorder=3, alpha=0.85)
+    arts += ax.plot([xs[0]], [ys[0]], marker="s", color="black", ms=7, zorder=4)
+    arts += ax.plot([xs[-1]], [ys[-1]], marker="o", color=colour, ms=10, zorder=4)
+    ax.set_xlabel("x (column)")
+    ax.set_ylabel("y (row, north at the top)")
+    arts += _caption(ax, ep, k, final)
+    return arts
+
+
+def _two_tracks(ax, ep: Episode, k: int, final: bool, a: tuple[int, int, int],
+                b: tuple[int, int, int], labels: tuple[str, str]) -> list:
+    """Two aircraft (x, y, compass heading indices ``a`` and ``b``): tracks and headings."""
+    s = ep.states
+    xs = np.concatenate([s[:, a[0]], s[:, b[0]]])
+    ys = np.concatenate([s[:, a[1]], s[:, b[1]]])
+    span = max(xs.max() - xs.min(), ys.max() - ys.min(), 200.0)
+    pad = 0.08 * span
+    cx, cy = (xs.max() + xs.min()) / 2.0, (ys.max() + ys.min()) / 2.0
+    ax.set_xlim(cx - span / 2 - pad, cx + span / 2 + pad)
+    ax.set_ylim(cy - span / 2 - pad, cy + span / 2 + pad)
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.25)
+    arts: list = []
+    end = final or k >= ep.steps
+    colours = (ep.colour() if end else "tab:blue", "tab:purple")
+    arrow = 0.05 * span
+    for (ix, iy, ih), label, colour in zip((a, b), labels, colours, strict=True):
+        arts += _track(ax, s[: k + 1, ix], s[: k + 1, iy], colour, label=label,
+                       marker="o", ms=2.0)
+        x, y, hd = s[k, ix], s[k, iy], math.radians(s[k, ih])
+        arts.append(ax.annotate("", xy=(x + arrow * math.sin(hd), y + arrow * math.cos(hd)),
+                                xytext=(x, y),
+                                arrowprops={"arrowstyle": "-|>", "color": colour,
+                                            "lw": 1.5}))
+        arts += ax.plot([s[0, ix]], [s[0, iy]], marker="s", color=colour, ms=5)
+    arts.append(ax.legend(loc="upper right", fontsize=8))
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    arts += _caption(ax, ep, k, final)
+    return arts
+
+
+def scene_evasion(ax, ep: Episode, k: int, final: bool) -> list:
+    from samuel.domains import evasion as E
+
+    return _two_tracks(ax, ep, k, final, (E.S_PX, E.S_PY, E.S_PH), (E.S_MX, E.S_MY, E.S_MH),
+                       ("plane", "missile"))
+
+
+def scene_dogfight(ax, ep: Episode, k: int, final: bool) -> list:
+    from samuel.domains import dogfight as D
+
+    return _two_tracks(ax, ep, k, final, (D.S_LX, D.S_LY, D.S_LH), (D.S_AX, D.S_AY, D.S_AH),
+                       ("learner", "adversary"))
+
+
+def scene_tracking(ax, ep: Episode, k: int, final: bool) -> list:
+    from samuel.domains import tracking as T
+
+    return _two_tracks(ax, ep, k, final, (T.S_TX, T.S_TY, T.S_TH), (T.S_PX, T.S_PY, T.S_PH),
+                       ("tracker", "prey"))
+
+
+SCENES: dict[str, Scene] = {
+    "auv": scene_auv,
+    "reach": scene_reach,
+    "evasion": scene_evasion,
+    "dogfight": scene_dogfight,
+    "tracking": scene_tracking,
+}
+"""Domain name -> scene function."""
+
+
+def scene_for(name: str) -> Scene:
+    if name not in SCENES:
+        raise SamuelError(f"no renderer for domain {name} (renderers: {', '.join(SCENES)})")
+    return SCENES[name]
+
+
+# -- output -----------------------------------------------------------------------------------
+
+
+def check_output(out: str | Path) -> Path:
+    path = Path(out)
+    if path.suffix.lower() not in FORMATS:
+        raise SamuelError(f"--out {path}: the format follows the extension, which must be "
+                          f"one of {', '.join(FORMATS)}")
+    return path
+
+
+def frame_indices(steps: int, max_frames: int = MAX_FRAMES, hold: int = HOLD_FRAMES) -> list:
+    """States to draw in an animation: evenly spaced over 0..steps, the last one held."""
+    hold = min(hold, max(max_frames - 2, 0))
+    n = max(min(steps + 1, max_frames - hold), 1)
+    ks = sorted({int(round(v)) for v in np.linspace(0, steps, n)})
+    return ks + [steps] * min(hold, max_frames - len(ks))
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt, *plt.subplots(figsize=(5.2, 5.4))
+
+
+def _fit(fig, ax, height: float = 7.0) -> None:
+    """Size the figure to the scene's view (equal aspect), so little space is wasted."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    ratio = abs(x1 - x0) / max(abs(y1 - y0), 1e-9)
+    if ratio < 1.0:  # tall: fixed height
+        fig.set_size_inches(min(max(height * ratio + 1.3, 3.6), 9.0), height)
+    else:
+        fig.set_size_inches(6.0, min(max(6.0 / ratio + 1.0, 3.6), 9.0))
+
+
+def render_episode(ep: Episode, out: str | Path) -> Path:
+    """Draw ``ep`` to ``out``: PNG (the final frame) or GIF (an animation)."""
+    path = check_output(out)
+    scene = scene_for(ep.domain.name)
+    plt, fig, ax = _figure()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        if path.suffix.lower() == ".png":
+            scene(ax, ep, ep.steps, True)
+            _fit(fig, ax)
+            fig.tight_layout()
+            fig.savefig(path, dpi=PNG_DPI)
+            return path
+        from matplotlib.animation import FuncAnimation, PillowWriter
+
+        if not PillowWriter.isAvailable():
+            raise SamuelError("GIF output needs Pillow (pip install pillow); write a .png "
+                              "instead")
+        frames = frame_indices(ep.steps)
+
+        def draw(k: int) -> list:
+            ax.clear()
+            arts = scene(ax, ep, k, k >= ep.steps)
+            return arts
+
+        draw(frames[-1])
+        _fit(fig, ax)
+        fig.tight_layout()
+        anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+        anim.save(path, writer=PillowWriter(fps=FPS), dpi=GIF_DPI)
+        return path
+    finally:
+        plt.close(fig)
+
+
+def render(domain: Domain, plan: Plan, out: str | Path, *, seed: int = 0,
+           episode: int = 0) -> tuple[Path, Episode]:
+    """Record episode ``episode`` of ``samuel eval --seed seed`` and draw it to ``out``."""
+    check_output(out)
+    scene_for(domain.name)
+    ep = record_episode(domain, plan, seed=seed, episode=episode)
+    return render_episode(ep, out), ep
+
+
+__all__ = ["Episode", "SCENES", "eval_seed_word", "frame_indices", "record_episode",
+           "render", "render_episode", "scene_for"]

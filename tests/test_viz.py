@@ -1,0 +1,243 @@
+"""Pictures: ``samuel plot`` (learning curve of a run folder) and ``samuel render`` (one
+episode), and the episode recorder behind the latter."""
+
+from __future__ import annotations
+
+import csv
+import importlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from samuel.cli import main
+from samuel.cps.evaluate import evaluate
+from samuel.cps.explain import EVAL_STREAM
+from samuel.cps.rng import episode_seeds
+from samuel.domains import make
+from samuel.lang.parse import load_plan
+from samuel.run.train import LOG_FIELDS
+from samuel.viz.render import MAX_FRAMES, SCENES, frame_indices, record_episode
+
+REACH_PLAN = ("IF bearing is [8 .. 2] THEN move is [north]\n\n"
+              "IF bearing is [3 .. 4] THEN move is [east]\n\n"
+              "IF bearing is [5 .. 6] THEN move is [south]\n\n"
+              "IF bearing is [7] THEN move is [west]\n")
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else 1
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def usage_error(code: int, err: str, *, one_line: bool = True) -> str:
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert lines and lines[0].startswith("samuel: error: "), err
+    if one_line:
+        assert len(lines) == 1, err
+    return lines[0]
+
+
+def not_blank(img: Image.Image) -> None:
+    """More than one colour and some variance in the pixels."""
+    a = np.asarray(img.convert("RGB"), dtype=np.float64)
+    assert a.var() > 0
+    assert len(np.unique(a.reshape(-1, 3), axis=0)) > 1
+
+
+@pytest.fixture
+def run_dir(tmp_path) -> Path:
+    """A run folder as 'samuel train' writes it: log.csv (tested every 5th generation)."""
+    out = tmp_path / "run"
+    out.mkdir()
+    with open(out / "log.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(LOG_FIELDS)
+        for g in range(12):
+            tested = g % 5 == 0 or g == 11
+            w.writerow([g, 0.3 + 0.05 * g, 0.1 + 0.03 * g, 0.1 + 0.05 * g, 0.01, 5 + g,
+                        0.1 + 0.06 * g if tested else "", 0.2 + 0.05 * g if tested else ""])
+    (out / "settings.json").write_text(json.dumps({"domain": "reach", "options": {},
+                                                   "learn": {"seed": 3}}))
+    return out
+
+
+@pytest.fixture
+def reach_plan(tmp_path) -> Path:
+    p = tmp_path / "reach.plan"
+    p.write_text(REACH_PLAN)
+    return p
+
+
+def auv_initial() -> Path:
+    path = make("auv").initial_plan_path()
+    assert path is not None
+    return path
+
+
+# ------------------------------------------------------------------------------- plot
+
+
+def test_plot_default_png(capsys, run_dir):
+    code, out, err = run(capsys, "plot", str(run_dir))
+    assert code == 0, err
+    path = run_dir / "learning_curve.png"
+    assert str(path) in out
+    img = Image.open(path)
+    assert img.format == "PNG" and img.size == (640, 400)
+    not_blank(img)
+
+
+def test_plot_svg(capsys, run_dir, tmp_path):
+    out = tmp_path / "pics" / "curve.svg"
+    code, _, err = run(capsys, "plot", str(run_dir), "--out", str(out))
+    assert code == 0, err
+    text = out.read_text()
+    assert text.lstrip().startswith("<?xml") and "<svg" in text
+
+
+def test_plot_matplotlib_reads_it(capsys, run_dir, tmp_path):
+    import matplotlib.image as mpimg
+
+    out = tmp_path / "c.png"
+    assert run(capsys, "plot", str(run_dir), "--out", str(out))[0] == 0
+    a = mpimg.imread(out)
+    assert a.shape[:2] == (400, 640) and a.std() > 0
+
+
+def test_plot_without_log_is_one_line_error(capsys, tmp_path):
+    code, _, err = run(capsys, "plot", str(tmp_path))
+    assert "log.csv" in usage_error(code, err)
+    code, _, err = run(capsys, "plot", str(tmp_path / "nowhere"))
+    usage_error(code, err)
+
+
+def test_plot_bad_log_and_bad_extension(capsys, run_dir, tmp_path):
+    code, _, err = run(capsys, "plot", str(run_dir), "--out", str(tmp_path / "c.jpg"))
+    assert ".png" in usage_error(code, err)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "log.csv").write_text("a,b\n1,2\n")
+    code, _, err = run(capsys, "plot", str(bad))
+    assert "column" in usage_error(code, err)
+    (bad / "log.csv").write_text(",".join(LOG_FIELDS) + "\n")
+    code, _, err = run(capsys, "plot", str(bad))
+    usage_error(code, err)
+
+
+# ------------------------------------------------------------------------------- record
+
+
+def test_record_matches_samuel_eval():
+    """Episode E of --seed S is the one 'samuel eval --seed S' runs, draw for draw."""
+    dom = make("auv")
+    plan = load_plan(auv_initial(), dom, initial_mean=dom.initial_mean())
+    seeds = episode_seeds(4, 0, 0, 6, stream=EVAL_STREAM)[None]
+    tr = evaluate(dom, [plan], seeds, learn=False, record=True)[0]
+    for e in range(6):
+        ep = record_episode(dom, plan, seed=4, episode=e)
+        assert ep.status == tr.status[e] and ep.steps == tr.steps[e]
+        assert ep.payoff == pytest.approx(tr.payoffs[e], abs=0.0)
+        assert (ep.readings[:-1] == tr.readings[e, : ep.steps]).all()
+        assert (ep.actions == tr.actions[e, : ep.steps]).all()
+        assert ep.states.shape == (ep.steps + 1, dom.state_size)
+
+
+def test_frame_indices():
+    for steps in (0, 1, 5, 59, 60, 200):
+        ks = frame_indices(steps)
+        assert len(ks) <= MAX_FRAMES
+        assert ks[0] == 0 and ks[-1] == steps
+        assert ks == sorted(ks)
+
+
+# ------------------------------------------------------------------------------- render
+
+
+def test_render_auv_png(capsys, tmp_path):
+    out = tmp_path / "auv.png"
+    code, stdout, err = run(capsys, "render", "auv", str(auv_initial()), "--seed", "1",
+                            "--out", str(out))
+    assert code == 0, err
+    assert "decisions" in stdout
+    img = Image.open(out)
+    assert img.format == "PNG"
+    w, h = img.size
+    assert 300 <= w < h <= 1000  # a tall view up the field
+    not_blank(img)
+
+
+def test_render_reach_gif(capsys, tmp_path, reach_plan):
+    out = tmp_path / "reach.gif"
+    code, _, err = run(capsys, "render", "reach", str(reach_plan), "--episode", "2",
+                       "--set", "size=7", "--out", str(out))
+    assert code == 0, err
+    img = Image.open(out)
+    assert img.format == "GIF" and img.size == (480, 560)
+    assert 1 < img.n_frames <= MAX_FRAMES
+    for i in (0, img.n_frames - 1):
+        img.seek(i)
+        not_blank(img)
+
+
+def test_render_default_out_next_to_plan(capsys, reach_plan):
+    code, _, err = run(capsys, "render", "reach", str(reach_plan), "--episode", "1")
+    assert code == 0, err
+    img = Image.open(reach_plan.with_name("reach_episode1.png"))
+    assert img.size == (600, 700)
+    not_blank(img)
+
+
+@pytest.mark.parametrize("name", ["evasion", "dogfight", "tracking"])
+def test_render_aircraft(capsys, tmp_path, name):
+    try:
+        make(name)
+    except (ImportError, AttributeError) as err:  # pragma: no cover - module not there yet
+        pytest.skip(f"domain {name}: {err}")
+    plan = tmp_path / "any.plan"
+    plan.write_text("IF range is [any-range] THEN turn is ANY\n")
+    out = tmp_path / f"{name}.png"
+    code, _, err = run(capsys, "render", name, str(plan), "--out", str(out))
+    assert code == 0, err
+    not_blank(Image.open(out))
+
+
+def test_every_registered_domain_has_a_scene():
+    from samuel import domains
+
+    for name in domains.names():
+        module = domains.REGISTRY[name].split(":")[0]
+        if importlib.util.find_spec(module) is not None:
+            assert name in SCENES
+
+
+def test_render_errors(capsys, tmp_path, reach_plan):
+    code, _, err = run(capsys, "render", "nosuch", str(reach_plan))
+    assert "nosuch" in usage_error(code, err)
+    bad = tmp_path / "bad.plan"
+    bad.write_text("IF bearing is [1 .. 2]\n  AND distance is [0 .. 99]\nTHEN move is [north]\n")
+    code, _, err = run(capsys, "render", "reach", str(bad), "--out", str(tmp_path / "x.png"))
+    assert str(bad) in usage_error(code, err, one_line=False)
+    code, _, err = run(capsys, "render", "reach", str(tmp_path / "missing.plan"),
+                       "--out", str(tmp_path / "x.png"))
+    usage_error(code, err)
+    code, _, err = run(capsys, "render", "reach", str(reach_plan), "--out",
+                       str(tmp_path / "x.mp4"))
+    assert ".gif" in usage_error(code, err)
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_no_renderer_for_an_unknown_domain():
+    from samuel.errors import SamuelError
+    from samuel.viz.render import scene_for
+
+    with pytest.raises(SamuelError, match="no renderer for domain gym:CartPole-v1"):
+        scene_for("gym:CartPole-v1")
