@@ -102,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", action="store_true", help="print one JSON object")
 
     r = sub.add_parser("reproduce", help="reproduce one of the paper's result tables")
-    r.add_argument("table", choices=["table1"])
+    r.add_argument("table", choices=["table1", "table2"])
     r.add_argument("--runs", type=_positive)
     r.add_argument("--generations", type=_nonneg)
     r.add_argument("--population", type=_positive)
@@ -308,24 +308,26 @@ def cmd_explain(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from dataclasses import replace
+    from importlib import import_module
 
-    from samuel.experiments import table1
     from samuel.run.backends import make_backend
 
-    protocol = table1.QUICK if args.quick else table1.Protocol()
+    experiment = import_module(f"samuel.experiments.{args.table}")
+    protocol = experiment.QUICK if args.quick else experiment.Protocol()
     changes = {k: getattr(args, k) for k in ("runs", "generations", "population", "episodes")
                if getattr(args, k) is not None}
     protocol = replace(protocol, seed=args.seed, **changes)
     out = Path(args.out) if args.out else Path("runs") / args.table
-    workers = min(args.workers or (os.cpu_count() or 1), protocol.runs)
+    n_tasks = protocol.runs * (len(experiment.ROWS) if hasattr(experiment, "ROWS") else 1)
+    workers = min(args.workers or (os.cpu_count() or 1), n_tasks)
     backend = make_backend(workers)
     try:
-        summary = table1.reproduce(protocol, out, backend, verbose=not args.quiet)
+        summary = experiment.reproduce(protocol, out, backend, verbose=not args.quiet)
     finally:
         backend.close()
-    print(table1.markdown(summary))
-    print(f"wrote {out / 'table1.md'}, {out / 'table1.json'}, {out / 'learning_curve.png'}, "
-          f"{out / 'best.plan'}")
+    print(experiment.markdown(summary))
+    written = sorted(str(p) for p in out.iterdir() if p.is_file())
+    print("wrote " + ", ".join(written))
     return 0
 
 

@@ -1,0 +1,145 @@
+"""The paper's Table 2: learning in four domains, performance at generation 50.
+
+For evasion and dogfight the population starts from the maximally general rule (a random
+walk, adaptive initialization); tracking starts from the paper's Figure 3 rules and
+navigation (the AUV, 25 mines) from the initial rules of section 2.3.2.1. Every
+``test_interval`` generations the extracted plan is tested on ``test_episodes`` fresh
+episodes; "initial performance" is that test at generation 0, "generation-50 performance"
+the test at the last generation, both as mean (and spread) over runs.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from samuel import domains
+from samuel.experiments.table1 import run_seed
+from samuel.lang.parse import load_plan
+from samuel.learn.loop import Learner, initial_population
+from samuel.learn.settings import LearnSettings
+
+ROWS: tuple[tuple[str, str, bool], ...] = (
+    ("Evasion", "evasion", False),
+    ("Dogfight", "dogfight", False),
+    ("Tracking", "tracking", True),
+    ("Navigation", "auv", True),
+)
+"""(row name, domain, initialized with rules)."""
+
+PAPER = {"Evasion": (31, 82), "Dogfight": (40, 83), "Tracking": (22, 72),
+         "Navigation": (8, 96)}
+"""The paper's Table 2, percent: (initial performance, generation-50 performance)."""
+
+
+@dataclass(frozen=True)
+class Protocol:
+    runs: int = 10
+    generations: int = 50
+    population: int = 100
+    episodes: int = 20
+    seed: int = 0
+    test_interval: int = 10
+    test_episodes: int = 100
+
+
+QUICK = Protocol(runs=2, generations=10, population=30, episodes=10, test_interval=5)
+"""A setting that finishes in a few minutes on two cores: shows the shape, not the figures."""
+
+
+def run_one(task: tuple[Protocol, str, bool, int, bool]) -> dict[str, Any]:
+    """One training run of one domain; returns its learning curve."""
+    protocol, name, seeded, run, verbose = task
+    domain = domains.make(name)
+    seed = run_seed(protocol.seed, 1000 * (1 + [r[1] for r in ROWS].index(name)) + run)
+    settings = LearnSettings(population=protocol.population, episodes=protocol.episodes,
+                             generations=protocol.generations,
+                             test_interval=protocol.test_interval,
+                             test_episodes=protocol.test_episodes, seed=seed)
+    start_plan = None
+    if seeded:
+        start_plan = load_plan(domain.initial_plan_path(), domain,
+                               initial_mean=domain.initial_mean())
+    learner = Learner(domain, settings, initial_population(domain, settings, start_plan))
+    start = time.perf_counter()
+    while learner.generation <= settings.generations:
+        record = learner.step()
+        if verbose and "test_success" in record:
+            print(f"{name} run {run}: generation {record['generation']:>3}  test success "
+                  f"{record['test_success']:.0%}", flush=True)
+    curve = [(r["generation"], r["test_success"]) for r in learner.history
+             if "test_success" in r]
+    return {"domain": name, "run": run, "seed": seed, "curve": curve,
+            "seconds": time.perf_counter() - start}
+
+
+def _stats(values: list[float]) -> dict[str, Any]:
+    a = np.asarray(values, dtype=float)
+    return {"mean": float(a.mean()), "sd": float(a.std()), "runs": [float(v) for v in a]}
+
+
+def summarize(protocol: Protocol, results: list[dict[str, Any]], wall: float) -> dict:
+    table = {}
+    for row, name, seeded in ROWS:
+        mine = sorted((r for r in results if r["domain"] == name), key=lambda r: r["run"])
+        d = domains.make(name)
+        table[row] = {
+            "domain": name, "sensors": len(d.sensors), "controls": len(d.controls),
+            "initial": _stats([r["curve"][0][1] for r in mine]),
+            "final": _stats([r["curve"][-1][1] for r in mine]),
+            "initialized_with_rules": seeded,
+            "paper_initial": PAPER[row][0] / 100, "paper_final": PAPER[row][1] / 100,
+            "curve": {"generations": [g for g, _ in mine[0]["curve"]],
+                      "runs": [[s for _, s in r["curve"]] for r in mine]},
+        }
+    return {"protocol": asdict(protocol), "table": table, "wall_seconds": wall}
+
+
+def markdown(summary: dict[str, Any]) -> str:
+    p = summary["protocol"]
+    g = p["generations"]
+    lines = [
+        "# Table 2. Summary of learning behaviors in different domains",
+        "",
+        f"{p['runs']} runs x {g} generations, population {p['population']}, "
+        f"{p['episodes']} episodes per evaluation; tests of {p['test_episodes']} episodes. "
+        "Success in percent, mean ± sd over runs; paper in brackets.",
+        "",
+        f"| | Sensors | Controls | Initial Performance | Gen {g} Performance | "
+        "Initialized with Rules |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row, r in summary["table"].items():
+        i, f = r["initial"], r["final"]
+        lines.append(
+            f"| {row} | {r['sensors']} | {r['controls']} | {i['mean']:.0%} ± {i['sd']:.0%} "
+            f"[{r['paper_initial']:.0%}] | {f['mean']:.0%} ± {f['sd']:.0%} "
+            f"[{r['paper_final']:.0%}] | {'Y' if r['initialized_with_rules'] else 'N'} |")
+    lines += ["", f"Wall time: {summary['wall_seconds']:.0f} s.", ""]
+    return "\n".join(lines)
+
+
+def reproduce(protocol: Protocol, out: Path, backend: Any = None,
+              verbose: bool = True) -> dict[str, Any]:
+    """Run every row; write table2.md, table2.json and one learning curve PNG per domain."""
+    from samuel.viz.curves import plot_learning_curve
+
+    start = time.perf_counter()
+    tasks = [(protocol, name, seeded, r, verbose) for _, name, seeded in ROWS
+             for r in range(protocol.runs)]
+    results = backend.map(run_one, tasks) if backend is not None else \
+        [run_one(t) for t in tasks]
+    summary = summarize(protocol, results, time.perf_counter() - start)
+    out.mkdir(parents=True, exist_ok=True)
+    for row, r in summary["table"].items():
+        plot_learning_curve(r["curve"]["generations"], r["curve"]["runs"],
+                            out / f"learning_curve_{r['domain']}.png",
+                            initial=r["initial"]["mean"], title=f"{row} (Table 2 protocol)")
+    (out / "table2.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / "table2.md").write_text(markdown(summary))
+    return summary

@@ -1,0 +1,56 @@
+"""The paper's tables, on tiny budgets: the files, their layout and their consistency."""
+
+from __future__ import annotations
+
+import json
+
+from PIL import Image
+
+from samuel.domains import make
+from samuel.experiments import table1, table2
+from samuel.lang.parse import load_plan
+
+TINY1 = table1.Protocol(runs=2, generations=2, population=4, episodes=2, test_interval=1,
+                        test_episodes=10, seed=3)
+TINY2 = table2.Protocol(runs=1, generations=2, population=4, episodes=2, test_interval=1,
+                        test_episodes=10, seed=3)
+
+
+def test_table1_writes_the_paper_layout(tmp_path) -> None:
+    summary = table1.reproduce(TINY1, tmp_path, verbose=False)
+    data = json.loads((tmp_path / "table1.json").read_text())
+    assert list(data["table"]) == [name for name, _ in table1.ENVIRONMENTS]
+    for row in data["table"].values():
+        assert len(row["learned"]["runs"]) == 2 and len(row["initial"]["runs"]) == 2
+        assert 0.0 <= row["learned"]["mean"] <= 1.0
+    assert data["curve"]["generations"] == [0, 1, 2]
+    text = (tmp_path / "table1.md").read_text()
+    assert "| 50 drifting mines |" in text and "[96%]" in text
+    assert Image.open(tmp_path / "learning_curve.png").size[0] > 100
+    load_plan(tmp_path / "best.plan", make("auv"))
+    assert summary["protocol"]["runs"] == 2
+
+
+def test_table1_does_not_depend_on_the_backend(tmp_path) -> None:
+    from samuel.run.backends import PoolBackend
+
+    serial = table1.reproduce(TINY1, tmp_path / "a", verbose=False)
+    backend = PoolBackend(2)
+    try:
+        pooled = table1.reproduce(TINY1, tmp_path / "b", backend, verbose=False)
+    finally:
+        backend.close()
+    assert serial["table"] == pooled["table"] and serial["curve"] == pooled["curve"]
+
+
+def test_table2_writes_the_paper_layout(tmp_path) -> None:
+    table2.reproduce(TINY2, tmp_path, verbose=False)
+    data = json.loads((tmp_path / "table2.json").read_text())
+    assert list(data["table"]) == ["Evasion", "Dogfight", "Tracking", "Navigation"]
+    assert [r["initialized_with_rules"] for r in data["table"].values()] == \
+        [False, False, True, True]
+    assert data["table"]["Tracking"]["controls"] == 2
+    text = (tmp_path / "table2.md").read_text()
+    assert "| Evasion | 6 | 1 |" in text and "Gen 2 Performance" in text
+    for name in ("evasion", "dogfight", "tracking", "auv"):
+        assert Image.open(tmp_path / f"learning_curve_{name}.png").size[0] > 100
