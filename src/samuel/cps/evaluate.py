@@ -16,7 +16,7 @@ import numpy as np
 from samuel.cps.compile import compile_plans, write_back
 from samuel.cps.rng import episode_states
 from samuel.cps.runner import episode_kernel
-from samuel.cps.trace import Trace
+from samuel.cps.trace import SUCCESS, Trace
 from samuel.domains.base import Domain
 from samuel.lang.rule import Plan
 
@@ -32,8 +32,15 @@ class CPSSettings:
 
 def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
              settings: CPSSettings = CPSSettings(), learn: bool = True,
-             record: bool = True) -> list[Trace]:
-    """Run ``seeds.shape[1]`` episodes of each plan; ``seeds`` is uint64 (plans, episodes)."""
+             record: bool | str = True) -> list[Trace]:
+    """Run ``seeds.shape[1]`` episodes of each plan; ``seeds`` is uint64 (plans, episodes).
+
+    ``record``: True keeps every episode's step log; ``"successes"`` keeps it only as far
+    as the longest successful episode, in the smallest integer types that hold it (all
+    the operators read; much less to send back from a worker); False keeps none.
+    """
+    trim = record == "successes"
+    record = bool(record)
     seeds = np.asarray(seeds, dtype=np.uint64)
     n_p, n_e = seeds.shape
     if n_p != len(plans):
@@ -73,5 +80,20 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
             tr.readings, tr.actions = log_read[p], log_act[p]
             tr.winners, tr.partial = log_win[p], log_partial[p]
             tr.active = log_active[p, :, : len(plans[p].rules)]
+            if trim:
+                _trim(tr, domain)
         traces.append(tr)
     return traces
+
+
+def _trim(tr: Trace, domain: Domain) -> None:
+    """Step logs up to the longest successful episode, in small integer types."""
+    wins = tr.status == SUCCESS
+    t = int(tr.steps[wins].max()) if wins.any() else 0
+    big = max((s.n_values for s in domain.sensors), default=1)
+    kind = np.int16 if big <= np.iinfo(np.int16).max else np.int64
+    tr.readings = np.ascontiguousarray(tr.readings[:, :t], dtype=kind)
+    tr.actions = np.ascontiguousarray(tr.actions[:, :t])
+    tr.winners = np.ascontiguousarray(tr.winners[:, :t])
+    tr.partial = np.ascontiguousarray(tr.partial[:, :t])
+    tr.active = np.ascontiguousarray(tr.active)

@@ -25,7 +25,9 @@ class Trace:
     recommended it and the setting was drawn at random); partial[e, t]: no rule matched
     fully at decision t; active[e, r, c]: rule r was active for control c at some step of
     episode e (the rules that episode's payoff credited). ``readings`` etc. are None when
-    evaluation ran without recording.
+    evaluation ran without recording; the learning loop keeps them only as far as its
+    longest successful episode (``evaluate(record="successes")``), since only successes
+    feed the operators.
     """
 
     payoffs: np.ndarray

@@ -147,7 +147,7 @@ class Learner:
             part = self.population[a : a + group]
             seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
                                             TRAIN_STREAM) for k in range(len(part))])
-            tasks.append((self.domain, part, seeds, cps, True, True, a))
+            tasks.append((self.domain, part, seeds, cps, True, "successes", a))
         results = self._map(evaluate_task, tasks)
         self.population = [p for plans, _ in results for p in plans]
         return [t for _, traces in results for t in traces]
