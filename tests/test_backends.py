@@ -211,7 +211,7 @@ def test_an_unreachable_scheduler_is_one_clear_error() -> None:
 
 def test_a_world_model_error_names_plan_and_episode_seed(monkeypatch) -> None:
     """An exception inside evaluation stops the run with plan, episode seed and error."""
-    import samuel.learn.loop as loop
+    import samuel.learn.worker as loop
     from samuel.cps.rng import episode_seeds
 
     d = domains.make("reach")

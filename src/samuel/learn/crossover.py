@@ -7,29 +7,29 @@ cluster that goes to one child whole, so behaviour patterns that worked travel t
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-from samuel.cps.trace import Trace
 from samuel.lang.rule import Plan, Rule
 
 
-def clusters(plan: Plan, trace: Trace | None, rng: np.random.Generator,
+def clusters(plan: Plan, successes: Sequence[tuple[int, ...]], rng: np.random.Generator,
              clustering: bool = True) -> list[list[Rule]]:
     """The plan's rules grouped into units: one cluster (if any) and singletons.
 
-    Draws one successful episode at random when clustering applies.
+    ``successes`` gives, per successful episode of the plan's evaluation, the ids of the
+    rules that won a control in it (``samuel.learn.worker.fired_in_successes``). With
+    clustering, one of them is drawn at random; its rules still in the plan (matched by
+    id: the operators may have deleted some since) form the cluster.
     """
-    n = len(plan.rules)
     grouped: list[int] = []
-    if clustering and trace is not None and trace.winners is not None:
-        wins = trace.successes
-        if len(wins):
-            e = int(wins[rng.integers(len(wins))])
-            fired = trace.winners[e, : trace.steps[e]].ravel()
-            grouped = sorted({int(r) for r in fired if 0 <= r < n})
+    if clustering and len(successes):
+        fired = set(successes[int(rng.integers(len(successes)))])
+        grouped = [i for i, r in enumerate(plan.rules) if r.id in fired]
     units = [[plan.rules[i] for i in grouped]] if len(grouped) > 1 else []
     taken = set(grouped) if len(grouped) > 1 else set()
-    units += [[plan.rules[i]] for i in range(n) if i not in taken]
+    units += [[plan.rules[i]] for i in range(len(plan.rules)) if i not in taken]
     return units
 
 
@@ -42,14 +42,15 @@ def _unique(rules: list[Rule]) -> list[Rule]:
     return [r.copy() for r in best.values()]
 
 
-def crossover(a: Plan, trace_a: Trace | None, b: Plan, trace_b: Trace | None,
-              rng: np.random.Generator, clustering: bool = True) -> tuple[Plan, Plan]:
+def crossover(a: Plan, successes_a: Sequence[tuple[int, ...]], b: Plan,
+              successes_b: Sequence[tuple[int, ...]], rng: np.random.Generator,
+              clustering: bool = True) -> tuple[Plan, Plan]:
     """Two children sharing the parents' rule units at random, neither of them empty.
 
     Draws one coin per unit (and the clusters' episodes); redraws when a child would be
     empty, and falls back to copies of the parents when there is only one unit.
     """
-    units = clusters(a, trace_a, rng, clustering) + clusters(b, trace_b, rng, clustering)
+    units = clusters(a, successes_a, rng, clustering) + clusters(b, successes_b, rng, clustering)
     if len(units) < 2:
         return a.copy(), b.copy()
     while True:

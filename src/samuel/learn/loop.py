@@ -25,61 +25,25 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from samuel.cps.evaluate import CPSSettings, evaluate
 from samuel.cps.rng import episode_seeds
 from samuel.cps.trace import Trace
 from samuel.domains.base import Domain
-from samuel.errors import EvaluationError, SamuelError
 from samuel.lang.rule import Plan, general_rule
 from samuel.learn.crossover import crossover
-from samuel.learn.modify import modify
-from samuel.learn.operators import OpContext
 from samuel.learn.selection import fitness, sus, update_baseline
 from samuel.learn.settings import LearnSettings
+from samuel.learn.worker import Evaluated, cps_settings, frozen_task, generation_task
 
 TRAIN_STREAM, TEST_STREAM = 0, 1
-_GA_STREAM, _OPS_STREAM = 2, 3
+_GA_STREAM = 2
+
+__all__ = ["Learner", "Observer", "cps_settings", "initial_population"]
 
 
 class Observer(Protocol):
     """Hooks on the loop: each is optional; ``record`` is a plain dict (see ``Learner``)."""
 
     def on_generation(self, learner: Learner, record: dict[str, Any]) -> None: ...
-
-
-def cps_settings(s: LearnSettings) -> CPSSettings:
-    return CPSSettings(bid_bias=s.bid_bias, psp_rate=s.psp_rate, strength_bias=s.strength_bias)
-
-
-def evaluate_task(task: tuple) -> tuple[list[Plan], list[Trace]]:
-    """One backend task: a few plans with their episode seeds. Module-level for pickling.
-
-    ``task`` is (domain, plans, seeds, cps settings, learn, record[, label]); an error
-    inside the world model becomes an ``EvaluationError`` naming the plan (``label``), the
-    seed of the first episode that fails on its own, and the error.
-    """
-    domain, plans, seeds, cps, learn, record = task[:6]
-    label = task[6] if len(task) > 6 else 0
-    try:
-        traces = evaluate(domain, plans, seeds, settings=cps, learn=learn, record=record)
-    except SamuelError:
-        raise
-    except Exception as err:  # the plans are untouched: statistics are written back last
-        raise _locate_failure(domain, plans, seeds, cps, label, err) from err
-    return plans, traces
-
-
-def _locate_failure(domain, plans, seeds, cps, label, err) -> EvaluationError:
-    """Rerun the episodes one by one to name the first one that fails."""
-    for p, plan in enumerate(plans):
-        for e, seed in enumerate(seeds[p]):
-            try:
-                evaluate(domain, [plan.copy()], seeds[p : p + 1, e : e + 1], settings=cps,
-                         learn=False, record=False)
-            except Exception as again:  # noqa: BLE001 - reported to the user
-                return EvaluationError(f"plan {label + p}, episode seed {int(seed)}: "
-                                       f"{type(again).__name__}: {again}")
-    return EvaluationError(f"plan {label}: {type(err).__name__}: {err}")
 
 
 def initial_population(domain: Domain, settings: LearnSettings,
@@ -128,50 +92,51 @@ class Learner:
         self.next_id += 1
         return self.next_id - 1
 
-    def evaluate_population(self) -> list[Trace]:
-        """Evaluate every plan on its own episodes; returns the traces in plan order.
+    def evaluate_population(self) -> list[Evaluated]:
+        """Evaluate every plan on its own episodes and modify it; results in plan order.
 
-        A compiled domain gets one task per plan (fine-grained balance over workers); a
-        Python-stepped one (Gymnasium) one task per worker, so its episode loop can step
-        many plans' episodes together. The split never changes the results.
+        Workers run the operators too (``samuel.learn.worker``). A compiled domain gets
+        about four tasks per worker (balance without much overhead); a Python-stepped one
+        (Gymnasium) one task per worker, so its episode loop can step many plans' episodes
+        together. The split never changes the results.
         """
         s = self.settings
-        cps = cps_settings(s)
         n = len(self.population)
-        group = 1
+        workers = int(getattr(self.backend, "workers", 1) or 1)
         if getattr(self.domain, "episode_loop", "compiled") == "python":
-            workers = int(getattr(self.backend, "workers", 1) or 1)
             group = -(-n // workers)
+        else:
+            group = max(1, n // (4 * workers)) if workers > 1 else n
         tasks = []
         for a in range(0, n, group):
             part = self.population[a : a + group]
             seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
                                             TRAIN_STREAM) for k in range(len(part))])
-            tasks.append((self.domain, part, seeds, cps, True, "successes", a))
-        results = self._map(evaluate_task, tasks)
-        self.population = [p for plans, _ in results for p in plans]
-        return [t for _, traces in results for t in traces]
+            tasks.append((self.domain, part, seeds, s, self.generation, a))
+        results = [e for chunk in self._map(generation_task, tasks) for e in chunk]
+        self.population = [e.plan for e in results]
+        return results
 
     def test_plan(self, plan: Plan, episodes: int, stream: int = TEST_STREAM,
                   key: int | None = None) -> Trace:
         """Frozen-strength test of a plan on fresh episodes (no learning, no step log)."""
         gen = self.generation if key is None else key
         seeds = episode_seeds(self.settings.seed, gen, 0, episodes, stream)[None]
-        task = (self.domain, [plan.copy()], seeds, cps_settings(self.settings), False, False)
-        return self._map(evaluate_task, [task])[0][1][0]
+        task = (self.domain, plan.copy(), seeds, self.settings)
+        return self._map(frozen_task, [task])[0]
 
     def step(self) -> dict[str, Any]:
         """Run one generation; returns its history record."""
         s = self.settings
-        traces = self.evaluate_population()
-        payoffs = np.array([t.fitness() for t in traces])
+        results = self.evaluate_population()
+        payoffs = np.array([e.payoff for e in results])
         self.baseline = update_baseline(self.baseline, payoffs, s.baseline_rate, s.baseline_sd)
         fit = fitness(payoffs, self.baseline)
         record: dict[str, Any] = {
             "generation": self.generation,
             "best_payoff": float(payoffs.max()),
             "mean_payoff": float(payoffs.mean()),
-            "success_rate": float(np.mean([t.success_rate() for t in traces])),
+            "success_rate": float(np.mean([e.success_rate for e in results])),
             "baseline": self.baseline,
             "mean_rules": float(np.mean([len(p) for p in self.population])),
         }
@@ -189,7 +154,7 @@ class Learner:
         self.history.append(record)
         # reproduce after the last generation too, so a run extended later (--resume
         # --generations) continues exactly as a longer run would have
-        self._reproduce(traces, fit)
+        self._reproduce(results, fit)
         self.generation += 1
         for obs in self.observers:
             hook = getattr(obs, "on_generation", None)
@@ -197,14 +162,10 @@ class Learner:
                 hook(self, record)
         return record
 
-    def _reproduce(self, traces: list[Trace], fit: np.ndarray) -> None:
+    def _reproduce(self, results: list[Evaluated], fit: np.ndarray) -> None:
+        """Selection (SUS on fitness) and clustered crossover of the modified plans."""
         s = self.settings
-        ctx = OpContext(domain=self.domain, generation=self.generation, settings=s,
-                        new_id=self._new_id)
-        modified = []
-        for i, (plan, trace) in enumerate(zip(self.population, traces, strict=True)):
-            rng = np.random.default_rng([s.seed, _OPS_STREAM, self.generation, i])
-            modified.append(modify(plan, trace, rng, ctx))
+        modified = [e.modified(self._new_id) for e in results]
         rng = np.random.default_rng([s.seed, _GA_STREAM, self.generation])
         parents = sus(fit, s.population, rng)
         rng.shuffle(parents)
@@ -214,7 +175,8 @@ class Learner:
             j = int(parents[k + 1]) if k + 1 < len(parents) else i
             a, b = modified[i], modified[j]
             if i != j and rng.random() < s.crossover_rate:
-                c1, c2 = crossover(a, traces[i], b, traces[j], rng, s.clustering)
+                c1, c2 = crossover(a, results[i].successes, b, results[j].successes, rng,
+                                   s.clustering)
             else:
                 c1, c2 = a.copy(), b.copy()
             nxt += [self._cap(c1), self._cap(c2)]

@@ -1,0 +1,133 @@
+"""What a worker does for one generation: evaluate plans, then modify each with its trace.
+
+Running the rule-level operators (paper section 2.3.2.4) next to the evaluation keeps the
+step logs where they were made: only plans and a few numbers cross between processes, and
+the operators, the costly Python part of a generation, run on every core. The learning
+module's main process keeps what needs the whole population: the baseline, selection and
+crossover (``samuel.learn.loop``).
+
+New rules leave a worker with provisional negative ids; the main process renumbers them in
+plan order, so ids (like everything else) do not depend on how plans were split.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from samuel.cps.evaluate import CPSSettings, evaluate
+from samuel.cps.trace import Trace
+from samuel.domains.base import Domain
+from samuel.errors import EvaluationError, SamuelError
+from samuel.lang.rule import Plan, Rule
+from samuel.learn.modify import modify
+from samuel.learn.operators import OpContext
+from samuel.learn.settings import LearnSettings
+
+OPS_STREAM = 3
+"""Key of the operators' random generators: (seed, OPS_STREAM, generation, plan)."""
+
+
+@dataclass
+class Evaluated:
+    """One plan after its evaluation, and what the operators made of it.
+
+    ``plan``: the evaluated plan, statistics updated (the candidate champion);
+    ``payoff``/``success_rate``: over its episodes; ``successes``: per successful episode,
+    the ids of the rules that won a control in it (crossover's clusters); ``offspring``:
+    the modified plan as entries, an int indexing a rule of ``plan`` or a new ``Rule``.
+    """
+
+    plan: Plan
+    payoff: float
+    success_rate: float
+    successes: list[tuple[int, ...]]
+    offspring: list[int | Rule]
+
+    def modified(self, new_id) -> Plan:
+        """The modified plan, its new rules given ids by ``new_id()`` in order."""
+        rules = []
+        for entry in self.offspring:
+            if isinstance(entry, Rule):
+                entry.id = new_id()
+                rules.append(entry)
+            else:
+                rules.append(self.plan.rules[entry])
+        return Plan(rules)
+
+
+def fired_in_successes(plan: Plan, trace: Trace) -> list[tuple[int, ...]]:
+    """Per successful episode, the sorted ids of the rules that won a control in it."""
+    if trace.winners is None:
+        return []
+    n = len(plan.rules)
+    out = []
+    for e in trace.successes:
+        won = np.unique(np.asarray(trace.winners[e, : trace.steps[e]]).ravel())
+        out.append(tuple(sorted({plan.rules[int(r)].id for r in won if 0 <= r < n})))
+    return out
+
+
+def _offspring(plan: Plan, modified: Plan) -> list[int | Rule]:
+    where = {id(r): i for i, r in enumerate(plan.rules)}
+    return [where[id(r)] if id(r) in where else r for r in modified.rules]
+
+
+def generation_task(task: tuple) -> list[Evaluated]:
+    """One backend task: evaluate a few plans on their episodes, then modify each.
+
+    ``task`` is (domain, plans, seeds, learn settings, generation, label): ``label`` is
+    the population index of the first plan (it keys the operators' generators and names
+    a plan in an error). An error inside the world model becomes an ``EvaluationError``
+    naming the plan, the seed of the first episode that fails on its own, and the error.
+    """
+    domain, plans, seeds, settings, generation, label = task
+    cps = cps_settings(settings)
+    traces = run_episodes(domain, plans, seeds, cps, learn=True, record="successes",
+                          label=label)
+    out = []
+    for k, (plan, trace) in enumerate(zip(plans, traces, strict=True)):
+        rng = np.random.default_rng([settings.seed, OPS_STREAM, generation, label + k])
+        provisional = iter(range(-1, -(1 << 62), -1))
+        ctx = OpContext(domain=domain, generation=generation, settings=settings,
+                        new_id=lambda it=provisional: next(it))
+        modified = modify(plan, trace, rng, ctx)
+        out.append(Evaluated(plan, trace.fitness(), trace.success_rate(),
+                             fired_in_successes(plan, trace), _offspring(plan, modified)))
+    return out
+
+
+def cps_settings(s: LearnSettings) -> CPSSettings:
+    return CPSSettings(bid_bias=s.bid_bias, psp_rate=s.psp_rate, strength_bias=s.strength_bias)
+
+
+def run_episodes(domain: Domain, plans: list[Plan], seeds: np.ndarray, cps: CPSSettings, *,
+                 learn: bool, record: bool | str, label: int = 0) -> list[Trace]:
+    """``evaluate`` with a failing world model reported as an ``EvaluationError``."""
+    try:
+        return evaluate(domain, plans, seeds, settings=cps, learn=learn, record=record)
+    except SamuelError:
+        raise
+    except Exception as err:  # the plans are untouched: statistics are written back last
+        raise _locate_failure(domain, plans, seeds, cps, label, err) from err
+
+
+def _locate_failure(domain, plans, seeds, cps, label, err) -> EvaluationError:
+    """Rerun the episodes one by one to name the first one that fails."""
+    for p, plan in enumerate(plans):
+        for e, seed in enumerate(seeds[p]):
+            try:
+                evaluate(domain, [plan.copy()], seeds[p : p + 1, e : e + 1], settings=cps,
+                         learn=False, record=False)
+            except Exception as again:  # noqa: BLE001 - reported to the user
+                return EvaluationError(f"plan {label + p}, episode seed {int(seed)}: "
+                                       f"{type(again).__name__}: {again}")
+    return EvaluationError(f"plan {label}: {type(err).__name__}: {err}")
+
+
+def frozen_task(task: tuple) -> Trace:
+    """One backend task: a frozen-strength test of one plan (no step log)."""
+    domain, plan, seeds, settings = task
+    return run_episodes(domain, [plan], seeds, cps_settings(settings), learn=False,
+                        record=False)[0]

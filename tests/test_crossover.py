@@ -1,0 +1,86 @@
+"""CROSSOVER (paper 2.3.2.4) and the worker's hand-over of modified plans."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from samuel import domains
+from samuel.cps.rng import episode_seeds
+from samuel.lang.rule import ControlStats, Members, Plan, Range, Rule
+from samuel.learn.crossover import clusters, crossover
+from samuel.learn.loop import initial_population
+from samuel.learn.settings import LearnSettings
+from samuel.learn.worker import generation_task
+
+
+def rule(rid: int, mean: float = 0.5) -> Rule:
+    return Rule(conditions={"range": Range(0, rid)}, actions={"turn": Members((0,))},
+                stats={"turn": ControlStats.fresh(mean, 0.1, 0.0)}, id=rid)
+
+
+def plan(*ids: int) -> Plan:
+    return Plan([rule(i) for i in ids])
+
+
+def test_cluster_is_the_rules_of_one_success_still_in_the_plan():
+    p = plan(1, 2, 3, 4, 5)
+    # rule 9 fired in that success but has been deleted since: ignored
+    units = clusters(p, [(2, 4, 9)], np.random.default_rng(0))
+    assert [[r.id for r in u] for u in units] == [[2, 4], [1], [3], [5]]
+
+
+def test_no_success_or_no_clustering_gives_singletons():
+    p = plan(1, 2, 3)
+    for units in (clusters(p, [], np.random.default_rng(0)),
+                  clusters(p, [(1, 2)], np.random.default_rng(0), clustering=False)):
+        assert [[r.id for r in u] for u in units] == [[1], [2], [3]]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 12), st.integers(1, 12), st.integers(0, 2**32 - 1))
+def test_children_share_the_units_and_neither_is_empty(na, nb, seed):
+    a, b = plan(*range(1, na + 1)), plan(*range(100, 100 + nb))
+    rng = np.random.default_rng(seed)
+    wins_a = [tuple(range(1, min(na, 3) + 1))]
+    c1, c2 = crossover(a, wins_a, b, [], rng)
+    ids1, ids2 = [r.id for r in c1.rules], [r.id for r in c2.rules]
+    assert ids1 and ids2
+    assert sorted(ids1 + ids2) == sorted([r.id for r in a.rules + b.rules])
+    cluster = set(wins_a[0])
+    assert cluster <= set(ids1) or cluster <= set(ids2)  # the cluster travels whole
+    assert all(x is not y for x in c1.rules + c2.rules for y in a.rules + b.rules)
+
+
+def test_a_child_given_both_copies_of_a_rule_keeps_the_stronger():
+    a = Plan([rule(1, 0.9), rule(2)])
+    b = Plan([rule(1, 0.2), rule(3)])
+    both = 0
+    for seed in range(40):
+        c1, c2 = crossover(a, [], b, [], np.random.default_rng(seed))
+        for c in (c1, c2):
+            assert len({r.id for r in c.rules}) == len(c.rules)
+        if sum(r.id == 1 for r in c1.rules + c2.rules) == 1:  # both copies met in a child
+            both += 1
+            assert [r.stats["turn"].mean for r in c1.rules + c2.rules if r.id == 1] == [0.9]
+    assert both > 0
+
+
+def test_worker_results_do_not_depend_on_the_split():
+    d = domains.make("reach")
+    s = LearnSettings(population=6, episodes=8, seed=3)
+    pop = initial_population(d, s)
+
+    def run(groups):
+        out = []
+        for a, b in groups:
+            part = [p.copy() for p in pop[a:b]]
+            seeds = np.stack([episode_seeds(s.seed, 0, a + k, s.episodes)
+                              for k in range(b - a)])
+            out += generation_task((d, part, seeds, s, 0, a))
+        counter = iter(range(1000, 10**6))
+        return [(e.payoff, e.successes, repr(e.modified(lambda: next(counter))))
+                for e in out]
+
+    assert run([(0, 6)]) == run([(0, 1), (1, 4), (4, 6)])
