@@ -654,3 +654,25 @@ def test_delete_returns_a_legal_nonempty_subplan(plan, trigger, min_age, generat
             assert generation - r.born >= min_age
     for r in out.rules:
         check_rule(DOM, r)
+
+
+def _values(sensor) -> range:
+    return range(1 << sensor.length) if isinstance(sensor, PatternSensor) else \
+        range(sensor.n_values)
+
+
+@PROPERTY
+@given(plan=plans())
+def test_rule_vectors_give_the_inclusions_and_overlaps_of_the_sets(plan):
+    """DELETE's subsumption and MERGE's overlap, computed on bit vectors, equal the sets."""
+    from samuel.learn.operators import _admits, _overlap_matrix, _superset_matrix
+
+    rules = plan.rules
+    sup, ovl = _superset_matrix(DOM, rules), _overlap_matrix(DOM, rules)
+    for i, a in enumerate(rules):
+        for j, b in enumerate(rules):
+            admitted = [({v for v in _values(s) if _admits(s, a.conditions.get(s.name), v)},
+                         {v for v in _values(s) if _admits(s, b.conditions.get(s.name), v)})
+                        for s in DOM.sensors]
+            assert sup[j, i] == all(sa <= sb for sa, sb in admitted)
+            assert ovl[i, j] == all(sa & sb for sa, sb in admitted)

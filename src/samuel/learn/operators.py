@@ -194,25 +194,68 @@ def _behaviour_key(domain, conditions: dict[str, Condition], actions: dict[str, 
     return ck, _actions_key(domain, actions)
 
 
-def _set_superset(a, b) -> bool:
-    """Value set ``a`` contains value set ``b`` (sets as made by ``_cond_set``)."""
-    if a is None:
-        return True
-    if b is None:
-        return False
-    if isinstance(a, np.ndarray):
-        return not bool((b & ~a).any())
-    care_a, bits_a = a
-    care_b, bits_b = b
-    return (care_a & ~care_b) == 0 and (bits_b & care_a) == bits_a
+def _layout(domain) -> tuple[int, np.ndarray]:
+    """Width and segment starts of ``_rule_vector``: one segment per value set to test.
+
+    A linear, cyclic or structured sensor is one segment (its value mask); a pattern
+    sensor of length L is L segments of 2 (may the bit be 0, may it be 1), so that set
+    inclusion and intersection of rules are bitwise on the whole vector and per segment.
+    """
+    def make() -> tuple[int, np.ndarray]:
+        starts, width = [], 0
+        for sensor in domain.sensors:
+            parts = [2] * sensor.length if isinstance(sensor, PatternSensor) else \
+                [sensor.n_values]
+            for size in parts:
+                starts.append(width)
+                width += size
+        return width, np.array(starts, dtype=np.intp)
+
+    return _memo(("layout", domain), make)
 
 
-def _sets_overlap(a, b) -> bool:
-    if a is None or b is None:
-        return True
-    if isinstance(a, np.ndarray):
-        return bool((a & b).any())
-    return (a[0] & b[0] & (a[1] ^ b[1])) == 0
+def _rule_vector(domain, conditions: dict[str, Condition]) -> np.ndarray:
+    """The value sets of a rule's conditions, every sensor, as one boolean vector."""
+    def make() -> np.ndarray:
+        parts = []
+        for sensor in domain.sensors:
+            cond = conditions.get(sensor.name)
+            if isinstance(sensor, PatternSensor):
+                care, bits = _bits(sensor, cond)
+                for i in range(sensor.length):
+                    bit = 1 << (sensor.length - 1 - i)
+                    fixed, one = bool(care & bit), bool(bits & bit)
+                    parts.append(np.array([not fixed or not one, not fixed or one]))
+            else:
+                parts.append(_mask(sensor, cond))
+        return np.concatenate(parts) if parts else np.zeros(0, dtype=bool)
+
+    return _memo(("vector", domain, tuple(conditions.items())), make)
+
+
+def _rule_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
+    width, _ = _layout(domain)
+    if not rules:
+        return np.zeros((0, width), dtype=np.float32)
+    return np.stack([_rule_vector(domain, r.conditions) for r in rules]).astype(np.float32)
+
+
+def _superset_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
+    """sup[j, i]: rule j's conditions admit every situation rule i's admit."""
+    m = _rule_matrix(domain, rules)
+    return ((1.0 - m) @ m.T) == 0  # [j, i]: values i admits that j does not
+
+
+def _overlap_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
+    """ovl[i, j]: for every sensor the two rules' value sets intersect."""
+    m = _rule_matrix(domain, rules)
+    _, starts = _layout(domain)
+    ovl = np.ones((len(rules), len(rules)), dtype=bool)
+    bounds = list(starts) + [m.shape[1]]
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        seg = m[:, a:b]
+        ovl &= (seg @ seg.T) > 0
+    return ovl
 
 
 # structured-sensor hierarchy helpers (sensors are frozen, hence hashable)
@@ -883,14 +926,13 @@ def merge(plan: Plan, trace: Trace, rng: np.random.Generator, ctx: OpContext) ->
     for i, rule in enumerate(rules):
         if strengths[i] >= median:
             groups.setdefault(_actions_key(domain, rule.actions), []).append(i)
-    sets = {i: _rule_sets(domain, rules[i].conditions) for g in groups.values() for i in g}
     pairs = []
     for members in groups.values():
-        for x, i in enumerate(members):
-            for j in members[x + 1:]:
-                si, sj = sets[i], sets[j]
-                if all(_sets_overlap(si[k], sj[k]) for k in si.keys() & sj.keys()):
-                    pairs.append((i, j))
+        if len(members) < 2:
+            continue
+        ovl = _overlap_matrix(domain, [rules[i] for i in members])
+        for x, y in zip(*np.nonzero(np.triu(ovl, 1)), strict=True):
+            pairs.append((members[int(x)], members[int(y)]))
     if not pairs:
         return None
     sensors = _sensor_map(domain)
@@ -946,18 +988,19 @@ def delete(plan: Plan, ctx: OpContext, trace: Trace | None = None) -> Plan:
         recent = trace.active.any(axis=(0, 2))
         for i in range(min(len(recent), n)):
             idle[i] = not bool(recent[i])
-    sets = [_rule_sets(domain, r.conditions) for r in rules]
     akeys = [_actions_key(domain, r.actions) for r in rules]
+    ids = {k: g for g, k in enumerate(dict.fromkeys(akeys))}
+    group = np.array([ids[k] for k in akeys])
+    strength = np.array(strengths)
+    # cover[j, i]: j could subsume i (same actions, at least as strong, superset)
+    cover = _superset_matrix(domain, rules) & (group[:, None] == group[None, :])
+    cover &= strength[:, None] >= strength[None, :]
+    np.fill_diagonal(cover, False)
     alive = [True] * n
+    alive_mask = np.ones(n, dtype=bool)
 
     def subsumed(i: int) -> bool:
-        for j in range(n):
-            if j == i or not alive[j] or akeys[j] != akeys[i] or strengths[j] < strengths[i]:
-                continue
-            if all(_set_superset(sets[j].get(k), sets[i].get(k))
-                   for k in sets[i].keys() | sets[j].keys()):
-                return True
-        return False
+        return bool((cover[:, i] & alive_mask).any())
 
     count = n
     for i in sorted(range(n), key=lambda k: (strengths[k], k)):
@@ -966,7 +1009,7 @@ def delete(plan: Plan, ctx: OpContext, trace: Trace | None = None) -> Plan:
         if ctx.generation - rules[i].born < s.min_age:
             continue
         if idle[i] or strengths[i] < threshold or subsumed(i):
-            alive[i] = False
+            alive[i] = alive_mask[i] = False
             count -= 1
     return Plan([r for r, keep in zip(rules, alive, strict=True) if keep])
 

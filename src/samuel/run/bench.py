@@ -6,7 +6,8 @@ Figures (keys of ``--json``; README "Benchmarks" documents them):
   core (sensing with noise, matching, bids, selection, trace, world step, credit) for
   plans of 32 and 128 random legal rules;
 - ``generations_per_second``: {workers: median generations/s} of the learning loop at
-  population 100 x 20 episodes, and ``speedup_2_workers`` (1 worker / 2 workers time);
+  population 100 x 20 episodes, timed after 20 untimed generations (the plans' size then:
+  ``mean_rules``), and ``speedup_2_workers`` (1 worker / 2 workers time);
 - ``peak_memory_mb``: peak resident memory of this process and of its worker processes;
 - ``compile_seconds``: {cold, warm}: a fresh process evaluating one plan, with empty
   numba caches and then with the caches it left;
@@ -85,8 +86,14 @@ def decision_rate(domain, n_rules: int, plans: int = 20, episodes: int = 20,
 
 
 def generation_rate(domain_name: str, workers: int, generations: int = 4,
-                    population: int = 100, episodes: int = 20) -> dict[str, Any]:
-    """Median generations per second of the learning loop, seeded with the domain's rules."""
+                    population: int = 100, episodes: int = 20,
+                    warmup: int = 20) -> dict[str, Any]:
+    """Median generations per second of the learning loop, seeded with the domain's rules.
+
+    The first ``warmup`` generations are not timed: by then the plans have grown to the
+    size they have for most of a run (``mean_rules`` in the result), where the operators
+    and the evaluation cost what they do in the paper's protocol.
+    """
     from samuel.lang.parse import load_plan
     from samuel.learn.loop import Learner, initial_population
     from samuel.learn.settings import LearnSettings
@@ -96,12 +103,14 @@ def generation_rate(domain_name: str, workers: int, generations: int = 4,
     path = domain.initial_plan_path()
     seed_plan = load_plan(path, domain, initial_mean=domain.initial_mean()) if path else None
     settings = LearnSettings(population=population, episodes=episodes,
-                             generations=generations + 1, test_episodes=0, seed=1)
+                             generations=warmup + generations + 1, test_episodes=0,
+                             seed=1)
     backend = make_backend(workers)
     try:
         learner = Learner(domain, settings, initial_population(domain, settings, seed_plan),
                           backend=backend)
-        learner.step()  # start the workers, load kernels
+        for _ in range(max(warmup, 1)):  # start the workers, load kernels, grow the plans
+            learner.step()
         times = []
         for _ in range(generations):
             t = time.perf_counter()
@@ -109,7 +118,8 @@ def generation_rate(domain_name: str, workers: int, generations: int = 4,
             times.append(time.perf_counter() - t)
     finally:
         backend.close()
-    return {"median": 1.0 / statistics.median(times), "seconds": [round(x, 3) for x in times]}
+    return {"median": 1.0 / statistics.median(times), "seconds": [round(x, 3) for x in times],
+            "mean_rules": float(np.mean([len(p) for p in learner.population]))}
 
 
 def _fresh_process(code: str, env: dict[str, str]) -> float:
@@ -161,8 +171,9 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
                            "cpu_count": os.cpu_count()}
     out["decision_steps_per_second"] = {
         str(n): decision_rate(domain, n, repeats=repeats) for n in (32, 128)}
-    gens = 2 if quick else 4
-    rates = {str(w): generation_rate(domain_name, w, generations=gens) for w in (1, 2)}
+    gens, warmup = (2, 3) if quick else (4, 20)
+    rates = {str(w): generation_rate(domain_name, w, generations=gens, warmup=warmup)
+             for w in (1, 2)}
     out["generations_per_second"] = rates
     out["speedup_2_workers"] = rates["2"]["median"] / rates["1"]["median"]
     out["compile_seconds"] = compile_times(domain_name)
@@ -178,7 +189,8 @@ def format_bench(result: dict[str, Any]) -> str:
                      f"(episodes average {r['mean_episode_steps']:.0f} steps)")
     for w, r in result["generations_per_second"].items():
         lines.append(f"learning loop, {w} worker{'s' if w != '1' else ''}: "
-                     f"{r['median']:.3f} generations/s (population 100 x 20 episodes)")
+                     f"{r['median']:.3f} generations/s (population 100 x 20 episodes, "
+                     f"{r['mean_rules']:.0f} rules a plan)")
     lines.append(f"speed-up of 2 workers over 1: {result['speedup_2_workers']:.2f}")
     c = result["compile_seconds"]
     lines.append(f"start-up with compile: cold {c['cold']:.1f} s, warm cache {c['warm']:.1f} s")
