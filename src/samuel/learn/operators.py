@@ -638,32 +638,38 @@ def _strength_table(plan: Plan, controls: Sequence[Control]) -> np.ndarray:
     return table
 
 
-def _won_by_partial_match(plan: Plan, trace: Trace, ok: np.ndarray, sensors) -> np.ndarray:
+def _won_by_partial_match(plan: Plan, trace: Trace, ok: np.ndarray, domain) -> np.ndarray:
     """ok-shaped: the winning rule of (e, t, c) does not match step (e, t) fully.
 
     Per control, not per step: a rule can win a control by partial match (the fallback
-    of SPEC section 2) while another rule matches fully for another control.
+    of SPEC section 2) while another rule matches fully for another control. One gather
+    from the rules' value-set vectors (``_rule_vector``) tests every candidate at once.
     """
     out = np.zeros_like(ok)
-    winners = np.asarray(trace.winners)
-    readings = np.asarray(trace.readings)
-    for w in np.unique(winners[ok]):
-        rule = plan.rules[int(w)]
-        where = ok & (winners == w)
-        e, t, _ = np.nonzero(where)
-        full = np.ones(len(e), dtype=bool)
-        for s, sensor in enumerate(sensors):
-            cond = rule.conditions.get(sensor.name)
-            if cond is None:
-                continue
-            x = readings[e, t, s]
-            if isinstance(sensor, PatternSensor):
-                care, bits = pattern_bits(sensor, cond)
-                full &= (x.astype(np.uint64) & np.uint64(care)) == np.uint64(bits)
-            else:
-                full &= condition_mask(sensor, cond)[x]
-        out[where] = ~full
+    e, t, c = np.nonzero(ok)
+    if len(e) == 0:
+        return out
+    winners = np.asarray(trace.winners)[e, t, c].astype(np.intp)
+    readings = np.asarray(trace.readings)[e, t].astype(np.int64)
+    columns = _reading_columns(domain.sensors, readings)
+    m = _rule_matrix(domain, plan.rules) > 0
+    full = m[winners[:, None], columns].all(axis=1)
+    out[e, t, c] = ~full
     return out
+
+
+def _reading_columns(sensors, readings: np.ndarray) -> np.ndarray:
+    """Per reading row, the ``_rule_vector`` column of each segment's value."""
+    cols, start = [], 0
+    for s, sensor in enumerate(sensors):
+        if isinstance(sensor, PatternSensor):
+            for i in range(sensor.length):
+                cols.append(start + ((readings[:, s] >> (sensor.length - 1 - i)) & 1))
+                start += 2
+        else:
+            cols.append(start + readings[:, s])
+            start += sensor.n_values
+    return np.stack(cols, axis=1)
 
 
 def generality(domain, rule: Rule) -> float:
@@ -696,7 +702,7 @@ def _candidates(plan: Plan, trace: Trace, domain, *, partial: bool, low: bool) -
     ok &= (np.asarray(trace.status)[:n_e] == SUCCESS)[:, None, None]
     ok &= (np.arange(n_t)[None, :] < np.asarray(trace.steps)[:n_e, None])[:, :, None]
     if partial and ok.any():
-        ok &= _won_by_partial_match(plan, trace, ok, list(domain.sensors))
+        ok &= _won_by_partial_match(plan, trace, ok, domain)
     if low and ok.any():
         table = _strength_table(plan, domain.controls)
         strength = table[np.clip(winners, 0, max(len(plan) - 1, 0)),
