@@ -78,7 +78,12 @@ def test_worker_results_do_not_depend_on_the_split():
             part = [p.copy() for p in pop[a:b]]
             seeds = np.stack([episode_seeds(s.seed, 0, a + k, s.episodes)
                               for k in range(b - a)])
-            out += generation_task((d, part, seeds, s, 0, a))
+            sent = [p.copy() for p in part]  # what a worker process would get
+            results = generation_task((d, sent, seeds, s, 0, a))
+            for plan, there, e in zip(part, sent, results, strict=True):
+                e.adopt(plan, d.controls)
+                assert repr(plan) == repr(there)  # the statistics came back
+                out.append(e)
         counter = iter(range(1000, 10**6))
         return [(e.payoff, e.successes, repr(e.modified(lambda: next(counter))))
                 for e in out]

@@ -17,6 +17,7 @@ no Python object is touched per step.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,6 +97,12 @@ class Domain:
     def setup(self) -> None:
         """Derive sensors, controls, sizes from ``self.options`` (subclasses override)."""
 
+    def __reduce__(self):
+        # one instance per (class, options) in an unpickling process: a worker that gets
+        # the domain with every task sets it up once, and the operators' and compiler's
+        # memos (keyed by the domain object) keep working across tasks
+        return (_interned, (type(self), json.dumps(self.options, sort_keys=True)))
+
     def params(self) -> np.ndarray:
         """The float64 parameter vector the world model reads."""
         raise NotImplementedError
@@ -124,3 +131,14 @@ class Domain:
             "controls": [(c.name, list(c.settings)) for c in self.controls],
             "options": {k: o.default for k, o in self.OPTIONS.items()},
         }
+
+
+_INTERNED: dict[tuple[type, str], Domain] = {}
+
+
+def _interned(cls: type[Domain], options: str) -> Domain:
+    """Unpickle a domain: the process's one instance of ``cls`` with these options."""
+    key = (cls, options)
+    if key not in _INTERNED:
+        _INTERNED[key] = cls(**json.loads(options))
+    return _INTERNED[key]

@@ -114,7 +114,8 @@ class Learner:
                                             TRAIN_STREAM) for k in range(len(part))])
             tasks.append((self.domain, part, seeds, s, self.generation, a))
         results = [e for chunk in self._map(generation_task, tasks) for e in chunk]
-        self.population = [e.plan for e in results]
+        for plan, e in zip(self.population, results, strict=True):
+            e.adopt(plan, self.domain.controls)
         return results
 
     def test_plan(self, plan: Plan, episodes: int, stream: int = TEST_STREAM,

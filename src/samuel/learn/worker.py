@@ -33,20 +33,35 @@ OPS_STREAM = 3
 class Evaluated:
     """One plan after its evaluation, and what the operators made of it.
 
-    ``plan``: the evaluated plan, statistics updated (the candidate champion);
-    ``payoff``/``success_rate``: over its episodes; ``successes``: per successful episode,
-    the ids of the rules that won a control in it (crossover's clusters); ``offspring``:
-    the modified plan as entries, an int indexing a rule of ``plan`` or a new ``Rule``.
+    ``stats``: the rules' statistics after the evaluation (``stats_table``), which the
+    main process writes into its own copy of the plan (``adopt``): numbers travel back,
+    not rule objects, which are slow to unpickle; ``plan``: that plan once adopted (the
+    candidate champion); ``payoff``/``success_rate``: over its episodes; ``successes``:
+    per successful episode, the ids of the rules that won a control in it (crossover's
+    clusters); ``offspring``: the modified plan as entries, an int indexing a rule of
+    ``plan`` or a new ``Rule``.
     """
 
-    plan: Plan
+    stats: np.ndarray
     payoff: float
     success_rate: float
     successes: list[tuple[int, ...]]
     offspring: list[int | Rule]
+    plan: Plan | None = None
+
+    def adopt(self, plan: Plan, controls) -> None:
+        """Write the evaluated statistics into ``plan`` (the plan as it was sent)."""
+        names = [c.name for c in controls]
+        for rule, row in zip(plan.rules, self.stats, strict=True):
+            for name, st in rule.stats.items():
+                v = row[names.index(name)]
+                st.mean, st.var, st.strength = float(v[0]), float(v[1]), float(v[2])
+                st.matched, st.active, st.fired = int(v[3]), int(v[4]), int(v[5])
+        self.plan = plan
 
     def modified(self, new_id) -> Plan:
-        """The modified plan, its new rules given ids by ``new_id()`` in order."""
+        """The modified plan, its new rules given ids by ``new_id()`` in order (once)."""
+        assert self.plan is not None, "adopt the evaluated plan first"
         rules = []
         for entry in self.offspring:
             if isinstance(entry, Rule):
@@ -66,6 +81,18 @@ def fired_in_successes(plan: Plan, trace: Trace) -> list[tuple[int, ...]]:
     for e in trace.successes:
         won = np.unique(np.asarray(trace.winners[e, : trace.steps[e]]).ravel())
         out.append(tuple(sorted({plan.rules[int(r)].id for r in won if 0 <= r < n})))
+    return out
+
+
+def stats_table(plan: Plan, controls) -> np.ndarray:
+    """float64 (rules, controls, 6): mean, var, strength, matched, active, fired (NaN where
+    a rule does not name the control); exact, since counters stay far below 2**53."""
+    out = np.full((len(plan.rules), len(controls), 6), np.nan)
+    for i, rule in enumerate(plan.rules):
+        for k, control in enumerate(controls):
+            st = rule.stats.get(control.name)
+            if st is not None:
+                out[i, k] = (st.mean, st.var, st.strength, st.matched, st.active, st.fired)
     return out
 
 
@@ -93,8 +120,9 @@ def generation_task(task: tuple) -> list[Evaluated]:
         ctx = OpContext(domain=domain, generation=generation, settings=settings,
                         new_id=lambda it=provisional: next(it))
         modified = modify(plan, trace, rng, ctx)
-        out.append(Evaluated(plan, trace.fitness(), trace.success_rate(),
-                             fired_in_successes(plan, trace), _offspring(plan, modified)))
+        out.append(Evaluated(stats_table(plan, domain.controls), trace.fitness(),
+                             trace.success_rate(), fired_in_successes(plan, trace),
+                             _offspring(plan, modified)))
     return out
 
 

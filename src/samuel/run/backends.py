@@ -27,6 +27,17 @@ MAX_RESTARTS = 5
 """How many times a pool may break during one ``map`` before the run gives up."""
 
 
+_ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _one_thread_per_worker() -> None:
+    """Workers get one BLAS thread each (unless the user set otherwise): the operators'
+    small matrix products otherwise start a thread per core in every worker, and the
+    spinning threads of two workers halve each other's speed on two cores."""
+    for key in _ONE_THREAD:
+        os.environ.setdefault(key, "1")
+
+
 def _chunks(tasks: Sequence[Any], size: int) -> list[list[Any]]:
     return [list(tasks[i : i + size]) for i in range(0, len(tasks), size)]
 
@@ -65,6 +76,7 @@ class PoolBackend:
 
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
+            _one_thread_per_worker()
             ctx = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx)
         return self._pool
@@ -133,6 +145,7 @@ class DaskBackend:
         self._cluster = None
         if scheduler == "local":
             n = workers or os.cpu_count() or 1
+            _one_thread_per_worker()
             self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                          dashboard_address=None)
             self.client = Client(self._cluster)
