@@ -523,6 +523,21 @@ def test_decisions_match_reference_frozen(dom):
     assert n_partial > 50 and n_full > 50  # both branches exercised
 
 
+def test_decisions_of_plans_over_64_rules_match_reference(dom):
+    """Rules past the first 64-bit word of the full-match bitsets decide as the rest."""
+    rnd = np.random.default_rng(77)
+    plans = [Plan([random_rule(dom, rnd) for _ in range(n)]) for n in (64, 65, 150)]
+    before = [strengths_of(p, dom) for p in plans]
+    traces = evaluate(dom, plans, seeds(len(plans), 4, key=12), learn=False, record=True)
+    high = 0
+    for plan, tr, strengths in zip(plans, traces, before, strict=True):
+        for e in range(len(tr.payoffs)):
+            for t in range(tr.steps[e]):
+                check_step(dom, plan, strengths, tr, e, t)
+                high += int((tr.winners[e, t] >= 64).sum())
+    assert high > 0  # some rule beyond the first word won
+
+
 def test_decisions_and_credit_match_reference_learning(dom):
     """With learning on, replay strengths episode by episode: choices, counters and stats."""
     cps = CPSSettings(psp_rate=0.3, strength_bias=0.4)

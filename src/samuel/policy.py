@@ -134,7 +134,7 @@ class Policy:
         decide(0, np.ascontiguousarray(readings, dtype=np.int64), c.cond, c.care, c.bits,
                c.slot, c.act, c.n_settings, c.strength, c.n_rules, self.bid_bias, rng,
                self._score, self._bids, self._choice, self._winners, self._active_ep,
-               c.matched, c.active, False)
+               c.matched, c.active, False, c.cbits, c.nbits, c.words())
         return self._choice.copy(), self._winners.copy()
 
     def settings(self, obs: Any) -> np.ndarray:

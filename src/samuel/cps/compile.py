@@ -40,6 +40,28 @@ class CompiledPlans:
     active: np.ndarray
     fired: np.ndarray
     n_rules: np.ndarray  # int64 (P,)
+    cbits: np.ndarray | None = None  # uint64 (P, S, V, W): ``cond`` packed, 64 rules a word
+    nbits: np.ndarray | None = None  # uint64 (P, C, W): the rules that name each control
+
+    def __post_init__(self) -> None:
+        if self.cbits is None:
+            self.cbits = pack_rules(self.cond.astype(bool))
+        if self.nbits is None:
+            self.nbits = pack_rules(self.act != 0)
+
+    def words(self) -> np.ndarray:
+        """Scratch for ``decide``: (2, words per plan) uint64."""
+        return np.zeros((2, self.cbits.shape[-1]), dtype=np.uint64)
+
+
+def pack_rules(flags: np.ndarray) -> np.ndarray:
+    """Boolean (..., R) to uint64 (..., ceil(R / 64)): bit r % 64 of word r // 64."""
+    r = flags.shape[-1]
+    n_w = max((r + 63) // 64, 1)
+    padded = np.zeros(flags.shape[:-1] + (64 * n_w,), dtype=bool)
+    padded[..., :r] = flags
+    packed = np.packbits(padded, axis=-1, bitorder="little")
+    return np.ascontiguousarray(packed).view("<u8").astype(np.uint64)
 
 
 @lru_cache(maxsize=65536)

@@ -15,12 +15,18 @@ Arrays are those of ``samuel.cps.compile.CompiledPlans``; plan ``p`` is a slice 
   so bids are shifted to be positive and scale does not matter.
 - Active: the candidates recommending the chosen setting; the strongest is the step's
   *winner*, which the trace records.
+
+Fast path: the full matches are the AND of one bit row per sensor (``cbits``, 64 rules a
+word); a control with a fully matching rule that names it bids among those rules only,
+visited by their set bits, so a step costs about the number of sensors times the words,
+not the number of rules. Scores are counted only when some control has no full match.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit, uint64
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 from samuel.cps import rng as _rng
 
@@ -69,15 +75,8 @@ def select_setting(bids: np.ndarray, n: int, bid_bias: float, state: np.ndarray)
 
 
 @njit(cache=True)
-def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rules,
-           bid_bias, state, score, bids, choice, winners, active_ep, matched, active,
-           count) -> bool:
-    """Choose one setting per control for plan ``p``; returns True for a partial match.
-
-    Writes ``choice[c]`` (setting index) and ``winners[c]`` (rule index or -1), marks
-    ``active_ep[r, c]``, and when ``count`` adds to the ``matched``/``active`` counters.
-    """
-    n_r = n_rules[p]
+def _scores(p, readings, cond, care, bits, slot, n_r, score) -> int:
+    """Match scores of plan ``p``'s rules; returns the highest."""
     n_s = readings.shape[0]
     for r in range(n_r):
         score[r] = 0
@@ -96,8 +95,94 @@ def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rul
     for r in range(n_r):
         if score[r] > best:
             best = score[r]
+    return best
+
+
+@njit(cache=True)
+def _full_matches(p, readings, cbits, care, bits, slot, n_r, full) -> bool:
+    """full[w]: bit r % 64 of word r // 64 set when rule r matches every sensor."""
+    n_w = (n_r + 63) // 64
+    for w in range(n_w):
+        left = n_r - 64 * w
+        full[w] = ~uint64(0) if left >= 64 else (uint64(1) << uint64(left)) - uint64(1)
+    for s in range(readings.shape[0]):
+        j = slot[s]
+        if j < 0:
+            for w in range(n_w):
+                full[w] &= cbits[p, s, readings[s], w]
+        else:
+            x = uint64(readings[s])
+            for r in range(n_r):
+                if (x & care[p, j, r]) != bits[p, j, r]:
+                    full[r // 64] &= ~(uint64(1) << uint64(r % 64))
+    found = False
+    for w in range(n_w):
+        if full[w] != 0:
+            found = True
+    return found
+
+
+@njit(cache=True)
+def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rules,
+           bid_bias, state, score, bids, choice, winners, active_ep, matched, active,
+           count, cbits, nbits, words) -> bool:
+    """Choose one setting per control for plan ``p``; returns True for a partial match.
+
+    Writes ``choice[c]`` (setting index) and ``winners[c]`` (rule index or -1), marks
+    ``active_ep[r, c]``, and when ``count`` adds to the ``matched``/``active`` counters.
+    ``cbits``/``nbits`` are the bit tables of ``CompiledPlans``; ``words`` is scratch of
+    shape (2, words per plan).
+    """
+    n_r = n_rules[p]
+    n_w = (n_r + 63) // 64
+    full = words[0]
+    cand = words[1]
+    any_full = _full_matches(p, readings, cbits, care, bits, slot, n_r, full)
+    scored = False
     for c in range(n_settings.shape[0]):
         n_k = n_settings[c]
+        for k in range(n_k):
+            bids[k] = -np.inf
+        fast = False
+        if any_full:
+            for w in range(n_w):
+                cand[w] = full[w] & nbits[p, c, w]
+                if cand[w] != 0:
+                    fast = True
+        if fast:  # the fully matching rules that name the control, in rule order
+            for w in range(n_w):
+                x = cand[w]
+                while x != 0:
+                    r = 64 * w + trailing_zeros(x)
+                    x &= x - uint64(1)
+                    m = act[p, c, r]
+                    if count:
+                        matched[p, r, c] += 1
+                    st = strength[p, r, c]
+                    for k in range(n_k):
+                        if (m >> uint64(k)) & uint64(1) and st > bids[k]:
+                            bids[k] = st
+            k_sel = select_setting(bids, n_k, bid_bias, state)
+            choice[c] = k_sel
+            win = -1
+            w_st = -np.inf
+            for w in range(n_w):
+                x = cand[w]
+                while x != 0:
+                    r = 64 * w + trailing_zeros(x)
+                    x &= x - uint64(1)
+                    if (act[p, c, r] >> uint64(k_sel)) & uint64(1):
+                        active_ep[r, c] = True
+                        if count:
+                            active[p, r, c] += 1
+                        if strength[p, r, c] > w_st:
+                            w_st = strength[p, r, c]
+                            win = r
+            winners[c] = win
+            continue
+        if not scored:
+            _scores(p, readings, cond, care, bits, slot, n_r, score)
+            scored = True
         top = -1
         for r in range(n_r):
             if act[p, c, r] != 0 and score[r] > top:
@@ -106,8 +191,6 @@ def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rul
             choice[c] = _rng.integer(state, n_k)
             winners[c] = -1
             continue
-        for k in range(n_k):
-            bids[k] = -np.inf
         for r in range(n_r):
             m = act[p, c, r]
             if m != 0 and score[r] == top:
@@ -130,7 +213,7 @@ def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rul
                     w_st = strength[p, r, c]
                     win = r
         winners[c] = win
-    return best < n_s
+    return not any_full
 
 
 @njit(cache=True)

@@ -70,7 +70,7 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
         c.slot, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched, c.active, c.fired,
         c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
         float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
-        log_act, log_win, log_partial, log_active)
+        log_act, log_win, log_partial, log_active, c.cbits, c.nbits)
     if learn:
         write_back(plans, compiled, domain)
     traces = []

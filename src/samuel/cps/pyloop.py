@@ -41,7 +41,7 @@ from samuel.lang.rule import Plan
 @njit(cache=True)
 def decide_batch(rows, plan_of, readings, cond, care, bits, slot, act, n_settings, strength,
                  n_rules, bid_bias, rng, score, bids, choice, winners, partial, active_ep,
-                 matched, active, count):
+                 matched, active, count, cbits, nbits, words):
     """``decide`` for each row ``i`` in ``rows``: plan ``plan_of[i]``, readings ``readings[i]``,
     random state ``rng[i]``; writes ``choice[i]``, ``winners[i]``, ``partial[i]``,
     ``active_ep[i]``."""
@@ -49,7 +49,8 @@ def decide_batch(rows, plan_of, readings, cond, care, bits, slot, act, n_setting
         i = rows[j]
         partial[i] = decide(plan_of[i], readings[i], cond, care, bits, slot, act, n_settings,
                             strength, n_rules, bid_bias, rng[i], score, bids, choice[i],
-                            winners[i], active_ep[i], matched, active, count)
+                            winners[i], active_ep[i], matched, active, count, cbits, nbits,
+                            words)
 
 
 @njit(cache=True)
@@ -120,7 +121,8 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
             rows = np.flatnonzero(alive)
             decide_batch(rows, plan_of, readings, c.cond, c.care, c.bits, c.slot, c.act,
                          c.n_settings, c.strength, c.n_rules, bid_bias, rng, score, bids,
-                         choice, winners, partial, active_ep, c.matched, c.active, learn)
+                         choice, winners, partial, active_ep, c.matched, c.active, learn,
+                         c.cbits, c.nbits, c.words())
             if record:
                 pr, er = plan_of[rows], ep_of[rows]
                 log_read[pr, er, t] = readings[rows]

@@ -72,6 +72,10 @@ class ControlStats:
         return ControlStats(self.mean, self.var, self.strength, self.matched, self.active,
                             self.fired)
 
+    def __reduce__(self):  # plain arguments: plans cross processes every generation
+        return (ControlStats, (self.mean, self.var, self.strength, self.matched, self.active,
+                               self.fired))
+
 
 @dataclass
 class Rule:
@@ -105,6 +109,10 @@ class Rule:
     def same_behaviour(self, other: Rule) -> bool:
         """Same conditions and actions, whatever the statistics and identity."""
         return self.conditions == other.conditions and self.actions == other.actions
+
+    def __reduce__(self):  # plain arguments: plans cross processes every generation
+        return (Rule, (self.conditions, self.actions, self.stats, self.id, self.parents,
+                       self.born))
 
     def copy(self) -> Rule:
         return Rule(

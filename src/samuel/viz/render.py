@@ -140,7 +140,7 @@ def record_episode(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 
         reads.append(readings.copy())
         decide(0, readings, c.cond, c.care, c.bits, c.slot, c.act, c.n_settings, c.strength,
                c.n_rules, float(settings.bid_bias), rng, score, bids, choice, winners,
-               active_ep, c.matched, c.active, False)
+               active_ep, c.matched, c.active, False, c.cbits, c.nbits, c.words())
         acts.append(choice.copy())
         t += 1
         st = int(mod.world_step(params, state, choice, rng))
