@@ -44,21 +44,39 @@ def test_children_share_the_units_and_neither_is_empty(na, nb, seed):
     a, b = plan(*range(1, na + 1)), plan(*range(100, 100 + nb))
     rng = np.random.default_rng(seed)
     wins_a = [tuple(range(1, min(na, 3) + 1))]
-    c1, c2 = crossover(a, wins_a, b, [], rng)
+    share = bool(seed % 2)
+    c1, c2 = crossover(a, wins_a, b, [], rng, share=share)
     ids1, ids2 = [r.id for r in c1.rules], [r.id for r in c2.rules]
     assert ids1 and ids2
-    assert sorted(ids1 + ids2) == sorted([r.id for r in a.rules + b.rules])
+    assert sorted(ids1 + ids2) == sorted([r.id for r in a.rules + b.rules])  # disjoint ids
     cluster = set(wins_a[0])
     assert cluster <= set(ids1) or cluster <= set(ids2)  # the cluster travels whole
     assert all(x is not y for x in c1.rules + c2.rules for y in a.rules + b.rules)
 
 
-def test_a_child_given_both_copies_of_a_rule_keeps_the_stronger():
+def test_a_rule_both_parents_carry_goes_to_both_children_the_stronger_copy():
+    a = Plan([rule(1, 0.9), rule(2), rule(4)])
+    b = Plan([rule(1, 0.2), rule(3), rule(5)])
+    for seed in range(20):
+        c1, c2 = crossover(a, [(1, 2)], b, [], np.random.default_rng(seed))
+        for c in (c1, c2):
+            ones = [r for r in c.rules if r.id == 1]
+            assert [r.stats["turn"].mean for r in ones] == [0.9]
+        assert sorted(r.id for r in c1.rules + c2.rules if r.id != 1) == [2, 3, 4, 5]
+
+
+def test_identical_parents_give_identical_children():
+    a = plan(1, 2, 3, 4)
+    c1, c2 = crossover(a, [(1, 2)], a.copy(), [(3, 4)], np.random.default_rng(0))
+    assert [r.id for r in c1.rules] == [r.id for r in c2.rules] == [1, 2, 3, 4]
+
+
+def test_without_sharing_a_child_given_both_copies_keeps_the_stronger():
     a = Plan([rule(1, 0.9), rule(2)])
     b = Plan([rule(1, 0.2), rule(3)])
     both = 0
     for seed in range(40):
-        c1, c2 = crossover(a, [], b, [], np.random.default_rng(seed))
+        c1, c2 = crossover(a, [], b, [], np.random.default_rng(seed), share=False)
         for c in (c1, c2):
             assert len({r.id for r in c.rules}) == len(c.rules)
         if sum(r.id == 1 for r in c1.rules + c2.rules) == 1:  # both copies met in a child

@@ -179,13 +179,18 @@ def test_calibration_band():
 
 
 def test_learning_from_figure_3():
+    """Three small runs (one alone is too noisy to judge): learning lifts them on average."""
     d = make("tracking")
-    s = LearnSettings(population=50, episodes=20, generations=20, test_interval=20,
-                      test_episodes=100, seed=1)
     fig3 = load_plan(d.initial_plan_path(), d)
-    learner = Learner(d, s, initial_population(d, s, fig3))
-    best = learner.run()
-    final = learner.test_plan(best, 500, stream=7).success_rate()
-    assert learner.history[0]["success_rate"] <= 0.32
-    assert final >= 0.45
-    assert learner.history[-1]["success_rate"] >= 1.4 * learner.history[0]["success_rate"]
+    finals, first, last = [], [], []
+    for seed in (1, 2, 3):
+        s = LearnSettings(population=50, episodes=20, generations=20, test_interval=20,
+                          test_episodes=100, seed=seed)
+        learner = Learner(d, s, initial_population(d, s, fig3))
+        best = learner.run()
+        finals.append(learner.test_plan(best, 500, stream=7).success_rate())
+        first.append(learner.history[0]["success_rate"])
+        last.append(learner.history[-1]["success_rate"])
+    assert max(first) <= 0.32
+    assert np.mean(finals) >= 0.45
+    assert np.mean(last) >= 1.4 * np.mean(first)

@@ -239,11 +239,12 @@ def test_grouping_plans_into_tasks_changes_nothing_but_speed() -> None:
 
 
 def test_learning_on_cartpole_from_the_general_rule() -> None:
-    """A small budget (about 5 s): the tested champion's mean return goes from a random
-    walk's (about 22) to well above 150. Measured when written: 499 (seed 1)."""
+    """A small budget (about 10 s): the tested champion's mean return goes from a random
+    walk's (about 22) to well above 150. Measured when written: 473, 486, 494 (seeds 1-3);
+    at population 30 x 10 episodes x 15 generations it was too noisy to test (22 to 499)."""
     d = domains.make("gym:CartPole-v1")
     assert d.train_success == 50
-    s = LearnSettings(population=30, episodes=10, generations=15, test_interval=15,
+    s = LearnSettings(population=100, episodes=20, generations=12, test_interval=12,
                       test_episodes=50, seed=1)
     learner = Learner(d, s, initial_population(d, s))
     learner.run()

@@ -44,19 +44,28 @@ def _unique(rules: list[Rule]) -> list[Rule]:
 
 def crossover(a: Plan, successes_a: Sequence[tuple[int, ...]], b: Plan,
               successes_b: Sequence[tuple[int, ...]], rng: np.random.Generator,
-              clustering: bool = True) -> tuple[Plan, Plan]:
+              clustering: bool = True, share: bool = True) -> tuple[Plan, Plan]:
     """Two children sharing the parents' rule units at random, neither of them empty.
 
-    Draws one coin per unit (and the clusters' episodes); redraws when a child would be
-    empty, and falls back to copies of the parents when there is only one unit.
+    With ``share`` (the default), a rule both parents carry (same id) goes to both
+    children, as equal genes do in uniform crossover; only the other rules are dealt
+    out, clusters keeping their rules that are not shared together. Without it every copy
+    is a unit of its own, and a rule both parents carry is lost to one child in four: in
+    a converged population that strips a quarter of each child's rules every generation.
+    Draws one coin per unit (and the clusters' episodes); redraws while a child would be
+    empty; copies of the parents when there is nothing to deal out.
     """
     units = clusters(a, successes_a, rng, clustering) + clusters(b, successes_b, rng, clustering)
-    if len(units) < 2:
+    common = {r.id for r in a.rules} & {r.id for r in b.rules} if share else set()
+    both = [r for r in a.rules + b.rules if r.id in common]
+    if common:
+        units = [kept for u in units if (kept := [r for r in u if r.id not in common])]
+    if not units or (len(units) < 2 and not both):
         return a.copy(), b.copy()
     while True:
         coins = rng.random(len(units)) < 0.5
-        if coins.any() and not coins.all():
+        if both or (coins.any() and not coins.all()):
             break
-    left = [r for u, c in zip(units, coins, strict=True) if c for r in u]
-    right = [r for u, c in zip(units, coins, strict=True) if not c for r in u]
+    left = both + [r for u, c in zip(units, coins, strict=True) if c for r in u]
+    right = both + [r for u, c in zip(units, coins, strict=True) if not c for r in u]
     return Plan(_unique(left)), Plan(_unique(right))

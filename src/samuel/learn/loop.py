@@ -177,7 +177,7 @@ class Learner:
             a, b = modified[i], modified[j]
             if i != j and rng.random() < s.crossover_rate:
                 c1, c2 = crossover(a, results[i].successes, b, results[j].successes, rng,
-                                   s.clustering)
+                                   s.clustering, s.share_common_rules)
             else:
                 c1, c2 = a.copy(), b.copy()
             nxt += [self._cap(c1), self._cap(c2)]

@@ -37,6 +37,7 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "bid_bias": (0.0, math.inf),
     "psp_rate": (0.0, 1.0),
     "strength_bias": (0.0, 100.0),
+    "specificity": (0.0, 10.0),
     "seed": (0, 2**63 - 1),
 }
 
@@ -51,6 +52,10 @@ class LearnSettings:
 
     ``delete_strength`` is a fraction of the domain's payoff range: a rule whose strength
     lies below ``lo + delete_strength * (hi - lo)`` is weak.
+
+    ``share_common_rules`` (SPEC is silent; on): crossover gives a rule both parents carry
+    to both children (``samuel.learn.crossover``). ``specificity`` (experimental, 0 = the
+    paper's CPS): bids add that times a rule's specificity (``samuel.cps.evaluate``).
     """
 
     population: int = 100
@@ -70,6 +75,7 @@ class LearnSettings:
     specialize_generality: float = 0.0
     crossover_rate: float = 1.0
     clustering: bool = True
+    share_common_rules: bool = True
     baseline_rate: float = 0.1
     baseline_sd: float = 1.0
     test_interval: int = 10
@@ -77,6 +83,7 @@ class LearnSettings:
     bid_bias: float = math.inf
     psp_rate: float = 0.01
     strength_bias: float = 0.1
+    specificity: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
