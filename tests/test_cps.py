@@ -613,25 +613,6 @@ def test_rule_not_naming_a_setting_never_bids_it(dom):
         assert not tr.partial[e, :n].any()
 
 
-def test_specificity_lets_a_more_specific_rule_outbid_a_slightly_stronger_general_one(dom):
-    """The experimental ``specificity`` bonus (off by default) and its bookkeeping."""
-    general = Rule({}, {"move": Members(("stay",))}, {"move": ControlStats(strength=0.6)})
-    first = dom.sensors[4].values[0]  # time: the first step's reading
-    narrow = Plan([general, Rule({"time": Range(first, first)}, {"move": Members(("north",))},
-                                 {"move": ControlStats(strength=0.55)})])
-    off = evaluate(dom, [narrow.copy()], seeds(1, 2, key=15), learn=False)[0]
-    assert off.winners[0, 0, 0] == 0  # the paper's CPS: the stronger rule wins
-    on = CPSSettings(specificity=10.0)
-    tr = evaluate(dom, [narrow.copy()], seeds(1, 2, key=15), settings=on, learn=False)[0]
-    assert tr.winners[0, 0, 0] == 1 and tr.actions[0, 0, 0] == MOVES.index("north")
-    learned = narrow.copy()
-    evaluate(dom, [learned], seeds(1, 3, key=16), settings=CPSSettings(
-        specificity=10.0, psp_rate=0.2, strength_bias=0.5), learn=True)
-    for rule in learned.rules:  # the bonus never reaches the plan's statistics
-        st = rule.stats["move"]
-        assert st.strength == pytest.approx(st.mean - 0.5 * math.sqrt(st.var), abs=1e-12)
-
-
 # =========================================================================================
 # 3. credit
 # =========================================================================================

@@ -42,15 +42,12 @@ class CompiledPlans:
     n_rules: np.ndarray  # int64 (P,)
     cbits: np.ndarray | None = None  # uint64 (P, S, V, W): ``cond`` packed, 64 rules a word
     nbits: np.ndarray | None = None  # uint64 (P, C, W): the rules that name each control
-    bonus: np.ndarray | None = None  # float64 (P, R): specificity bonus in ``strength``
 
     def __post_init__(self) -> None:
         if self.cbits is None:
             self.cbits = pack_rules(self.cond.astype(bool))
         if self.nbits is None:
             self.nbits = pack_rules(self.act != 0)
-        if self.bonus is None:
-            self.bonus = np.zeros(self.strength.shape[:2])
 
     def words(self) -> np.ndarray:
         """Scratch for ``decide``: (2, words per plan) uint64."""
@@ -149,26 +146,8 @@ def _columns(sig: Signature, layout: _Layout, rule) -> tuple[np.ndarray, ...]:
     return cond, care, bits, act
 
 
-def _specificity(sig: Signature, cond: np.ndarray, care: np.ndarray, layout: _Layout) -> float:
-    """1 - the mean over sensors of the fraction of values a rule's condition admits."""
-    total = 0.0
-    for i, sensor in enumerate(sig.sensors):
-        j = layout.slot[i]
-        if j >= 0:
-            total += 2.0 ** -int(care[j]).bit_count()
-        else:
-            total += float(cond[i, : sensor.n_values].mean())
-    return 1.0 - total / max(len(sig.sensors), 1)
-
-
-def compile_plans(plans: Sequence[Plan], sig: Signature,
-                  specificity: float = 0.0) -> CompiledPlans:
-    """Arrays for ``plans`` over the domain signature ``sig`` (conditions must be legal).
-
-    ``specificity`` > 0 adds ``specificity * (1 - generality)`` of each rule to the
-    strengths the kernel bids with (``bonus``; credit keeps it, ``write_back`` removes
-    it): an experimental default-hierarchy variant, not the paper's CPS.
-    """
+def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
+    """Arrays for ``plans`` over the domain signature ``sig`` (conditions must be legal)."""
     layout = _layout(sig)
     controls = list(sig.controls)
     n_p, n_s, n_c = len(plans), len(sig.sensors), len(controls)
@@ -180,12 +159,9 @@ def compile_plans(plans: Sequence[Plan], sig: Signature,
     stats = {f: np.zeros((n_p, r_max, n_c), dtype=np.int64 if f in ("matched", "active", "fired")
                          else np.float64) for f in STAT_FIELDS}
     n_rules = np.array([len(p.rules) for p in plans], dtype=np.int64)
-    bonus = np.zeros((n_p, r_max))
     for p, plan in enumerate(plans):
         for r, rule in enumerate(plan.rules):
             c_col, care_col, bits_col, act_col = _columns(sig, layout, rule)
-            if specificity:
-                bonus[p, r] = specificity * _specificity(sig, c_col, care_col, layout)
             cond[p, :, :, r] = c_col
             care[p, :, r] = care_col
             bits[p, :, r] = bits_col
@@ -196,11 +172,9 @@ def compile_plans(plans: Sequence[Plan], sig: Signature,
                     for f in STAT_FIELDS:
                         stats[f][p, r, j] = getattr(st, f)
     n_settings = np.array([c.n_settings for c in controls], dtype=np.int64)
-    if specificity:
-        stats["strength"] += bonus[:, :, None] * (act.transpose(0, 2, 1) != 0)
     return CompiledPlans(cond, care, bits, layout.slot, act, n_settings, stats["mean"],
                          stats["var"], stats["strength"], stats["matched"], stats["active"],
-                         stats["fired"], n_rules, bonus=bonus)
+                         stats["fired"], n_rules)
 
 
 def write_back(plans: Sequence[Plan], compiled: CompiledPlans, sig: Signature) -> None:
@@ -215,7 +189,7 @@ def write_back(plans: Sequence[Plan], compiled: CompiledPlans, sig: Signature) -
                     continue
                 st.mean = float(arrays["mean"][p, r, j])
                 st.var = float(arrays["var"][p, r, j])
-                st.strength = float(arrays["strength"][p, r, j] - compiled.bonus[p, r])
+                st.strength = float(arrays["strength"][p, r, j])
                 st.matched = int(arrays["matched"][p, r, j])
                 st.active = int(arrays["active"][p, r, j])
                 st.fired = int(arrays["fired"][p, r, j])

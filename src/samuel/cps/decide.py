@@ -217,12 +217,11 @@ def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rul
 
 
 @njit(cache=True)
-def credit(p, active_ep, n_r, payoff, mean, var, strength, fired, psp_rate, strength_bias,
-           bonus):
+def credit(p, active_ep, n_r, payoff, mean, var, strength, fired, psp_rate, strength_bias):
     """Profit sharing at an episode's end, once per active (rule, control) (SPEC section 3).
 
     mean <- (1-a) mean + a r;  var <- (1-a) var + a (mean_old - r)^2;
-    strength = mean - b sd (+ the rule's ``bonus``, 0 unless specificity is on).
+    strength = mean - b sd.
     """
     a = psp_rate
     for r in range(n_r):
@@ -231,6 +230,5 @@ def credit(p, active_ep, n_r, payoff, mean, var, strength, fired, psp_rate, stre
                 m0 = mean[p, r, c]
                 mean[p, r, c] = (1.0 - a) * m0 + a * payoff
                 var[p, r, c] = (1.0 - a) * var[p, r, c] + a * (m0 - payoff) ** 2
-                strength[p, r, c] = mean[p, r, c] - strength_bias * np.sqrt(var[p, r, c]) \
-                    + bonus[p, r]
+                strength[p, r, c] = mean[p, r, c] - strength_bias * np.sqrt(var[p, r, c])
                 fired[p, r, c] += 1

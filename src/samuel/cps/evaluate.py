@@ -28,9 +28,6 @@ class CPSSettings:
     bid_bias: float = float("inf")
     psp_rate: float = 0.01
     strength_bias: float = 0.1
-    specificity: float = 0.0
-    """Experimental, off by default (not the paper's CPS): bid with strength plus this
-    times the rule's specificity, 1 - generality (``samuel.cps.compile``)."""
 
 
 def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
@@ -53,7 +50,7 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
 
         return evaluate_python(domain, plans, seeds, settings=settings, learn=learn,
                                record=record)
-    compiled = compile_plans(plans, domain, settings.specificity)
+    compiled = compile_plans(plans, domain)
     states = episode_states(seeds.ravel()).reshape(n_p, n_e, 4)
     n_s, n_c = len(domain.sensors), len(domain.controls)
     t = domain.max_steps if record else 1
@@ -73,7 +70,7 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
         c.slot, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched, c.active, c.fired,
         c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
         float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
-        log_act, log_win, log_partial, log_active, c.cbits, c.nbits, c.bonus)
+        log_act, log_win, log_partial, log_active, c.cbits, c.nbits)
     if learn:
         write_back(plans, compiled, domain)
     traces = []

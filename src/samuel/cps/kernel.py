@@ -37,7 +37,7 @@ def world_payoff(params, state, status):  # pragma: no cover - replaced per doma
 def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, slot, act,
                  n_settings, mean, var, strength, matched, active, fired, n_rules,
                  bid_bias, psp_rate, strength_bias, learn, record, payoffs, status, steps,
-                 log_read, log_act, log_win, log_partial, log_active, cbits, nbits, bonus):
+                 log_read, log_act, log_win, log_partial, log_active, cbits, nbits):
     """Run ``rng_states.shape[1]`` episodes of each of ``rng_states.shape[0]`` plans.
 
     Outputs: payoffs/status/steps (plans, episodes); when ``record``, the step logs
@@ -98,4 +98,4 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
                         log_active[p, e, r, c] = active_ep[r, c]
             if learn:
                 credit(p, active_ep, n_rules[p], pay, mean, var, strength, fired, psp_rate,
-                       strength_bias, bonus)
+                       strength_bias)

@@ -55,12 +55,12 @@ def decide_batch(rows, plan_of, readings, cond, care, bits, slot, act, n_setting
 
 @njit(cache=True)
 def credit_batch(plan_of, active_ep, n_rules, payoff, mean, var, strength, fired, psp_rate,
-                 strength_bias, bonus):
+                 strength_bias):
     """``credit`` at the end of the episode of every row (each row's own plan)."""
     for i in range(plan_of.shape[0]):
         p = plan_of[i]
         credit(p, active_ep[i], n_rules[p], payoff[i], mean, var, strength, fired, psp_rate,
-               strength_bias, bonus)
+               strength_bias)
 
 
 def _groups(n_p: int, n_e: int, learn: bool, size: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -85,7 +85,7 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
     n_p, n_e = seeds.shape
     if n_p != len(plans):
         raise ValueError("one row of episode seeds per plan")
-    c = compile_plans(plans, domain, settings.specificity)
+    c = compile_plans(plans, domain)
     states = episode_states(seeds.ravel()).reshape(n_p, n_e, 4)
     n_s, n_c = len(domain.sensors), len(domain.controls)
     max_steps = int(domain.max_steps)
@@ -145,8 +145,7 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
             log_active[plan_of, ep_of] = active_ep[:, :r_max]
         if learn:
             credit_batch(plan_of, active_ep, c.n_rules, pay, c.mean, c.var, c.strength,
-                         c.fired, float(settings.psp_rate), float(settings.strength_bias),
-                         c.bonus)
+                         c.fired, float(settings.psp_rate), float(settings.strength_bias))
     if learn:
         write_back(plans, c, domain)
     traces = []

@@ -37,7 +37,6 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "bid_bias": (0.0, math.inf),
     "psp_rate": (0.0, 1.0),
     "strength_bias": (0.0, 100.0),
-    "specificity": (0.0, 10.0),
     "seed": (0, 2**63 - 1),
 }
 
@@ -54,8 +53,7 @@ class LearnSettings:
     lies below ``lo + delete_strength * (hi - lo)`` is weak.
 
     ``share_common_rules`` (SPEC is silent; on): crossover gives a rule both parents carry
-    to both children (``samuel.learn.crossover``). ``specificity`` (experimental, 0 = the
-    paper's CPS): bids add that times a rule's specificity (``samuel.cps.evaluate``).
+    to both children (``samuel.learn.crossover``).
     """
 
     population: int = 100
@@ -83,7 +81,6 @@ class LearnSettings:
     bid_bias: float = math.inf
     psp_rate: float = 0.01
     strength_bias: float = 0.1
-    specificity: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:

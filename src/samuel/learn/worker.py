@@ -127,8 +127,7 @@ def generation_task(task: tuple) -> list[Evaluated]:
 
 
 def cps_settings(s: LearnSettings) -> CPSSettings:
-    return CPSSettings(bid_bias=s.bid_bias, psp_rate=s.psp_rate, strength_bias=s.strength_bias,
-                       specificity=s.specificity)
+    return CPSSettings(bid_bias=s.bid_bias, psp_rate=s.psp_rate, strength_bias=s.strength_bias)
 
 
 def run_episodes(domain: Domain, plans: list[Plan], seeds: np.ndarray, cps: CPSSettings, *,
