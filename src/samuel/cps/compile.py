@@ -21,6 +21,8 @@ from samuel.lang.semantics import Signature, action_mask, condition_mask, patter
 from samuel.lang.sensors import Control, PatternSensor, Sensor
 
 STAT_FIELDS = ("mean", "var", "strength", "matched", "active", "fired")
+COUNTERS = ("matched", "active", "fired")
+"""The integer fields of ``STAT_FIELDS``."""
 
 
 @dataclass
@@ -156,7 +158,7 @@ def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
     care = np.zeros((n_p, max(layout.n_pat, 1), r_max), dtype=np.uint64)
     bits = np.zeros_like(care)
     act = np.zeros((n_p, n_c, r_max), dtype=np.uint64)
-    stats = {f: np.zeros((n_p, r_max, n_c), dtype=np.int64 if f in ("matched", "active", "fired")
+    stats = {f: np.zeros((n_p, r_max, n_c), dtype=np.int64 if f in COUNTERS
                          else np.float64) for f in STAT_FIELDS}
     n_rules = np.array([len(p.rules) for p in plans], dtype=np.int64)
     for p, plan in enumerate(plans):

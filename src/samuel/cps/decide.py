@@ -141,59 +141,39 @@ def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rul
     scored = False
     for c in range(n_settings.shape[0]):
         n_k = n_settings[c]
-        for k in range(n_k):
-            bids[k] = -np.inf
-        fast = False
+        # the candidates, as bits: the fully matching rules that name the control, or
+        # failing any, the best-scoring rules that name it
+        found = False
         if any_full:
             for w in range(n_w):
                 cand[w] = full[w] & nbits[p, c, w]
                 if cand[w] != 0:
-                    fast = True
-        if fast:  # the fully matching rules that name the control, in rule order
+                    found = True
+        if not found:
+            if not scored:
+                _scores(p, readings, cond, care, bits, slot, n_r, score)
+                scored = True
+            top = -1
+            for r in range(n_r):
+                if act[p, c, r] != 0 and score[r] > top:
+                    top = score[r]
+            if top < 0:
+                choice[c] = _rng.integer(state, n_k)
+                winners[c] = -1
+                continue
             for w in range(n_w):
-                x = cand[w]
-                while x != 0:
-                    r = 64 * w + trailing_zeros(x)
-                    x &= x - uint64(1)
-                    m = act[p, c, r]
-                    if count:
-                        matched[p, r, c] += 1
-                    st = strength[p, r, c]
-                    for k in range(n_k):
-                        if (m >> uint64(k)) & uint64(1) and st > bids[k]:
-                            bids[k] = st
-            k_sel = select_setting(bids, n_k, bid_bias, state)
-            choice[c] = k_sel
-            win = -1
-            w_st = -np.inf
-            for w in range(n_w):
-                x = cand[w]
-                while x != 0:
-                    r = 64 * w + trailing_zeros(x)
-                    x &= x - uint64(1)
-                    if (act[p, c, r] >> uint64(k_sel)) & uint64(1):
-                        active_ep[r, c] = True
-                        if count:
-                            active[p, r, c] += 1
-                        if strength[p, r, c] > w_st:
-                            w_st = strength[p, r, c]
-                            win = r
-            winners[c] = win
-            continue
-        if not scored:
-            _scores(p, readings, cond, care, bits, slot, n_r, score)
-            scored = True
-        top = -1
-        for r in range(n_r):
-            if act[p, c, r] != 0 and score[r] > top:
-                top = score[r]
-        if top < 0:
-            choice[c] = _rng.integer(state, n_k)
-            winners[c] = -1
-            continue
-        for r in range(n_r):
-            m = act[p, c, r]
-            if m != 0 and score[r] == top:
+                cand[w] = uint64(0)
+            for r in range(n_r):
+                if act[p, c, r] != 0 and score[r] == top:
+                    cand[r // 64] |= uint64(1) << uint64(r % 64)
+        for k in range(n_k):
+            bids[k] = -np.inf
+        for w in range(n_w):  # bids, candidates in rule order
+            x = cand[w]
+            while x != 0:
+                r = 64 * w + trailing_zeros(x)
+                x &= x - uint64(1)
+                m = act[p, c, r]
                 if count:
                     matched[p, r, c] += 1
                 st = strength[p, r, c]
@@ -204,14 +184,18 @@ def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rul
         choice[c] = k_sel
         win = -1
         w_st = -np.inf
-        for r in range(n_r):
-            if score[r] == top and (act[p, c, r] >> uint64(k_sel)) & uint64(1):
-                active_ep[r, c] = True
-                if count:
-                    active[p, r, c] += 1
-                if strength[p, r, c] > w_st:
-                    w_st = strength[p, r, c]
-                    win = r
+        for w in range(n_w):  # active: the candidates recommending the setting chosen
+            x = cand[w]
+            while x != 0:
+                r = 64 * w + trailing_zeros(x)
+                x &= x - uint64(1)
+                if (act[p, c, r] >> uint64(k_sel)) & uint64(1):
+                    active_ep[r, c] = True
+                    if count:
+                        active[p, r, c] += 1
+                    if strength[p, r, c] > w_st:
+                        w_st = strength[p, r, c]
+                        win = r
         winners[c] = win
     return not any_full
 

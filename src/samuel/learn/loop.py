@@ -32,12 +32,12 @@ from samuel.lang.rule import Plan, general_rule
 from samuel.learn.crossover import crossover
 from samuel.learn.selection import fitness, sus, update_baseline
 from samuel.learn.settings import LearnSettings
-from samuel.learn.worker import Evaluated, cps_settings, frozen_task, generation_task
+from samuel.learn.worker import Evaluated, frozen_task, generation_task
 
 TRAIN_STREAM, TEST_STREAM = 0, 1
 _GA_STREAM = 2
 
-__all__ = ["Learner", "Observer", "cps_settings", "initial_population"]
+__all__ = ["Learner", "Observer", "initial_population"]
 
 
 class Observer(Protocol):

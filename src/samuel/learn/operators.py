@@ -651,25 +651,24 @@ def _won_by_partial_match(plan: Plan, trace: Trace, ok: np.ndarray, domain) -> n
         return out
     winners = np.asarray(trace.winners)[e, t, c].astype(np.intp)
     readings = np.asarray(trace.readings)[e, t].astype(np.int64)
-    columns = _reading_columns(domain.sensors, readings)
+    columns = _reading_columns(domain, readings)
     m = _rule_matrix(domain, plan.rules) > 0
     full = m[winners[:, None], columns].all(axis=1)
     out[e, t, c] = ~full
     return out
 
 
-def _reading_columns(sensors, readings: np.ndarray) -> np.ndarray:
+def _reading_columns(domain, readings: np.ndarray) -> np.ndarray:
     """Per reading row, the ``_rule_vector`` column of each segment's value."""
-    cols, start = [], 0
-    for s, sensor in enumerate(sensors):
+    _, starts = _layout(domain)
+    values = []
+    for s, sensor in enumerate(domain.sensors):
         if isinstance(sensor, PatternSensor):
-            for i in range(sensor.length):
-                cols.append(start + ((readings[:, s] >> (sensor.length - 1 - i)) & 1))
-                start += 2
+            values += [(readings[:, s] >> (sensor.length - 1 - i)) & 1
+                       for i in range(sensor.length)]
         else:
-            cols.append(start + readings[:, s])
-            start += sensor.n_values
-    return np.stack(cols, axis=1)
+            values.append(readings[:, s])
+    return starts[None, :] + np.stack(values, axis=1)
 
 
 def generality(domain, rule: Rule) -> float:
@@ -1002,11 +1001,7 @@ def delete(plan: Plan, ctx: OpContext, trace: Trace | None = None) -> Plan:
     cover = _superset_matrix(domain, rules) & (group[:, None] == group[None, :])
     cover &= strength[:, None] >= strength[None, :]
     np.fill_diagonal(cover, False)
-    alive = [True] * n
-    alive_mask = np.ones(n, dtype=bool)
-
-    def subsumed(i: int) -> bool:
-        return bool((cover[:, i] & alive_mask).any())
+    alive = np.ones(n, dtype=bool)
 
     count = n
     for i in sorted(range(n), key=lambda k: (strengths[k], k)):
@@ -1014,8 +1009,8 @@ def delete(plan: Plan, ctx: OpContext, trace: Trace | None = None) -> Plan:
             break
         if ctx.generation - rules[i].born < s.min_age:
             continue
-        if idle[i] or strengths[i] < threshold or subsumed(i):
-            alive[i] = alive_mask[i] = False
+        if idle[i] or strengths[i] < threshold or (cover[:, i] & alive).any():
+            alive[i] = False
             count -= 1
     return Plan([r for r, keep in zip(rules, alive, strict=True) if keep])
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from samuel.cps.compile import COUNTERS, STAT_FIELDS
 from samuel.cps.evaluate import CPSSettings, evaluate
 from samuel.cps.trace import Trace
 from samuel.domains.base import Domain
@@ -54,9 +55,8 @@ class Evaluated:
         names = [c.name for c in controls]
         for rule, row in zip(plan.rules, self.stats, strict=True):
             for name, st in rule.stats.items():
-                v = row[names.index(name)]
-                st.mean, st.var, st.strength = float(v[0]), float(v[1]), float(v[2])
-                st.matched, st.active, st.fired = int(v[3]), int(v[4]), int(v[5])
+                for f, v in zip(STAT_FIELDS, row[names.index(name)], strict=True):
+                    setattr(st, f, int(v) if f in COUNTERS else float(v))
         self.plan = plan
 
     def modified(self, new_id) -> Plan:
@@ -85,14 +85,14 @@ def fired_in_successes(plan: Plan, trace: Trace) -> list[tuple[int, ...]]:
 
 
 def stats_table(plan: Plan, controls) -> np.ndarray:
-    """float64 (rules, controls, 6): mean, var, strength, matched, active, fired (NaN where
-    a rule does not name the control); exact, since counters stay far below 2**53."""
-    out = np.full((len(plan.rules), len(controls), 6), np.nan)
+    """float64 (rules, controls, ``STAT_FIELDS``), NaN where a rule does not name the
+    control; exact, since the counters stay far below 2**53."""
+    out = np.full((len(plan.rules), len(controls), len(STAT_FIELDS)), np.nan)
     for i, rule in enumerate(plan.rules):
         for k, control in enumerate(controls):
             st = rule.stats.get(control.name)
             if st is not None:
-                out[i, k] = (st.mean, st.var, st.strength, st.matched, st.active, st.fired)
+                out[i, k] = [getattr(st, f) for f in STAT_FIELDS]
     return out
 
 
