@@ -119,7 +119,8 @@ def _columns(sig: Signature, layout: _Layout, rule) -> tuple[np.ndarray, ...]:
     Memoized by the rule's conditions and actions: most rules of a generation were
     compiled in the one before.
     """
-    key = (id(sig), tuple(rule.conditions.items()), tuple(rule.actions.items()))
+    body = rule.body
+    key = (id(sig), body.ckey, body.akey)
     hit = _COLUMNS.get(key)
     if hit is not None:
         return hit

@@ -9,6 +9,7 @@ the profit-sharing statistics of SPEC section 3.
 from __future__ import annotations
 
 import math
+import pickle
 from dataclasses import dataclass, field
 
 from samuel.lang.sensors import Value
@@ -77,6 +78,75 @@ class ControlStats:
                                self.fired))
 
 
+class Key:
+    """A dict's items as a hashable snapshot, hashed once: the memo key of a rule's
+    conditions or actions (``samuel.learn.operators``, ``samuel.cps.compile``)."""
+
+    __slots__ = ("items", "_hash")
+
+    def __init__(self, mapping: dict) -> None:
+        self.items = tuple(mapping.items())
+        self._hash = hash(self.items)
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        return self is other or (isinstance(other, Key) and self._hash == other._hash
+                                 and self.items == other.items)
+
+
+class Body:
+    """What a rule does, its conditions and actions, with their keys and pickled form.
+
+    A rule's conditions and actions are never changed in place once it exists (operators
+    build new dicts), so the keys are made once per rule body and per process. Plans
+    cross to the workers every generation: a rule then travels as the body's bytes,
+    pickled once, and a worker that has seen those bytes reuses its ``Body``
+    (``_BODIES``), so it unpickles each body once and its memos keep hitting.
+    """
+
+    __slots__ = ("conditions", "actions", "ckey", "akey", "_blob")
+
+    def __init__(self, conditions: dict, actions: dict, blob: bytes | None = None) -> None:
+        self.conditions = conditions
+        self.actions = actions
+        self.ckey = Key(conditions)
+        self.akey = Key(actions)
+        self._blob = blob
+
+    def blob(self) -> bytes:
+        if self._blob is None:
+            self._blob = pickle.dumps((self.conditions, self.actions),
+                                      protocol=pickle.HIGHEST_PROTOCOL)
+        return self._blob
+
+
+_BODIES: dict[bytes, Body] = {}
+_BODIES_LIMIT = 1 << 17
+
+
+def _body_of(blob: bytes) -> Body:
+    body = _BODIES.get(blob)
+    if body is None:
+        if len(_BODIES) >= _BODIES_LIMIT:
+            _BODIES.clear()
+        conditions, actions = pickle.loads(blob)
+        body = _BODIES[blob] = Body(conditions, actions, blob)
+    return body
+
+
+def _rebuild(blob: bytes, stats: tuple, ident: int, parents: tuple[int, ...],
+             born: int) -> Rule:
+    """Unpickle a rule: its body from the process's cache, fresh statistics."""
+    body = _body_of(blob)
+    rule = Rule(body.conditions, body.actions,
+                {name: ControlStats(*values) for name, *values in stats}, ident, parents,
+                born)
+    rule._body = body
+    return rule
+
+
 @dataclass
 class Rule:
     """One IF-THEN rule with its identity (id, parents, birth generation) and statistics.
@@ -92,10 +162,19 @@ class Rule:
     id: int = 0
     parents: tuple[int, ...] = ()
     born: int = 0
+    _body: Body | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for control in self.actions:
             self.stats.setdefault(control, ControlStats())
+
+    @property
+    def body(self) -> Body:
+        """The rule's ``Body`` (made on first use; remade if a dict was replaced)."""
+        b = self._body
+        if b is None or b.conditions is not self.conditions or b.actions is not self.actions:
+            b = self._body = Body(self.conditions, self.actions)
+        return b
 
     def strength(self) -> float:
         """The rule's overall strength: the mean of its per-control strengths."""
@@ -110,19 +189,18 @@ class Rule:
         """Same conditions and actions, whatever the statistics and identity."""
         return self.conditions == other.conditions and self.actions == other.actions
 
-    def __reduce__(self):  # plain arguments: plans cross processes every generation
-        return (Rule, (self.conditions, self.actions, self.stats, self.id, self.parents,
-                       self.born))
+    def __reduce__(self):  # plans cross processes every generation: see ``Body``
+        stats = tuple((name, s.mean, s.var, s.strength, s.matched, s.active, s.fired)
+                      for name, s in self.stats.items())
+        return (_rebuild, (self.body.blob(), stats, self.id, self.parents, self.born))
 
     def copy(self) -> Rule:
-        return Rule(
-            conditions=dict(self.conditions),
-            actions=dict(self.actions),
-            stats={k: v.copy() for k, v in self.stats.items()},
-            id=self.id,
-            parents=self.parents,
-            born=self.born,
-        )
+        """A copy with its own statistics; the body (never changed in place) is shared."""
+        rule = Rule(self.conditions, self.actions,
+                    {k: v.copy() for k, v in self.stats.items()}, self.id, self.parents,
+                    self.born)
+        rule._body = self._body
+        return rule
 
 
 @dataclass

@@ -33,18 +33,19 @@ def clusters(plan: Plan, successes: Sequence[tuple[int, ...]], rng: np.random.Ge
     return units
 
 
-def _unique(rules: list[Rule]) -> list[Rule]:
-    """Copies of the rules, one per id (the stronger copy when both parents carry it)."""
+def _unique(rules: list[Rule], copy: bool) -> list[Rule]:
+    """The rules, one per id (the stronger copy when both parents carry it)."""
     best: dict[int, Rule] = {}
     for r in rules:
         if r.id not in best or r.strength() > best[r.id].strength():
             best[r.id] = r
-    return [r.copy() for r in best.values()]
+    return [r.copy() for r in best.values()] if copy else list(best.values())
 
 
 def crossover(a: Plan, successes_a: Sequence[tuple[int, ...]], b: Plan,
               successes_b: Sequence[tuple[int, ...]], rng: np.random.Generator,
-              clustering: bool = True, share: bool = True) -> tuple[Plan, Plan]:
+              clustering: bool = True, share: bool = True,
+              copy: bool = True) -> tuple[Plan, Plan]:
     """Two children sharing the parents' rule units at random, neither of them empty.
 
     With ``share`` (the default), a rule both parents carry (same id) goes to both
@@ -54,6 +55,10 @@ def crossover(a: Plan, successes_a: Sequence[tuple[int, ...]], b: Plan,
     a converged population that strips a quarter of each child's rules every generation.
     Draws one coin per unit (and the clusters' episodes); redraws while a child would be
     empty; copies of the parents when there is nothing to deal out.
+
+    With ``copy`` off the children hold the parents' rule objects themselves (a rule both
+    parents carry: in both children), for a caller that copies what it reuses
+    (``samuel.learn.loop``): most rules of a generation go to one child only.
     """
     units = clusters(a, successes_a, rng, clustering) + clusters(b, successes_b, rng, clustering)
     common = {r.id for r in a.rules} & {r.id for r in b.rules} if share else set()
@@ -61,11 +66,13 @@ def crossover(a: Plan, successes_a: Sequence[tuple[int, ...]], b: Plan,
     if common:
         units = [kept for u in units if (kept := [r for r in u if r.id not in common])]
     if not units or (len(units) < 2 and not both):
-        return a.copy(), b.copy()
+        if copy:
+            return a.copy(), b.copy()
+        return Plan(list(a.rules)), Plan(list(b.rules))
     while True:
         coins = rng.random(len(units)) < 0.5
         if both or (coins.any() and not coins.all()):
             break
     left = both + [r for u, c in zip(units, coins, strict=True) if c for r in u]
     right = both + [r for u, c in zip(units, coins, strict=True) if not c for r in u]
-    return Plan(_unique(left)), Plan(_unique(right))
+    return Plan(_unique(left, copy)), Plan(_unique(right, copy))

@@ -29,6 +29,7 @@ from samuel.cps.rng import episode_seeds
 from samuel.cps.trace import Trace
 from samuel.domains.base import Domain
 from samuel.lang.rule import Plan, general_rule
+from samuel.learn.allocation import few_collections
 from samuel.learn.crossover import crossover
 from samuel.learn.selection import fitness, sus, update_baseline
 from samuel.learn.settings import LearnSettings
@@ -106,7 +107,7 @@ class Learner:
         if getattr(self.domain, "episode_loop", "compiled") == "python":
             group = -(-n // workers)
         else:
-            group = max(1, n // (4 * workers)) if workers > 1 else n
+            group = -(-n // (4 * workers)) if workers > 1 else n
         tasks = []
         for a in range(0, n, group):
             part = self.population[a : a + group]
@@ -128,6 +129,10 @@ class Learner:
 
     def step(self) -> dict[str, Any]:
         """Run one generation; returns its history record."""
+        with few_collections():
+            return self._step()
+
+    def _step(self) -> dict[str, Any]:
         s = self.settings
         results = self.evaluate_population()
         payoffs = np.array([e.payoff for e in results])
@@ -177,11 +182,11 @@ class Learner:
             a, b = modified[i], modified[j]
             if i != j and rng.random() < s.crossover_rate:
                 c1, c2 = crossover(a, results[i].successes, b, results[j].successes, rng,
-                                   s.clustering, s.share_common_rules)
+                                   s.clustering, s.share_common_rules, copy=False)
             else:
-                c1, c2 = a.copy(), b.copy()
+                c1, c2 = Plan(list(a.rules)), Plan(list(b.rules))
             nxt += [self._cap(c1), self._cap(c2)]
-        self.population = nxt[: s.population]
+        self.population = _own_rules(nxt[: s.population])
 
     def _cap(self, plan: Plan) -> Plan:
         """Keep at most ``max_rules`` rules, dropping the weakest."""
@@ -199,3 +204,19 @@ class Learner:
             self.step()
         assert self.best_plan is not None
         return self.best_plan
+
+
+def _own_rules(population: list[Plan]) -> list[Plan]:
+    """Each plan with rule objects of its own: a rule object that reached several plans
+    (a parent chosen twice, a rule both parents carry) is copied for all but the first,
+    since statistics are learned per plan. Copying only those is cheaper than copying
+    every rule: the main process's share of a generation caps what more workers gain."""
+    seen: set[int] = set()
+    for plan in population:
+        rules = plan.rules
+        for k, rule in enumerate(rules):
+            if id(rule) in seen:
+                rules[k] = rule.copy()
+            else:
+                seen.add(id(rule))
+    return population

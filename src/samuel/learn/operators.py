@@ -30,8 +30,10 @@ from samuel.cps.trace import SUCCESS, Trace
 from samuel.lang.rule import (
     Action,
     Any,
+    Body,
     Condition,
     ControlStats,
+    Key,
     Members,
     Pattern,
     Plan,
@@ -158,10 +160,15 @@ def _memo(key: tuple, make: Callable[[], _Any]) -> _Any:
     return value
 
 
-def _rule_sets(domain, conditions: dict[str, Condition]) -> dict[str, _Any]:
-    """Per named sensor whose condition is not full: its value set (see ``_cond_set``)."""
-    key = ("sets", domain, tuple(conditions.items()))
-    return _memo(key, lambda: _rule_sets_of(domain, conditions))
+def _rule_sets(domain, conditions: dict[str, Condition],
+               key: Key | None = None) -> dict[str, _Any]:
+    """Per named sensor whose condition is not full: its value set (see ``_cond_set``).
+
+    ``key``, here and below: the conditions' (or actions') ``Key`` when they are a rule's
+    (``rule.body``, made once), else one is made from the dict.
+    """
+    return _memo(("sets", domain, key or Key(conditions)),
+                 lambda: _rule_sets_of(domain, conditions))
 
 
 def _rule_sets_of(domain, conditions: dict[str, Condition]) -> dict[str, _Any]:
@@ -174,24 +181,27 @@ def _rule_sets_of(domain, conditions: dict[str, Condition]) -> dict[str, _Any]:
     return out
 
 
-def _actions_key(domain, actions: dict[str, Action]) -> tuple:
+def _actions_key(domain, actions: dict[str, Action], key: Key | None = None) -> tuple:
     def make() -> tuple:
         controls = _control_map(domain)
         return tuple(sorted((name, action_mask(controls[name], act).tobytes())
                             for name, act in actions.items()))
 
-    return _memo(("actions", domain, tuple(actions.items())), make)
+    return _memo(("actions", domain, key or Key(actions)), make)
 
 
-def _behaviour_key(domain, conditions: dict[str, Condition], actions: dict[str, Action]):
+def _behaviour_key(domain, conditions: dict[str, Condition], actions: dict[str, Action],
+                   body: Body | None = None):
     """Hashable key of what a rule does: equal keys = same condition sets and actions."""
+    ckey = body.ckey if body is not None else Key(conditions)
+
     def make() -> tuple:
-        sets = _rule_sets(domain, conditions)
+        sets = _rule_sets(domain, conditions, ckey)
         return tuple(sorted((name, s.tobytes() if isinstance(s, np.ndarray) else s)
                             for name, s in sets.items()))
 
-    ck = _memo(("behaviour", domain, tuple(conditions.items())), make)
-    return ck, _actions_key(domain, actions)
+    ck = _memo(("behaviour", domain, ckey), make)
+    return ck, _actions_key(domain, actions, body.akey if body is not None else None)
 
 
 def _layout(domain) -> tuple[int, np.ndarray]:
@@ -214,7 +224,7 @@ def _layout(domain) -> tuple[int, np.ndarray]:
     return _memo(("layout", domain), make)
 
 
-def _rule_vector(domain, conditions: dict[str, Condition]) -> np.ndarray:
+def _rule_vector(domain, conditions: dict[str, Condition], key: Key | None = None) -> np.ndarray:
     """The value sets of a rule's conditions, every sensor, as one boolean vector."""
     def make() -> np.ndarray:
         parts = []
@@ -230,14 +240,15 @@ def _rule_vector(domain, conditions: dict[str, Condition]) -> np.ndarray:
                 parts.append(_mask(sensor, cond))
         return np.concatenate(parts) if parts else np.zeros(0, dtype=bool)
 
-    return _memo(("vector", domain, tuple(conditions.items())), make)
+    return _memo(("vector", domain, key or Key(conditions)), make)
 
 
 def _rule_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
     width, _ = _layout(domain)
     if not rules:
         return np.zeros((0, width), dtype=np.float32)
-    return np.stack([_rule_vector(domain, r.conditions) for r in rules]).astype(np.float32)
+    return np.stack([_rule_vector(domain, r.conditions, r.body.ckey)
+                     for r in rules]).astype(np.float32)
 
 
 def _superset_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
@@ -392,10 +403,10 @@ def _finish(plan: Plan, ctx: OpContext, conditions, actions, stats, parents) -> 
     akey = _actions_key(ctx.domain, actions)
     ckey = None
     for r in plan.rules:
-        if _actions_key(ctx.domain, r.actions) != akey:
+        if _actions_key(ctx.domain, r.actions, r.body.akey) != akey:
             continue
         ckey = ckey or _behaviour_key(ctx.domain, conditions, actions)
-        if _behaviour_key(ctx.domain, r.conditions, r.actions) == ckey:
+        if _behaviour_key(ctx.domain, r.conditions, r.actions, r.body) == ckey:
             return None
     return Rule(conditions=dict(conditions), actions=dict(actions), stats=stats,
                 id=ctx.new_id(), parents=tuple(parents), born=ctx.generation)
@@ -688,7 +699,7 @@ def generality(domain, rule: Rule) -> float:
                 total += float(condition_mask(sensor, cond).mean())
         return total / max(len(domain.sensors), 1)
 
-    return _memo(("generality", domain, tuple(rule.conditions.items())), make)
+    return _memo(("generality", domain, rule.body.ckey), make)
 
 
 def _candidates(plan: Plan, trace: Trace, domain, *, partial: bool, low: bool) -> np.ndarray:
@@ -930,7 +941,8 @@ def merge(plan: Plan, trace: Trace, rng: np.random.Generator, ctx: OpContext) ->
     groups: dict[tuple, list[int]] = {}
     for i, rule in enumerate(rules):
         if strengths[i] >= median:
-            groups.setdefault(_actions_key(domain, rule.actions), []).append(i)
+            groups.setdefault(_actions_key(domain, rule.actions, rule.body.akey),
+                              []).append(i)
     pairs = []
     for members in groups.values():
         if len(members) < 2:
@@ -993,7 +1005,7 @@ def delete(plan: Plan, ctx: OpContext, trace: Trace | None = None) -> Plan:
         recent = trace.active.any(axis=(0, 2))
         for i in range(min(len(recent), n)):
             idle[i] = not bool(recent[i])
-    akeys = [_actions_key(domain, r.actions) for r in rules]
+    akeys = [_actions_key(domain, r.actions, r.body.akey) for r in rules]
     ids = {k: g for g, k in enumerate(dict.fromkeys(akeys))}
     group = np.array([ids[k] for k in akeys])
     strength = np.array(strengths)

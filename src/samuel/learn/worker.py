@@ -12,6 +12,7 @@ plan order, so ids (like everything else) do not depend on how plans were split.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,9 +23,13 @@ from samuel.cps.trace import Trace
 from samuel.domains.base import Domain
 from samuel.errors import EvaluationError, SamuelError
 from samuel.lang.rule import Plan, Rule
+from samuel.learn.allocation import few_collections
 from samuel.learn.modify import modify
 from samuel.learn.operators import OpContext
 from samuel.learn.settings import LearnSettings
+
+assert STAT_FIELDS == ("mean", "var", "strength", "matched", "active", "fired")
+assert COUNTERS == ("matched", "active", "fired")
 
 OPS_STREAM = 3
 """Key of the operators' random generators: (seed, OPS_STREAM, generation, plan)."""
@@ -52,11 +57,11 @@ class Evaluated:
 
     def adopt(self, plan: Plan, controls) -> None:
         """Write the evaluated statistics into ``plan`` (the plan as it was sent)."""
-        names = [c.name for c in controls]
-        for rule, row in zip(plan.rules, self.stats, strict=True):
+        column = {c.name: k for k, c in enumerate(controls)}
+        for rule, row in zip(plan.rules, self.stats.tolist(), strict=True):
             for name, st in rule.stats.items():
-                for f, v in zip(STAT_FIELDS, row[names.index(name)], strict=True):
-                    setattr(st, f, int(v) if f in COUNTERS else float(v))
+                st.mean, st.var, st.strength, matched, active, fired = row[column[name]]
+                st.matched, st.active, st.fired = int(matched), int(active), int(fired)
         self.plan = plan
 
     def modified(self, new_id) -> Plan:
@@ -87,13 +92,12 @@ def fired_in_successes(plan: Plan, trace: Trace) -> list[tuple[int, ...]]:
 def stats_table(plan: Plan, controls) -> np.ndarray:
     """float64 (rules, controls, ``STAT_FIELDS``), NaN where a rule does not name the
     control; exact, since the counters stay far below 2**53."""
-    out = np.full((len(plan.rules), len(controls), len(STAT_FIELDS)), np.nan)
-    for i, rule in enumerate(plan.rules):
-        for k, control in enumerate(controls):
-            st = rule.stats.get(control.name)
-            if st is not None:
-                out[i, k] = [getattr(st, f) for f in STAT_FIELDS]
-    return out
+    missing = [math.nan] * len(STAT_FIELDS)
+    rows = [[[st.mean, st.var, st.strength, st.matched, st.active, st.fired]
+             if (st := rule.stats.get(c.name)) is not None else missing for c in controls]
+            for rule in plan.rules]
+    return np.array(rows, dtype=np.float64).reshape(len(plan.rules), len(controls),
+                                                    len(STAT_FIELDS))
 
 
 def _offspring(plan: Plan, modified: Plan) -> list[int | Rule]:
@@ -109,7 +113,12 @@ def generation_task(task: tuple) -> list[Evaluated]:
     a plan in an error). An error inside the world model becomes an ``EvaluationError``
     naming the plan, the seed of the first episode that fails on its own, and the error.
     """
-    domain, plans, seeds, settings, generation, label = task
+    with few_collections():
+        return _generation(*task)
+
+
+def _generation(domain: Domain, plans: list[Plan], seeds: np.ndarray,
+                settings: LearnSettings, generation: int, label: int) -> list[Evaluated]:
     cps = cps_settings(settings)
     traces = run_episodes(domain, plans, seeds, cps, learn=True, record="successes",
                           label=label)
