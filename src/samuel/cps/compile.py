@@ -16,6 +16,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from samuel.cps.decide import PLANES
 from samuel.lang.rule import Action, Condition, Plan
 from samuel.lang.semantics import Signature, action_mask, condition_mask, pattern_bits
 from samuel.lang.sensors import Control, PatternSensor, Sensor
@@ -52,8 +53,8 @@ class CompiledPlans:
             self.nbits = pack_rules(self.act != 0)
 
     def words(self) -> np.ndarray:
-        """Scratch for ``decide``: (2, words per plan) uint64."""
-        return np.zeros((2, self.cbits.shape[-1]), dtype=np.uint64)
+        """Scratch for ``decide``: (2 + ``PLANES``, words per plan) uint64."""
+        return np.zeros((2 + PLANES, self.cbits.shape[-1]), dtype=np.uint64)
 
 
 def pack_rules(flags: np.ndarray) -> np.ndarray:
@@ -162,18 +163,26 @@ def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
     stats = {f: np.zeros((n_p, r_max, n_c), dtype=np.int64 if f in COUNTERS
                          else np.float64) for f in STAT_FIELDS}
     n_rules = np.array([len(p.rules) for p in plans], dtype=np.int64)
+    names = [c.name for c in controls]
+    unnamed = (0.0,) * len(STAT_FIELDS)
     for p, plan in enumerate(plans):
-        for r, rule in enumerate(plan.rules):
-            c_col, care_col, bits_col, act_col = _columns(sig, layout, rule)
-            cond[p, :, :, r] = c_col
-            care[p, :, r] = care_col
-            bits[p, :, r] = bits_col
-            act[p, :, r] = act_col
-            for j, control in enumerate(controls):
-                st = rule.stats.get(control.name)
-                if st is not None and act_col[j]:
-                    for f in STAT_FIELDS:
-                        stats[f][p, r, j] = getattr(st, f)
+        rules = plan.rules
+        if not rules:
+            continue
+        n = len(rules)
+        columns = [_columns(sig, layout, rule) for rule in rules]
+        cond[p, :, :, :n] = np.stack([col[0] for col in columns], axis=-1)
+        care[p, :, :n] = np.stack([col[1] for col in columns], axis=-1)
+        bits[p, :, :n] = np.stack([col[2] for col in columns], axis=-1)
+        act[p, :, :n] = np.stack([col[3] for col in columns], axis=-1)
+        # statistics of the controls a rule names (rules x controls x STAT_FIELDS)
+        table = np.array([[(st.mean, st.var, st.strength, st.matched, st.active, st.fired)
+                           if named and (st := rule.stats.get(name)) is not None
+                           else unnamed for name, named in zip(names, flags, strict=True)]
+                          for rule, flags in zip(rules, act[p, :, :n].T.tolist(), strict=True)],
+                         dtype=np.float64)
+        for k, f in enumerate(STAT_FIELDS):
+            stats[f][p, :n] = table[:, :, k]
     n_settings = np.array([c.n_settings for c in controls], dtype=np.int64)
     return CompiledPlans(cond, care, bits, layout.slot, act, n_settings, stats["mean"],
                          stats["var"], stats["strength"], stats["matched"], stats["active"],
@@ -183,16 +192,14 @@ def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
 def write_back(plans: Sequence[Plan], compiled: CompiledPlans, sig: Signature) -> None:
     """Copy the learned statistics from the arrays into the plans' rules (Lamarckian)."""
     names = [c.name for c in sig.controls]
-    arrays = {f: getattr(compiled, f) for f in STAT_FIELDS}
     for p, plan in enumerate(plans):
+        n = len(plan.rules)
+        mean, var, strength, matched, active, fired = (
+            getattr(compiled, f)[p, :n].tolist() for f in STAT_FIELDS)
         for r, rule in enumerate(plan.rules):
             for j, name in enumerate(names):
                 st = rule.stats.get(name)
                 if st is None:
                     continue
-                st.mean = float(arrays["mean"][p, r, j])
-                st.var = float(arrays["var"][p, r, j])
-                st.strength = float(arrays["strength"][p, r, j])
-                st.matched = int(arrays["matched"][p, r, j])
-                st.active = int(arrays["active"][p, r, j])
-                st.fired = int(arrays["fired"][p, r, j])
+                st.mean, st.var, st.strength = mean[r][j], var[r][j], strength[r][j]
+                st.matched, st.active, st.fired = matched[r][j], active[r][j], fired[r][j]

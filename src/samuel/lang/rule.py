@@ -199,7 +199,7 @@ class Rule:
         rule = Rule(self.conditions, self.actions,
                     {k: v.copy() for k, v in self.stats.items()}, self.id, self.parents,
                     self.born)
-        rule._body = self._body
+        rule._body = self.body
         return rule
 
 
