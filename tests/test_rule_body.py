@@ -1,0 +1,47 @@
+"""Rule bodies: made once, shared by copies, pickled once and reused by a process."""
+
+import pickle
+
+from samuel.lang.rule import ControlStats, Key, Members, Range, Rule
+
+
+def rule() -> Rule:
+    return Rule({"range": Range(100, 500), "bearing": Range(11, 1)}, {"turn": Members((0,))},
+                {"turn": ControlStats(0.7, 0.01, 0.69, 12, 5, 3)}, id=7, parents=(2, 3),
+                born=4)
+
+
+def test_a_pickled_rule_comes_back_equal_with_its_statistics():
+    r = rule()
+    back = pickle.loads(pickle.dumps(r))
+    assert back == r
+    assert back.stats["turn"] == r.stats["turn"]
+    assert back.stats["turn"] is not r.stats["turn"]
+
+
+def test_rules_unpickled_from_one_body_share_it():
+    r = rule()
+    a, b = pickle.loads(pickle.dumps(r)), pickle.loads(pickle.dumps(r.copy()))
+    assert a.body is b.body
+    assert a.conditions is b.conditions
+    a.stats["turn"].mean = 0.1  # statistics stay each rule's own
+    assert b.stats["turn"].mean == 0.7
+
+
+def test_a_copy_shares_the_body_not_the_statistics():
+    r = rule()
+    c = r.copy()
+    assert c.body is r.body and c == r
+    c.stats["turn"].strength = 0.0
+    assert r.stats["turn"].strength == 0.69
+
+
+def test_keys_compare_by_content_and_follow_a_replaced_dict():
+    r = rule()
+    assert Key(r.conditions) == Key(dict(r.conditions))
+    assert hash(Key(r.conditions)) == hash(r.body.ckey)
+    assert Key({"a": 1}) != Key({"a": 2})
+    old = r.body
+    r.conditions = {"range": Range(0, 100)}
+    assert r.body is not old
+    assert r.body.ckey == Key({"range": Range(0, 100)})
