@@ -16,6 +16,8 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from samuel import domains
 from samuel.errors import EvaluationError
@@ -231,3 +233,17 @@ def test_a_world_model_error_names_plan_and_episode_seed(monkeypatch) -> None:
     assert str(info.value) == (f"plan 3, episode seed {bad}: ZeroDivisionError: "
                                "division by zero in world_step")
     assert learner.generation == 0  # nothing of the failed generation was kept
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(1, 300), min_size=1, max_size=120), st.integers(1, 16))
+def test_balanced_bounds_cut_the_plans_into_contiguous_nonempty_runs(costs, pieces):
+    from samuel.learn.loop import balanced_bounds
+
+    bounds = balanced_bounds(costs, pieces)
+    assert bounds[0] == 0 and bounds[-1] == len(costs)
+    assert len(bounds) - 1 == min(pieces, len(costs))
+    assert all(a < b for a, b in zip(bounds, bounds[1:], strict=False))
+    if pieces == 2 and len(costs) >= 2:  # the halves differ by less than two plans' cost
+        cut = bounds[1]
+        assert abs(sum(costs[:cut]) - sum(costs[cut:])) <= 2 * max(costs)

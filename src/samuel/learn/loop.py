@@ -19,6 +19,7 @@ does not depend on the backend or the number of workers.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -37,6 +38,8 @@ from samuel.learn.worker import Evaluated, frozen_task, generation_task
 
 TRAIN_STREAM, TEST_STREAM = 0, 1
 _GA_STREAM = 2
+_TASK_COST = 20
+"""A plan's evaluation cost in rules, beyond its own: the world model's share."""
 
 __all__ = ["Learner", "Observer", "initial_population"]
 
@@ -97,20 +100,21 @@ class Learner:
         """Evaluate every plan on its own episodes and modify it; results in plan order.
 
         Workers run the operators too (``samuel.learn.worker``). A compiled domain gets
-        about four tasks per worker (balance without much overhead); a Python-stepped one
+        four tasks per worker (balance without much overhead); a Python-stepped one
         (Gymnasium) one task per worker, so its episode loop can step many plans' episodes
-        together. The split never changes the results.
+        together. Tasks are runs of plans of about equal cost (``balanced_bounds``, by rule
+        count). The split never changes the results.
         """
         s = self.settings
-        n = len(self.population)
         workers = int(getattr(self.backend, "workers", 1) or 1)
         if getattr(self.domain, "episode_loop", "compiled") == "python":
-            group = -(-n // workers)
+            pieces = workers
         else:
-            group = -(-n // (4 * workers)) if workers > 1 else n
+            pieces = 4 * workers if workers > 1 else 1
+        bounds = balanced_bounds([len(p.rules) + _TASK_COST for p in self.population], pieces)
         tasks = []
-        for a in range(0, n, group):
-            part = self.population[a : a + group]
+        for a, b in itertools.pairwise(bounds):
+            part = self.population[a:b]
             seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
                                             TRAIN_STREAM) for k in range(len(part))])
             tasks.append((self.domain, part, seeds, s, self.generation, a))
@@ -220,3 +224,15 @@ def _own_rules(population: list[Plan]) -> list[Plan]:
             else:
                 seen.add(id(rule))
     return population
+
+
+def balanced_bounds(costs: list[float], pieces: int) -> list[int]:
+    """Cut points of ``pieces`` contiguous runs of about equal total cost (none empty)."""
+    n = len(costs)
+    pieces = max(1, min(pieces, n))
+    total = np.cumsum(costs, dtype=float)
+    cuts = [0]
+    for k in range(1, pieces):
+        i = int(np.searchsorted(total, total[-1] * k / pieces)) + 1
+        cuts.append(min(max(i, cuts[-1] + 1), n - (pieces - k)))
+    return cuts + [n]
