@@ -7,7 +7,8 @@ Figures (keys of ``--json``; README "Benchmarks" documents them):
   plans of 32 and 128 random legal rules;
 - ``generations_per_second``: {workers: median generations/s} of the learning loop at
   population 100 x 20 episodes, timed after 20 untimed generations (the plans' size then:
-  ``mean_rules``), and ``speedup_2_workers`` (1 worker / 2 workers time);
+  ``mean_rules``); ``speedup_2_workers``: the median over rounds of (1 worker time / 2
+  workers time) for the same generation run both ways back to back (``speedup_rounds``);
 - ``peak_memory_mb``: peak resident memory of this process and of its worker processes;
 - ``compile_seconds``: {cold, warm}: a fresh process evaluating one plan, with empty
   numba caches and then with the caches it left;
@@ -122,6 +123,56 @@ def generation_rate(domain_name: str, workers: int, generations: int = 4,
             "mean_rules": float(np.mean([len(p) for p in learner.population]))}
 
 
+def paired_speedup(domain_name: str, rounds: int = 6, population: int = 100,
+                   episodes: int = 20, warmup: int = 20) -> dict[str, Any]:
+    """Time of a generation with 1 worker over its time with 2, on the same population.
+
+    After ``warmup`` generations, each round copies the learner twice and runs the same
+    next generation serially and on a pool of 2, back to back, so the machine's drift hits
+    both alike; the result is the median of the rounds' ratios (both copies end with the
+    same population: results never depend on the backend).
+    """
+    import copy
+
+    from samuel.lang.parse import load_plan
+    from samuel.learn.loop import Learner, initial_population
+    from samuel.learn.settings import LearnSettings
+    from samuel.run.backends import make_backend
+
+    domain = domains.make(domain_name)
+    path = domain.initial_plan_path()
+    seed_plan = load_plan(path, domain, initial_mean=domain.initial_mean()) if path else None
+    settings = LearnSettings(population=population, episodes=episodes,
+                             generations=warmup + 2 * rounds + 4, test_episodes=0, seed=1)
+    learner = Learner(domain, settings, initial_population(domain, settings, seed_plan))
+    for _ in range(warmup):
+        learner.step()
+    pool = make_backend(2)
+    try:
+        warm = copy.deepcopy(learner)
+        warm.backend = pool
+        warm.step()  # start the workers, load their kernels
+        ratios, serial, parallel = [], [], []
+        for _ in range(rounds):
+            one, two = copy.deepcopy(learner), copy.deepcopy(learner)
+            two.backend = pool
+            t = time.perf_counter()
+            one.step()
+            t1 = time.perf_counter() - t
+            t = time.perf_counter()
+            two.step()
+            t2 = time.perf_counter() - t
+            ratios.append(t1 / t2)
+            serial.append(t1)
+            parallel.append(t2)
+            learner.step()
+    finally:
+        pool.close()
+    return {"median": statistics.median(ratios), "runs": [round(r, 3) for r in ratios],
+            "seconds_1": [round(x, 3) for x in serial],
+            "seconds_2": [round(x, 3) for x in parallel]}
+
+
 def _fresh_process(code: str, env: dict[str, str]) -> float:
     t = time.perf_counter()
     subprocess.run([sys.executable, "-c", code], check=True, env=env,
@@ -175,7 +226,9 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
     rates = {str(w): generation_rate(domain_name, w, generations=gens, warmup=warmup)
              for w in (1, 2)}
     out["generations_per_second"] = rates
-    out["speedup_2_workers"] = rates["2"]["median"] / rates["1"]["median"]
+    paired = paired_speedup(domain_name, rounds=2 if quick else 6, warmup=warmup)
+    out["speedup_2_workers"] = paired["median"]
+    out["speedup_rounds"] = paired
     out["compile_seconds"] = compile_times(domain_name)
     out["eval_seconds"] = eval_seconds(domain_name)
     out["peak_memory_mb"] = peak_memory_mb()
