@@ -44,13 +44,16 @@ def _value(v) -> str:
 
 
 def _float(x, what: str) -> str:
-    x = float(x)
+    if type(x) is not float:
+        x = float(x)
     if not math.isfinite(x):
         raise ValueError(f"cannot write non-finite {what} {x!r}")
     return repr(x)
 
 
 def _count(n, what: str) -> str:
+    if type(n) is int and n >= 0:  # the usual case, without the abstract-class checks
+        return str(n)
     if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 0:
         raise ValueError(f"cannot write {what} {n!r}: must be a whole number >= 0")
     return str(int(n))
@@ -80,16 +83,16 @@ def _ordered(items: dict, order: list[str] | None) -> list[str]:
     return known + [n for n in items if n not in known]
 
 
-def format_rule(rule: Rule, domain: semantics.Signature | None = None) -> str:
-    """One rule: header, conditions, actions, statistics; no trailing newline."""
-    if not rule.actions:
-        raise ValueError(f"rule {rule.id} has no actions; a rule must name a control")
-    header = f"RULE {_count(rule.id, 'rule id')}"
-    if rule.parents:
-        header += " parents " + " ".join(_count(p, "parent id") for p in rule.parents)
-    lines = [header + f" born {_count(rule.born, 'birth generation')}"]
-    sensors = [s.name for s in domain.sensors] if domain is not None else None
-    controls = [c.name for c in domain.controls] if domain is not None else None
+def _body_lines(rule: Rule, sensors: tuple[str, ...] | None,
+                controls: tuple[str, ...] | None) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The IF/THEN lines of a rule and its controls in order, kept on the rule's body for
+    the last layout asked for: a checkpoint writes every rule of the population every
+    generation, and most of them were written the generation before."""
+    body = rule.body
+    held = body.text
+    if held is not None and held[0] == (sensors, controls):
+        return held[1]
+    lines = []
     conds = _ordered(rule.conditions, sensors)
     for i, name in enumerate(conds):
         lead = "IF " if i == 0 else "  AND "
@@ -100,6 +103,31 @@ def format_rule(rule: Rule, domain: semantics.Signature | None = None) -> str:
     for i, name in enumerate(acts):
         lead = "THEN " if i == 0 else "  AND "
         lines.append(f"{lead}{_name(name, 'control')} is {_spec(rule.actions[name])}")
+    out = (tuple(lines), tuple(acts))
+    body.text = ((sensors, controls), out)
+    return out
+
+
+def _names(domain: semantics.Signature | None):
+    if domain is None:
+        return None, None
+    return tuple(s.name for s in domain.sensors), tuple(c.name for c in domain.controls)
+
+
+def format_rule(rule: Rule, domain: semantics.Signature | None = None) -> str:
+    """One rule: header, conditions, actions, statistics; no trailing newline."""
+    return _format(rule, _names(domain))
+
+
+def _format(rule: Rule, layout: tuple) -> str:
+    if not rule.actions:
+        raise ValueError(f"rule {rule.id} has no actions; a rule must name a control")
+    header = f"RULE {_count(rule.id, 'rule id')}"
+    if rule.parents:
+        header += " parents " + " ".join(_count(p, "parent id") for p in rule.parents)
+    lines = [header + f" born {_count(rule.born, 'birth generation')}"]
+    body, acts = _body_lines(rule, *layout)
+    lines += body
     for name in acts:
         s = rule.stats.get(name) or ControlStats()
         lines.append(f"STATS {name} mean {_float(s.mean, 'mean')} var {_float(s.var, 'var')} "
@@ -114,7 +142,8 @@ def format_plan(plan: Plan, domain: semantics.Signature | None = None) -> str:
     sensor and control order when a domain is given, else in each rule's own order."""
     if not plan.rules:
         return ""
-    return "\n\n".join(format_rule(r, domain) for r in plan.rules) + "\n"
+    layout = _names(domain)
+    return "\n\n".join(_format(r, layout) for r in plan.rules) + "\n"
 
 
 def save_plan(plan: Plan, path: str | PathLike[str],

@@ -106,7 +106,7 @@ class Body:
     (``_BODIES``), so it unpickles each body once and its memos keep hitting.
     """
 
-    __slots__ = ("conditions", "actions", "ckey", "akey", "_blob")
+    __slots__ = ("conditions", "actions", "ckey", "akey", "_blob", "text")
 
     def __init__(self, conditions: dict, actions: dict, blob: bytes | None = None) -> None:
         self.conditions = conditions
@@ -114,6 +114,7 @@ class Body:
         self.ckey = Key(conditions)
         self.akey = Key(actions)
         self._blob = blob
+        self.text: tuple | None = None  # samuel.lang.format's lines for one layout
 
     def blob(self) -> bytes:
         if self._blob is None:
