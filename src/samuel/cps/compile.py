@@ -93,7 +93,7 @@ class _Layout:
 
 
 _LAYOUTS: dict[int, tuple[Signature, _Layout]] = {}
-_COLUMNS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+_COLUMNS: dict[tuple, tuple[Signature, tuple[np.ndarray, ...]]] = {}
 _COLUMNS_LIMIT = 1 << 16
 
 
@@ -123,8 +123,8 @@ def _columns(sig: Signature, layout: _Layout, rule) -> tuple[np.ndarray, ...]:
     body = rule.body
     key = (id(sig), body.ckey, body.akey)
     hit = _COLUMNS.get(key)
-    if hit is not None:
-        return hit
+    if hit is not None and hit[0] is sig:  # an id can be reused once a domain is freed
+        return hit[1]
     sensors, controls = sig.sensors, sig.controls
     cond = np.zeros((len(sensors), layout.v_max), dtype=np.uint8)
     care = np.zeros(max(layout.n_pat, 1), dtype=np.uint64)
@@ -146,7 +146,7 @@ def _columns(sig: Signature, layout: _Layout, rule) -> tuple[np.ndarray, ...]:
             act[j] = np.uint64(_act_bits(control, a))
     if len(_COLUMNS) >= _COLUMNS_LIMIT:
         _COLUMNS.clear()
-    _COLUMNS[key] = (cond, care, bits, act)
+    _COLUMNS[key] = (sig, (cond, care, bits, act))
     return cond, care, bits, act
 
 
@@ -180,7 +180,7 @@ def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
                            if named and (st := rule.stats.get(name)) is not None
                            else unnamed for name, named in zip(names, flags, strict=True)]
                           for rule, flags in zip(rules, act[p, :, :n].T.tolist(), strict=True)],
-                         dtype=np.float64)
+                         dtype=np.float64).reshape(n, n_c, len(STAT_FIELDS))
         for k, f in enumerate(STAT_FIELDS):
             stats[f][p, :n] = table[:, :, k]
     n_settings = np.array([c.n_settings for c in controls], dtype=np.int64)

@@ -154,7 +154,8 @@ class Rule:
 
     ``conditions`` maps sensor names to conditions (a sensor not named matches anything);
     ``actions`` maps control names to recommended settings; ``stats`` has one entry per
-    control in ``actions``.
+    control in ``actions``. Conditions and actions are never changed in place: copies
+    and unpickled rules share them (``Body``); make a new dict to make a new rule.
     """
 
     conditions: dict[str, Condition]

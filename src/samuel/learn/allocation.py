@@ -6,7 +6,8 @@ default thresholds that triggers a full collection every other generation, which
 every live rule: about 0.1 s of a 0.5 s generation, all of it in the main process, where
 it caps what more workers can gain. Rules and plans hold no reference cycles, so the
 collector frees almost nothing; reference counting frees them. ``few_collections`` raises
-the first threshold for the duration of a block and then restores the caller's settings.
+the first threshold for the duration of a block and then restores the caller's settings
+(a process-wide setting: meant for the one thread that runs a generation).
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ THRESHOLD = 100_000
 @contextmanager
 def few_collections() -> Iterator[None]:
     old = gc.get_threshold()
+    if old[0] == 0:  # the caller turned automatic collection off: leave it so
+        yield
+        return
     gc.set_threshold(max(old[0], THRESHOLD), *old[1:])
     try:
         yield

@@ -85,6 +85,7 @@ class Learner:
     def __post_init__(self) -> None:
         self.next_id = max(self.next_id, 1 + max((p.max_id() for p in self.population),
                                                  default=0))
+        self.population = _own_rules(list(self.population))
 
     # --- steps -------------------------------------------------------------------------
     def _map(self, fn, tasks):
