@@ -102,6 +102,7 @@ class Policy:
         self._choice = np.zeros(n_c, dtype=np.int64)
         self._winners = np.zeros(n_c, dtype=np.int64)
         self._active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.bool_)
+        self._words = self._c.words()
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -134,7 +135,7 @@ class Policy:
         decide(0, np.ascontiguousarray(readings, dtype=np.int64), c.cond, c.care, c.bits,
                c.slot, c.act, c.n_settings, c.strength, c.n_rules, self.bid_bias, rng,
                self._score, self._bids, self._choice, self._winners, self._active_ep,
-               c.matched, c.active, False, c.cbits, c.nbits, c.words())
+               c.matched, c.active, False, c.cbits, c.nbits, self._words)
         return self._choice.copy(), self._winners.copy()
 
     def settings(self, obs: Any) -> np.ndarray:

@@ -11,17 +11,17 @@ objects stay the source of truth.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import lru_cache
 
 import numpy as np
 
-from samuel.cps.decide import PLANES
-from samuel.lang.rule import Action, Condition, Plan
+from samuel.lang.rule import Action, Condition, ControlStats, Plan
 from samuel.lang.semantics import Signature, action_mask, condition_mask, pattern_bits
 from samuel.lang.sensors import Control, PatternSensor, Sensor
 
-STAT_FIELDS = ("mean", "var", "strength", "matched", "active", "fired")
+STAT_FIELDS = tuple(f.name for f in fields(ControlStats))
+"""The statistics of a rule for one control, in ``ControlStats.values()`` order."""
 COUNTERS = ("matched", "active", "fired")
 """The integer fields of ``STAT_FIELDS``."""
 
@@ -53,8 +53,8 @@ class CompiledPlans:
             self.nbits = pack_rules(self.act != 0)
 
     def words(self) -> np.ndarray:
-        """Scratch for ``decide``: (2 + ``PLANES``, words per plan) uint64."""
-        return np.zeros((2 + PLANES, self.cbits.shape[-1]), dtype=np.uint64)
+        """Scratch for ``decide``: (2, words per plan) uint64."""
+        return np.zeros((2, self.cbits.shape[-1]), dtype=np.uint64)
 
 
 def pack_rules(flags: np.ndarray) -> np.ndarray:
@@ -176,7 +176,7 @@ def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
         bits[p, :, :n] = np.stack([col[2] for col in columns], axis=-1)
         act[p, :, :n] = np.stack([col[3] for col in columns], axis=-1)
         # statistics of the controls a rule names (rules x controls x STAT_FIELDS)
-        table = np.array([[(st.mean, st.var, st.strength, st.matched, st.active, st.fired)
+        table = np.array([[st.values()
                            if named and (st := rule.stats.get(name)) is not None
                            else unnamed for name, named in zip(names, flags, strict=True)]
                           for rule, flags in zip(rules, act[p, :, :n].T.tolist(), strict=True)],

@@ -19,9 +19,7 @@ Arrays are those of ``samuel.cps.compile.CompiledPlans``; plan ``p`` is a slice 
 Fast path: the full matches are the AND of one bit row per sensor (``cbits``, 64 rules a
 word); a control with a fully matching rule that names it bids among those rules only,
 visited by their set bits, so a step costs about the number of sensors times the words,
-not the number of rules. Scores are counted only when some control has no full match,
-and then bit-sliced too (``_score_planes``): each sensor's match row is added into five
-bit planes, and the best-scoring rules naming a control are found plane by plane.
+not the number of rules. Scores are counted only when some control has no full match.
 """
 
 from __future__ import annotations
@@ -124,38 +122,6 @@ def _full_matches(p, readings, cbits, care, bits, slot, n_r, full) -> bool:
     return found
 
 
-PLANES = 5
-"""Bit planes of the bit-sliced match scores: scores up to 31, so up to 31 sensors (a
-domain with more uses the per-rule count, ``_scores``)."""
-
-
-@njit(cache=True)
-def _score_planes(p, readings, cbits, care, bits, slot, n_r, planes) -> None:
-    """Match scores, bit-sliced: bit r % 64 of ``planes[k, r // 64]`` is bit k of rule
-    r's score. Each sensor's match row is added with a ripple carry, 64 rules at once."""
-    n_w = (n_r + 63) // 64
-    for k in range(PLANES):
-        for w in range(n_w):
-            planes[k, w] = uint64(0)
-    for s in range(readings.shape[0]):
-        j = slot[s]
-        for w in range(n_w):
-            if j < 0:
-                carry = cbits[p, s, readings[s], w]
-            else:
-                carry = uint64(0)
-                x = uint64(readings[s])
-                for r in range(64 * w, min(n_r, 64 * w + 64)):
-                    if (x & care[p, j, r]) == bits[p, j, r]:
-                        carry |= uint64(1) << uint64(r % 64)
-            for k in range(PLANES):
-                if carry == 0:
-                    break
-                plane = planes[k, w]
-                planes[k, w] = plane ^ carry
-                carry &= plane
-
-
 @njit(cache=True)
 def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rules,
            bid_bias, state, score, bids, choice, winners, active_ep, matched, active,
@@ -165,14 +131,12 @@ def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rul
     Writes ``choice[c]`` (setting index) and ``winners[c]`` (rule index or -1), marks
     ``active_ep[r, c]``, and when ``count`` adds to the ``matched``/``active`` counters.
     ``cbits``/``nbits`` are the bit tables of ``CompiledPlans``; ``words`` is scratch of
-    shape (2 + ``PLANES``, words per plan).
+    shape (2, words per plan).
     """
     n_r = n_rules[p]
     n_w = (n_r + 63) // 64
     full = words[0]
     cand = words[1]
-    planes = words[2:]
-    sliced = readings.shape[0] < (1 << PLANES)
     any_full = _full_matches(p, readings, cbits, care, bits, slot, n_r, full)
     scored = False
     for c in range(n_settings.shape[0]):
@@ -185,29 +149,7 @@ def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rul
                 cand[w] = full[w] & nbits[p, c, w]
                 if cand[w] != 0:
                     found = True
-        if not found and sliced:
-            # the rules naming the control, narrowed plane by plane from the highest
-            # bit: what is left are those with the highest score
-            if not scored:
-                _score_planes(p, readings, cbits, care, bits, slot, n_r, planes)
-                scored = True
-            for w in range(n_w):
-                cand[w] = nbits[p, c, w]
-                if cand[w] != 0:
-                    found = True
-            if not found:
-                choice[c] = _rng.integer(state, n_k)
-                winners[c] = -1
-                continue
-            for k in range(PLANES - 1, -1, -1):
-                hit = False
-                for w in range(n_w):
-                    if cand[w] & planes[k, w]:
-                        hit = True
-                if hit:
-                    for w in range(n_w):
-                        cand[w] &= planes[k, w]
-        elif not found:
+        if not found:
             if not scored:
                 _scores(p, readings, cond, care, bits, slot, n_r, score)
                 scored = True

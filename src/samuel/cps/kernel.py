@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from samuel.cps.decide import PLANES, credit, decide
+from samuel.cps.decide import credit, decide
 
 
 def world_reset(params, state, rng):  # pragma: no cover - replaced per domain
@@ -60,7 +60,7 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
     score = np.zeros(max(r_max, 1), dtype=np.int64)
     bids = np.zeros(k_max)
     active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.bool_)
-    words = np.zeros((2 + PLANES, cbits.shape[3]), dtype=np.uint64)
+    words = np.zeros((2, cbits.shape[3]), dtype=np.uint64)
     for p in range(n_p):
         for e in range(n_e):
             rng = rng_states[p, e].copy()

@@ -69,13 +69,20 @@ class ControlStats:
         sd = math.sqrt(max(var, 0.0))
         return ControlStats(mean=mean, var=var, strength=mean - strength_bias * sd)
 
+    def values(self) -> tuple[float, float, float, int, int, int]:
+        """The fields in their order (``samuel.cps.compile.STAT_FIELDS``)."""
+        return (self.mean, self.var, self.strength, self.matched, self.active, self.fired)
+
+    def load(self, values) -> None:
+        """Set the fields from ``values()``-ordered numbers (counters made int)."""
+        self.mean, self.var, self.strength, matched, active, fired = values
+        self.matched, self.active, self.fired = int(matched), int(active), int(fired)
+
     def copy(self) -> ControlStats:
-        return ControlStats(self.mean, self.var, self.strength, self.matched, self.active,
-                            self.fired)
+        return ControlStats(*self.values())
 
     def __reduce__(self):  # plain arguments: plans cross processes every generation
-        return (ControlStats, (self.mean, self.var, self.strength, self.matched, self.active,
-                               self.fired))
+        return (ControlStats, self.values())
 
 
 class Key:
@@ -192,8 +199,7 @@ class Rule:
         return self.conditions == other.conditions and self.actions == other.actions
 
     def __reduce__(self):  # plans cross processes every generation: see ``Body``
-        stats = tuple((name, s.mean, s.var, s.strength, s.matched, s.active, s.fired)
-                      for name, s in self.stats.items())
+        stats = tuple((name, *s.values()) for name, s in self.stats.items())
         return (_rebuild, (self.body.blob(), stats, self.id, self.parents, self.born))
 
     def copy(self) -> Rule:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from samuel.cps.compile import COUNTERS, STAT_FIELDS
+from samuel.cps.compile import STAT_FIELDS
 from samuel.cps.evaluate import CPSSettings, evaluate
 from samuel.cps.trace import Trace
 from samuel.domains.base import Domain
@@ -27,9 +27,6 @@ from samuel.learn.allocation import few_collections
 from samuel.learn.modify import modify
 from samuel.learn.operators import OpContext
 from samuel.learn.settings import LearnSettings
-
-assert STAT_FIELDS == ("mean", "var", "strength", "matched", "active", "fired")
-assert COUNTERS == ("matched", "active", "fired")
 
 OPS_STREAM = 3
 """Key of the operators' random generators: (seed, OPS_STREAM, generation, plan)."""
@@ -60,8 +57,7 @@ class Evaluated:
         column = {c.name: k for k, c in enumerate(controls)}
         for rule, row in zip(plan.rules, self.stats.tolist(), strict=True):
             for name, st in rule.stats.items():
-                st.mean, st.var, st.strength, matched, active, fired = row[column[name]]
-                st.matched, st.active, st.fired = int(matched), int(active), int(fired)
+                st.load(row[column[name]])
         self.plan = plan
 
     def modified(self, new_id) -> Plan:
@@ -93,8 +89,8 @@ def stats_table(plan: Plan, controls) -> np.ndarray:
     """float64 (rules, controls, ``STAT_FIELDS``), NaN where a rule does not name the
     control; exact, since the counters stay far below 2**53."""
     missing = [math.nan] * len(STAT_FIELDS)
-    rows = [[[st.mean, st.var, st.strength, st.matched, st.active, st.fired]
-             if (st := rule.stats.get(c.name)) is not None else missing for c in controls]
+    rows = [[st.values() if (st := rule.stats.get(c.name)) is not None else missing
+             for c in controls]
             for rule in plan.rules]
     return np.array(rows, dtype=np.float64).reshape(len(plan.rules), len(controls),
                                                     len(STAT_FIELDS))

@@ -86,6 +86,22 @@ def decision_rate(domain, n_rules: int, plans: int = 20, episodes: int = 20,
             "mean_episode_steps": float(np.mean([tr.steps.mean() for tr in traces]))}
 
 
+def _seeded_learner(domain_name: str, population: int, episodes: int, generations: int,
+                    backend: Any = None):
+    """A learning run seeded with the domain's rules (if it ships any), no tests."""
+    from samuel.lang.parse import load_plan
+    from samuel.learn.loop import Learner, initial_population
+    from samuel.learn.settings import LearnSettings
+
+    domain = domains.make(domain_name)
+    path = domain.initial_plan_path()
+    seed_plan = load_plan(path, domain, initial_mean=domain.initial_mean()) if path else None
+    settings = LearnSettings(population=population, episodes=episodes,
+                             generations=generations, test_episodes=0, seed=1)
+    return Learner(domain, settings, initial_population(domain, settings, seed_plan),
+                   backend=backend)
+
+
 def generation_rate(domain_name: str, workers: int, generations: int = 4,
                     population: int = 100, episodes: int = 20,
                     warmup: int = 20) -> dict[str, Any]:
@@ -95,21 +111,12 @@ def generation_rate(domain_name: str, workers: int, generations: int = 4,
     size they have for most of a run (``mean_rules`` in the result), where the operators
     and the evaluation cost what they do in the paper's protocol.
     """
-    from samuel.lang.parse import load_plan
-    from samuel.learn.loop import Learner, initial_population
-    from samuel.learn.settings import LearnSettings
     from samuel.run.backends import make_backend
 
-    domain = domains.make(domain_name)
-    path = domain.initial_plan_path()
-    seed_plan = load_plan(path, domain, initial_mean=domain.initial_mean()) if path else None
-    settings = LearnSettings(population=population, episodes=episodes,
-                             generations=warmup + generations + 1, test_episodes=0,
-                             seed=1)
     backend = make_backend(workers)
     try:
-        learner = Learner(domain, settings, initial_population(domain, settings, seed_plan),
-                          backend=backend)
+        learner = _seeded_learner(domain_name, population, episodes,
+                                  warmup + generations + 1, backend)
         for _ in range(max(warmup, 1)):  # start the workers, load kernels, grow the plans
             learner.step()
         times = []
@@ -134,17 +141,9 @@ def paired_speedup(domain_name: str, rounds: int = 6, population: int = 100,
     """
     import copy
 
-    from samuel.lang.parse import load_plan
-    from samuel.learn.loop import Learner, initial_population
-    from samuel.learn.settings import LearnSettings
     from samuel.run.backends import make_backend
 
-    domain = domains.make(domain_name)
-    path = domain.initial_plan_path()
-    seed_plan = load_plan(path, domain, initial_mean=domain.initial_mean()) if path else None
-    settings = LearnSettings(population=population, episodes=episodes,
-                             generations=warmup + 2 * rounds + 4, test_episodes=0, seed=1)
-    learner = Learner(domain, settings, initial_population(domain, settings, seed_plan))
+    learner = _seeded_learner(domain_name, population, episodes, warmup + 2 * rounds + 4)
     for _ in range(warmup):
         learner.step()
     pool = make_backend(2)
@@ -152,22 +151,18 @@ def paired_speedup(domain_name: str, rounds: int = 6, population: int = 100,
         warm = copy.deepcopy(learner)
         warm.backend = pool
         warm.step()  # start the workers, load their kernels
-        ratios, serial, parallel = [], [], []
+        serial, parallel = [], []
         for _ in range(rounds):
             one, two = copy.deepcopy(learner), copy.deepcopy(learner)
             two.backend = pool
-            t = time.perf_counter()
-            one.step()
-            t1 = time.perf_counter() - t
-            t = time.perf_counter()
-            two.step()
-            t2 = time.perf_counter() - t
-            ratios.append(t1 / t2)
-            serial.append(t1)
-            parallel.append(t2)
+            for run, times in ((one, serial), (two, parallel)):
+                t = time.perf_counter()
+                run.step()
+                times.append(time.perf_counter() - t)
             learner.step()
     finally:
         pool.close()
+    ratios = [a / b for a, b in zip(serial, parallel, strict=True)]
     return {"median": statistics.median(ratios), "runs": [round(r, 3) for r in ratios],
             "seconds_1": [round(x, 3) for x in serial],
             "seconds_2": [round(x, 3) for x in parallel]}
