@@ -247,3 +247,19 @@ def test_balanced_bounds_cut_the_plans_into_contiguous_nonempty_runs(costs, piec
     if pieces == 2 and len(costs) >= 2:  # the halves differ by less than two plans' cost
         cut = bounds[1]
         assert abs(sum(costs[:cut]) - sum(costs[cut:])) <= 2 * max(costs)
+
+
+def _gc_threshold(_task) -> int:
+    import gc
+
+    return gc.get_threshold()[0]
+
+
+def test_pool_workers_keep_few_garbage_collections() -> None:
+    from samuel.learn.allocation import THRESHOLD
+
+    backend = PoolBackend(2)
+    try:
+        assert backend.map(_gc_threshold, range(4)) == [THRESHOLD] * 4
+    finally:
+        backend.close()

@@ -14,6 +14,7 @@ seeds, and the episodes of one plan stay together in one task.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Sequence
@@ -22,6 +23,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from samuel.errors import SamuelError
+from samuel.learn.allocation import THRESHOLD
 
 MAX_RESTARTS = 5
 """How many times a pool may break during one ``map`` before the run gives up."""
@@ -36,6 +38,15 @@ def _one_thread_per_worker() -> None:
     spinning threads of two workers halve each other's speed on two cores."""
     for key in _ONE_THREAD:
         os.environ.setdefault(key, "1")
+
+
+def _init_worker() -> None:
+    """A pool worker runs only our tasks, so it keeps few garbage collections all its
+    life (``samuel.learn.allocation``), not only inside a task: unpickling a chunk and
+    pickling its results otherwise run young collections every few hundred rules and,
+    every few generations, a full one over the worker's memos (about 0.07 s, a quarter
+    of its share of a generation)."""
+    gc.set_threshold(max(gc.get_threshold()[0], THRESHOLD), *gc.get_threshold()[1:])
 
 
 def _chunks(tasks: Sequence[Any], size: int) -> list[list[Any]]:
@@ -78,7 +89,8 @@ class PoolBackend:
         if self._pool is None:
             _one_thread_per_worker()
             ctx = multiprocessing.get_context("spawn")
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx)
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
+                                             initializer=_init_worker)
         return self._pool
 
     def worker_pids(self) -> list[int]:

@@ -137,7 +137,9 @@ def paired_speedup(domain_name: str, rounds: int = 6, population: int = 100,
     After ``warmup`` generations, each round copies the learner twice and runs the same
     next generation serially and on a pool of 2, back to back, so the machine's drift hits
     both alike; the result is the median of the rounds' ratios (both copies end with the
-    same population: results never depend on the backend).
+    same population: results never depend on the backend). The copies share the domain,
+    as a run has one: a copied domain would make the serial copy rebuild this process's
+    per-rule memos (keyed by the domain) every round, while the workers keep theirs.
     """
     import copy
 
@@ -148,12 +150,13 @@ def paired_speedup(domain_name: str, rounds: int = 6, population: int = 100,
         learner.step()
     pool = make_backend(2)
     try:
-        warm = copy.deepcopy(learner)
+        shared = {id(learner.domain): learner.domain}
+        warm = copy.deepcopy(learner, dict(shared))
         warm.backend = pool
         warm.step()  # start the workers, load their kernels
         serial, parallel = [], []
         for _ in range(rounds):
-            one, two = copy.deepcopy(learner), copy.deepcopy(learner)
+            one, two = copy.deepcopy(learner, dict(shared)), copy.deepcopy(learner, dict(shared))
             two.backend = pool
             for run, times in ((one, serial), (two, parallel)):
                 t = time.perf_counter()
