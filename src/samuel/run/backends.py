@@ -2,8 +2,9 @@
 
 - ``SerialBackend``: every task in this process.
 - ``PoolBackend``: a process pool (the default, every core), chunked, its workers kept for
-  the whole run so compiled kernels load once per worker. A worker that dies (killed, out
-  of memory) breaks the pool: the pool is rebuilt and the unfinished chunks run again.
+  the whole run so compiled kernels load once per worker; chunks are pickled up front
+  and workers keep few garbage collections. A worker that dies (killed, out of memory)
+  breaks the pool: the pool is rebuilt and the unfinished chunks run again.
 - ``DaskBackend``: a Dask distributed cluster, for when one machine is not enough: a
   running scheduler (``tcp://HOST:PORT``) or a ``LocalCluster`` (``local``). Dask itself
   reruns the tasks of a worker that dies.
@@ -17,6 +18,7 @@ from __future__ import annotations
 import gc
 import multiprocessing
 import os
+import pickle
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -55,6 +57,10 @@ def _chunks(tasks: Sequence[Any], size: int) -> list[list[Any]]:
 
 def _run_chunk(fn: Callable[[Any], Any], chunk: list[Any]) -> list[Any]:
     return [fn(t) for t in chunk]
+
+
+def _run_pickled(fn: Callable[[Any], Any], blob: bytes) -> list[Any]:
+    return _run_chunk(fn, pickle.loads(blob))
 
 
 def _chunk_size(n_tasks: int, workers: int) -> int:
@@ -102,6 +108,7 @@ class PoolBackend:
         tasks = list(tasks)
         chunks = _chunks(tasks, _chunk_size(len(tasks), self.workers))
         results: list[list[Any] | None] = [None] * len(chunks)
+        blobs: list[bytes | None] = [None] * len(chunks)
         breaks = 0
         while True:
             pending = [i for i, r in enumerate(results) if r is None]
@@ -111,7 +118,12 @@ class PoolBackend:
             futures: dict[int, Future] = {}
             try:
                 for i in pending:
-                    futures[i] = pool.submit(_run_chunk, fn, chunks[i])
+                    # pickled here as it is submitted (the workers start on the first
+                    # while the rest are pickled), not by the pool's feeder thread while
+                    # a worker waits for it: 0.40 s against 0.44 s a generation, paired
+                    if blobs[i] is None:
+                        blobs[i] = pickle.dumps(chunks[i], pickle.HIGHEST_PROTOCOL)
+                    futures[i] = pool.submit(_run_pickled, fn, blobs[i])
                 for i in pending:
                     results[i] = futures[i].result()
             except BrokenProcessPool:
