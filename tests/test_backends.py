@@ -236,17 +236,28 @@ def test_a_world_model_error_names_plan_and_episode_seed(monkeypatch) -> None:
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.integers(1, 300), min_size=1, max_size=120), st.integers(1, 16))
-def test_balanced_bounds_cut_the_plans_into_contiguous_nonempty_runs(costs, pieces):
+@given(st.lists(st.integers(1, 300), min_size=1, max_size=120), st.integers(1, 16),
+       st.sampled_from([1.0, 2.0, 3.0]))
+def test_balanced_bounds_cut_the_plans_into_contiguous_nonempty_runs(costs, pieces, taper):
     from samuel.learn.loop import balanced_bounds
 
-    bounds = balanced_bounds(costs, pieces)
+    bounds = balanced_bounds(costs, pieces, taper)
     assert bounds[0] == 0 and bounds[-1] == len(costs)
     assert len(bounds) - 1 == min(pieces, len(costs))
     assert all(a < b for a, b in zip(bounds, bounds[1:], strict=False))
-    if pieces == 2 and len(costs) >= 2:  # the halves differ by less than two plans' cost
+    if pieces == 2 and len(costs) >= 2 and taper == 1.0:  # halves within two plans' cost
         cut = bounds[1]
         assert abs(sum(costs[:cut]) - sum(costs[cut:])) <= 2 * max(costs)
+
+
+def test_tapered_bounds_shrink_towards_the_last_run() -> None:
+    from samuel.learn.loop import balanced_bounds
+
+    sizes = lambda b: [y - x for x, y in zip(b, b[1:], strict=False)]  # noqa: E731
+    assert sizes(balanced_bounds([1] * 100, 8)) == [13, 12, 13, 12, 13, 12, 13, 12]
+    tapered = sizes(balanced_bounds([1] * 100, 8, 3.0))
+    assert tapered == sorted(tapered, reverse=True) and tapered[0] >= 2.5 * tapered[-1]
+    assert sum(tapered) == 100
 
 
 def _gc_threshold(_task) -> int:

@@ -38,6 +38,12 @@ from samuel.learn.worker import Evaluated, frozen_task, generation_task
 
 TRAIN_STREAM, TEST_STREAM = 0, 1
 _GA_STREAM = 2
+_TASKS_PER_WORKER = 4
+"""Tasks per worker for a compiled domain: balance against per-task overhead."""
+_TAPER = 3.0
+"""First task over last task in cost (``balanced_bounds``): workers take tasks in order,
+so small last ones let them finish together (paired against equal tasks, 2 workers over
+1: 1.75 against 1.63 over 40 rounds)."""
 _TASK_COST = 20
 """A plan's evaluation cost in rules, beyond its own: the world model's share."""
 
@@ -103,16 +109,17 @@ class Learner:
         Workers run the operators too (``samuel.learn.worker``). A compiled domain gets
         four tasks per worker (balance without much overhead); a Python-stepped one
         (Gymnasium) one task per worker, so its episode loop can step many plans' episodes
-        together. Tasks are runs of plans of about equal cost (``balanced_bounds``, by rule
-        count). The split never changes the results.
+        together. Tasks are runs of plans whose cost (by rule count) shrinks from the first
+        to the last (``balanced_bounds``). The split never changes the results.
         """
         s = self.settings
         workers = int(getattr(self.backend, "workers", 1) or 1)
         if getattr(self.domain, "episode_loop", "compiled") == "python":
             pieces = workers
         else:
-            pieces = 4 * workers if workers > 1 else 1
-        bounds = balanced_bounds([len(p.rules) + _TASK_COST for p in self.population], pieces)
+            pieces = _TASKS_PER_WORKER * workers if workers > 1 else 1
+        bounds = balanced_bounds([len(p.rules) + _TASK_COST for p in self.population], pieces,
+                                 _TAPER if workers > 1 else 1.0)
         tasks = []
         for a, b in itertools.pairwise(bounds):
             part = self.population[a:b]
@@ -227,13 +234,18 @@ def _own_rules(population: list[Plan]) -> list[Plan]:
     return population
 
 
-def balanced_bounds(costs: list[float], pieces: int) -> list[int]:
-    """Cut points of ``pieces`` contiguous runs of about equal total cost (none empty)."""
+def balanced_bounds(costs: list[float], pieces: int, taper: float = 1.0) -> list[int]:
+    """Cut points of ``pieces`` contiguous runs of plans (none empty) whose costs shrink
+    linearly from the first run to the last, the first ``taper`` times the last (1: all
+    about equal). Workers take runs in order as they free up, so small last runs let
+    them finish together."""
     n = len(costs)
     pieces = max(1, min(pieces, n))
     total = np.cumsum(costs, dtype=float)
+    weights = np.linspace(taper, 1.0, pieces)
+    ends = np.cumsum(weights) / weights.sum()
     cuts = [0]
     for k in range(1, pieces):
-        i = int(np.searchsorted(total, total[-1] * k / pieces)) + 1
+        i = int(np.searchsorted(total, total[-1] * ends[k - 1])) + 1
         cuts.append(min(max(i, cuts[-1] + 1), n - (pieces - k)))
     return cuts + [n]

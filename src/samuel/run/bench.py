@@ -224,7 +224,7 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
     rates = {str(w): generation_rate(domain_name, w, generations=gens, warmup=warmup)
              for w in (1, 2)}
     out["generations_per_second"] = rates
-    paired = paired_speedup(domain_name, rounds=2 if quick else 6, warmup=warmup)
+    paired = paired_speedup(domain_name, rounds=2 if quick else 12, warmup=warmup)
     out["speedup_2_workers"] = paired["median"]
     out["speedup_rounds"] = paired
     out["compile_seconds"] = compile_times(domain_name)
