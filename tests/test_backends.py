@@ -274,3 +274,26 @@ def test_pool_workers_keep_few_garbage_collections() -> None:
         assert backend.map(_gc_threshold, range(4)) == [THRESHOLD] * 4
     finally:
         backend.close()
+
+
+class _RecordingBackend:
+    """Two 'workers' that run tasks here and remember how many plans each task had."""
+
+    workers = 2
+
+    def map(self, fn, tasks):
+        tasks = list(tasks)
+        self.sizes = [len(t[1]) for t in tasks]
+        return [fn(t) for t in tasks]
+
+
+@pytest.mark.parametrize("name", ["reach", "gym:CartPole-v1"])
+def test_tasks_taper_only_when_workers_take_several(name: str) -> None:
+    d = domains.make(name)
+    s = LearnSettings(population=24, episodes=2, generations=1, test_episodes=0, seed=1)
+    backend = _RecordingBackend()
+    Learner(d, s, initial_population(d, s), backend=backend).step()
+    if getattr(d, "episode_loop", "compiled") == "python":
+        assert backend.sizes == [12, 12]  # one task per worker: equal halves
+    else:
+        assert len(backend.sizes) == 8 and backend.sizes[0] > backend.sizes[-1]

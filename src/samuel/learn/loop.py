@@ -109,8 +109,10 @@ class Learner:
         Workers run the operators too (``samuel.learn.worker``). A compiled domain gets
         four tasks per worker (balance without much overhead); a Python-stepped one
         (Gymnasium) one task per worker, so its episode loop can step many plans' episodes
-        together. Tasks are runs of plans whose cost (by rule count) shrinks from the first
-        to the last (``balanced_bounds``). The split never changes the results.
+        together. Tasks are runs of plans, by rule count (``balanced_bounds``): of equal
+        cost when there is one per worker, else shrinking from the first to the last so
+        the workers, taking them in order, finish together. The split never changes the
+        results.
         """
         s = self.settings
         workers = int(getattr(self.backend, "workers", 1) or 1)
@@ -119,7 +121,7 @@ class Learner:
         else:
             pieces = _TASKS_PER_WORKER * workers if workers > 1 else 1
         bounds = balanced_bounds([len(p.rules) + _TASK_COST for p in self.population], pieces,
-                                 _TAPER if workers > 1 else 1.0)
+                                 _TAPER if pieces > workers else 1.0)
         tasks = []
         for a, b in itertools.pairwise(bounds):
             part = self.population[a:b]

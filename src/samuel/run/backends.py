@@ -2,9 +2,10 @@
 
 - ``SerialBackend``: every task in this process.
 - ``PoolBackend``: a process pool (the default, every core), chunked, its workers kept for
-  the whole run so compiled kernels load once per worker; chunks are pickled up front
-  and workers keep few garbage collections. A worker that dies (killed, out of memory)
-  breaks the pool: the pool is rebuilt and the unfinished chunks run again.
+  the whole run so compiled kernels load once per worker; chunks are pickled here as
+  they are submitted and workers keep few garbage collections. A worker that dies
+  (killed, out of memory) breaks the pool: the pool is rebuilt and the unfinished chunks
+  run again.
 - ``DaskBackend``: a Dask distributed cluster, for when one machine is not enough: a
   running scheduler (``tcp://HOST:PORT``) or a ``LocalCluster`` (``local``). Dask itself
   reruns the tasks of a worker that dies.
@@ -48,7 +49,9 @@ def _init_worker() -> None:
     pickling its results otherwise run young collections every few hundred rules and,
     every few generations, a full one over the worker's memos (about 0.07 s, a quarter
     of its share of a generation)."""
-    gc.set_threshold(max(gc.get_threshold()[0], THRESHOLD), *gc.get_threshold()[1:])
+    old = gc.get_threshold()
+    if old[0]:  # 0: collection was turned off; leave it so
+        gc.set_threshold(max(old[0], THRESHOLD), *old[1:])
 
 
 def _chunks(tasks: Sequence[Any], size: int) -> list[list[Any]]:

@@ -130,7 +130,7 @@ def generation_rate(domain_name: str, workers: int, generations: int = 4,
             "mean_rules": float(np.mean([len(p) for p in learner.population]))}
 
 
-def paired_speedup(domain_name: str, rounds: int = 6, population: int = 100,
+def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
                    episodes: int = 20, warmup: int = 20) -> dict[str, Any]:
     """Time of a generation with 1 worker over its time with 2, on the same population.
 
