@@ -20,13 +20,19 @@ THRESHOLD = 100_000
 """Allocations between young collections inside the block (Python's default: 700)."""
 
 
+def raise_threshold() -> tuple[int, int, int]:
+    """Raise the first threshold to ``THRESHOLD`` and return the thresholds before; a
+    collector turned off (first threshold 0) stays off. Pool workers call it once, as
+    they run only generations (``samuel.run.backends``)."""
+    old = gc.get_threshold()
+    if old[0]:
+        gc.set_threshold(max(old[0], THRESHOLD), *old[1:])
+    return old
+
+
 @contextmanager
 def few_collections() -> Iterator[None]:
-    old = gc.get_threshold()
-    if old[0] == 0:  # the caller turned automatic collection off: leave it so
-        yield
-        return
-    gc.set_threshold(max(old[0], THRESHOLD), *old[1:])
+    old = raise_threshold()
     try:
         yield
     finally:

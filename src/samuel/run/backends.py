@@ -16,7 +16,6 @@ seeds, and the episodes of one plan stay together in one task.
 
 from __future__ import annotations
 
-import gc
 import multiprocessing
 import os
 import pickle
@@ -26,7 +25,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from samuel.errors import SamuelError
-from samuel.learn.allocation import THRESHOLD
+from samuel.learn.allocation import raise_threshold
 
 MAX_RESTARTS = 5
 """How many times a pool may break during one ``map`` before the run gives up."""
@@ -41,17 +40,6 @@ def _one_thread_per_worker() -> None:
     spinning threads of two workers halve each other's speed on two cores."""
     for key in _ONE_THREAD:
         os.environ.setdefault(key, "1")
-
-
-def _init_worker() -> None:
-    """A pool worker runs only our tasks, so it keeps few garbage collections all its
-    life (``samuel.learn.allocation``), not only inside a task: unpickling a chunk and
-    pickling its results otherwise run young collections every few hundred rules and,
-    every few generations, a full one over the worker's memos (about 0.07 s, a quarter
-    of its share of a generation)."""
-    old = gc.get_threshold()
-    if old[0]:  # 0: collection was turned off; leave it so
-        gc.set_threshold(max(old[0], THRESHOLD), *old[1:])
 
 
 def _chunks(tasks: Sequence[Any], size: int) -> list[list[Any]]:
@@ -98,8 +86,12 @@ class PoolBackend:
         if self._pool is None:
             _one_thread_per_worker()
             ctx = multiprocessing.get_context("spawn")
+            # workers keep few garbage collections all their life, not only inside a
+            # task: unpickling chunks and pickling results otherwise ran young
+            # collections and, every few generations, a full one over the worker's
+            # memos (0.07 s in a per-task trace, a quarter of its share)
             self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
-                                             initializer=_init_worker)
+                                             initializer=raise_threshold)
         return self._pool
 
     def worker_pids(self) -> list[int]:
