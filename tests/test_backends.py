@@ -235,6 +235,54 @@ def test_a_world_model_error_names_plan_and_episode_seed(monkeypatch) -> None:
     assert learner.generation == 0  # nothing of the failed generation was kept
 
 
+def test_a_generation_that_fails_part_way_stops_the_learner(monkeypatch) -> None:
+    """Plans adopt their statistics as their task comes back: after a later task fails,
+    the learner refuses to go on rather than evaluate half-updated plans again."""
+    import samuel.learn.worker as loop
+    from samuel.cps.rng import episode_seeds
+    from samuel.errors import SamuelError
+
+    d = domains.make("reach")
+    s = LearnSettings(**SETTINGS)
+    bad = int(episode_seeds(s.seed, 0, 9, s.episodes)[0])  # plan 9, in a late task
+    real = loop.evaluate
+
+    def failing(domain, plans, seeds, **kw):
+        if bad in {int(x) for x in seeds.ravel()}:
+            raise ZeroDivisionError("boom")
+        return real(domain, plans, seeds, **kw)
+
+    monkeypatch.setattr(loop, "evaluate", failing)
+    backend = SerialBackend()
+    backend.workers = 2  # several tasks, taken in order
+    learner = Learner(d, s, initial_population(d, s), backend=backend)
+    with pytest.raises(EvaluationError, match="plan 9"):
+        learner.step()
+    with pytest.raises(SamuelError, match="failed part-way"):
+        learner.step()
+
+
+def test_imap_gives_the_results_of_map_in_order() -> None:
+    backend = PoolBackend(2)
+    try:
+        tasks = [(k, None) for k in range(23)]
+        it = backend.imap(_square_or_die, tasks)
+        assert next(it) == 0  # the first result before the rest are asked for
+        assert [0, *it] == backend.map(_square_or_die, tasks) == [k * k for k in range(23)]
+    finally:
+        backend.close()
+
+
+def test_a_backend_with_only_map_gives_the_same_run(serial_result) -> None:
+    class MapOnly:
+        workers = 2
+
+        def map(self, fn, tasks):
+            return [fn(t) for t in tasks]
+
+    assert _run(MapOnly()) == serial_result
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.integers(1, 300), min_size=1, max_size=120), st.integers(1, 16),
        st.sampled_from([1.0, 2.0, 3.0]))

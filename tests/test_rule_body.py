@@ -45,3 +45,22 @@ def test_keys_compare_by_content_and_follow_a_replaced_dict():
     r.conditions = {"range": Range(0, 100)}
     assert r.body is not old
     assert r.body.ckey == Key({"range": Range(0, 100)})
+
+
+def test_a_pickled_plan_comes_back_rule_for_rule_and_shares_bodies():
+    from samuel.lang.rule import Plan
+
+    r = rule()
+    two = Rule({}, {"turn": Members((1,)), "speed": Members((2, 3))},
+               {"turn": ControlStats(0.2, 0.0, 0.2, 1, 0, 0),
+                "speed": ControlStats(0.9, 0.5, 0.8, 10**12, 7, 2)}, id=9, parents=(7,), born=5)
+    plan = Plan([r, two, r.copy()])
+    back = pickle.loads(pickle.dumps(plan))
+    assert back == plan
+    for a, b in zip(back.rules, plan.rules, strict=True):
+        assert (a.id, a.parents, a.born, a.stats) == (b.id, b.parents, b.born, b.stats)
+        assert list(a.stats) == list(b.stats)  # the controls' order too
+        assert isinstance(a.stats["turn"].matched, int)
+    assert back.rules[0].body is back.rules[2].body  # one body, unpickled once
+    assert back.rules[0].stats["turn"] is not back.rules[2].stats["turn"]
+    assert pickle.loads(pickle.dumps(Plan([]))) == Plan([])

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import pickle
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from samuel.lang.sensors import Value
 
@@ -85,6 +85,9 @@ class ControlStats:
         return (ControlStats, self.values())
 
 
+_STAT_WIDTH = len(fields(ControlStats))
+
+
 class Key:
     """A dict's items as a hashable snapshot, hashed once: the memo key of a rule's
     conditions or actions (``samuel.learn.operators``, ``samuel.cps.compile``)."""
@@ -147,12 +150,33 @@ def _body_of(blob: bytes) -> Body:
 def _rebuild(blob: bytes, stats: tuple, ident: int, parents: tuple[int, ...],
              born: int) -> Rule:
     """Unpickle a rule: its body from the process's cache, fresh statistics."""
-    body = _body_of(blob)
-    rule = Rule(body.conditions, body.actions,
-                {name: ControlStats(*values) for name, *values in stats}, ident, parents,
-                born)
-    rule._body = body
+    return _bare_rule(_body_of(blob),
+                      {name: ControlStats(*values) for name, *values in stats}, ident,
+                      parents, born)
+
+
+def _bare_rule(body: Body, stats: dict[str, ControlStats], ident: int,
+               parents: tuple[int, ...], born: int) -> Rule:
+    """A rule from parts known to be consistent (every control of the body has its
+    statistics), without ``__init__``'s checks: unpickling makes thousands a generation."""
+    rule = Rule.__new__(Rule)
+    rule.__dict__.update(conditions=body.conditions, actions=body.actions, stats=stats,
+                         id=ident, parents=parents, born=born, _body=body)
     return rule
+
+
+def _rebuild_plan(blobs: list[bytes], controls: list[tuple[str, ...]], numbers: list,
+                  ids: list[int], parents: list[tuple[int, ...]], born: list[int]) -> Plan:
+    """Unpickle a plan packed by ``Plan.__reduce__``."""
+    rules = []
+    k = 0
+    for blob, names, ident, par, b in zip(blobs, controls, ids, parents, born, strict=True):
+        stats = {}
+        for name in names:
+            stats[name] = ControlStats(*numbers[k : k + _STAT_WIDTH])
+            k += _STAT_WIDTH
+        rules.append(_bare_rule(_body_of(blob), stats, ident, par, b))
+    return Plan(rules)
 
 
 @dataclass
@@ -225,6 +249,19 @@ class Plan:
 
     def max_id(self) -> int:
         return max((r.id for r in self.rules), default=0)
+
+    def __reduce__(self):
+        """A plan pickles as a few flat lists, not rule by rule: plans cross to the
+        workers every generation (a task of 12 plans: 1.2 to 1.7 ms to pickle against
+        1.8 to 2.0). A rule object in two plans of one pickle comes back as two; a
+        population's rules never are (``samuel.learn.loop._own_rules``)."""
+        rules = self.rules
+        return (_rebuild_plan, ([r.body.blob() for r in rules],
+                                [tuple(r.stats) for r in rules],
+                                [v for r in rules for st in r.stats.values()
+                                 for v in st.values()],
+                                [r.id for r in rules], [r.parents for r in rules],
+                                [r.born for r in rules]))
 
 
 def general_rule(controls: list[str] | tuple[str, ...], mean: float = 0.5) -> Rule:

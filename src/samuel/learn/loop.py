@@ -20,7 +20,7 @@ does not depend on the backend or the number of workers.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -29,6 +29,7 @@ import numpy as np
 from samuel.cps.rng import episode_seeds
 from samuel.cps.trace import Trace
 from samuel.domains.base import Domain
+from samuel.errors import SamuelError
 from samuel.lang.rule import Plan, general_rule
 from samuel.learn.allocation import few_collections
 from samuel.learn.crossover import crossover
@@ -87,6 +88,7 @@ class Learner:
     history: list[dict[str, Any]] = field(default_factory=list)
     best_plan: Plan | None = None
     best_test: tuple[float, float] = (-1.0, -np.inf)
+    _torn: bool = field(default=False, repr=False)
 
     def __post_init__(self) -> None:
         self.next_id = max(self.next_id, 1 + max((p.max_id() for p in self.population),
@@ -98,6 +100,13 @@ class Learner:
         if self.backend is None:
             return [fn(t) for t in tasks]
         return self.backend.map(fn, tasks)
+
+    def _imap(self, fn, tasks) -> Iterator[Any]:
+        """Results in order as they come (a backend with only ``map``: all at once)."""
+        if self.backend is None:
+            return (fn(t) for t in tasks)
+        imap = getattr(self.backend, "imap", None)
+        return imap(fn, tasks) if imap is not None else iter(self.backend.map(fn, tasks))
 
     def _new_id(self) -> int:
         self.next_id += 1
@@ -128,9 +137,18 @@ class Learner:
             seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
                                             TRAIN_STREAM) for k in range(len(part))])
             tasks.append((self.domain, part, seeds, s, self.generation, a))
-        results = [e for chunk in self._map(generation_task, tasks) for e in chunk]
-        for plan, e in zip(self.population, results, strict=True):
-            e.adopt(plan, self.domain.controls)
+        # each plan adopts its statistics as its task comes back, while the workers run
+        # the last tasks: the main process's share of a generation caps what more
+        # workers gain
+        results: list[Evaluated] = []
+        try:
+            for chunk in self._imap(generation_task, tasks):
+                for e in chunk:
+                    e.adopt(self.population[len(results)], self.domain.controls)
+                    results.append(e)
+        except BaseException:
+            self._torn = bool(results)
+            raise
         return results
 
     def test_plan(self, plan: Plan, episodes: int, stream: int = TEST_STREAM,
@@ -142,7 +160,14 @@ class Learner:
         return self._map(frozen_task, [task])[0]
 
     def step(self) -> dict[str, Any]:
-        """Run one generation; returns its history record."""
+        """Run one generation; returns its history record.
+
+        A generation whose evaluation failed part-way has left some plans with this
+        generation's statistics: the learner cannot go on (load its last checkpoint).
+        """
+        if self._torn:
+            raise SamuelError("a generation failed part-way through its evaluation; "
+                              "resume the run from its last checkpoint")
         with few_collections():
             return self._step()
 

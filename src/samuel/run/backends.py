@@ -1,4 +1,6 @@
-"""Evaluation backends behind one interface: ``map(function, tasks) -> results in order``.
+"""Evaluation backends behind one interface: ``map(function, tasks) -> results in order``,
+and ``imap``, the same results as an iterator that gives each as soon as it and those
+before it are done.
 
 - ``SerialBackend``: every task in this process.
 - ``PoolBackend``: a process pool (the default, every core), chunked, its workers kept for
@@ -19,7 +21,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -68,6 +70,9 @@ class SerialBackend:
     def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> list[Any]:
         return [fn(t) for t in tasks]
 
+    def imap(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
+        return (fn(t) for t in tasks)
+
     def close(self) -> None:
         pass
 
@@ -100,15 +105,19 @@ class PoolBackend:
         return [p.pid for p in getattr(pool, "_processes", {}).values() if p.pid]
 
     def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> list[Any]:
+        return list(self.imap(fn, tasks))
+
+    def imap(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
+        """The results in order, each as soon as it and those before it are done: the
+        caller works on the first ones while the workers run the last."""
         tasks = list(tasks)
         chunks = _chunks(tasks, _chunk_size(len(tasks), self.workers))
         results: list[list[Any] | None] = [None] * len(chunks)
         blobs: list[bytes | None] = [None] * len(chunks)
+        given = 0  # chunks handed to the caller
         breaks = 0
-        while True:
+        while given < len(chunks):
             pending = [i for i, r in enumerate(results) if r is None]
-            if not pending:
-                break
             pool = self._executor()
             futures: dict[int, Future] = {}
             try:
@@ -121,6 +130,10 @@ class PoolBackend:
                     futures[i] = pool.submit(_run_pickled, fn, blobs[i])
                 for i in pending:
                     results[i] = futures[i].result()
+                    while given < len(chunks) and results[given] is not None:
+                        blobs[given] = None
+                        yield from results[given]  # type: ignore[misc]
+                        given += 1
             except BrokenProcessPool:
                 # keep what finished, rebuild the pool, run the rest again
                 for i, f in futures.items():
@@ -133,7 +146,6 @@ class PoolBackend:
                 if breaks > MAX_RESTARTS:
                     raise SamuelError(f"evaluation workers died {breaks} times in one "
                                       "generation; giving up") from None
-        return [r for chunk in results for r in chunk]  # type: ignore[union-attr]
 
     def _discard(self) -> None:
         if self._pool is not None:
@@ -178,11 +190,15 @@ class DaskBackend:
                            (workers or 1))
 
     def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> list[Any]:
+        return list(self.imap(fn, tasks))
+
+    def imap(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
         tasks = list(tasks)
         n = max(1, len(self.client.scheduler_info().get("workers", {})) or self.workers)
         chunks = _chunks(tasks, _chunk_size(len(tasks), n))
         futures = self.client.map(_run_chunk, [fn] * len(chunks), chunks, pure=False)
-        return [r for chunk in self.client.gather(futures) for r in chunk]
+        for f in futures:
+            yield from f.result()
 
     def close(self) -> None:
         self.client.close()
