@@ -137,14 +137,15 @@ class Learner:
             seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
                                             TRAIN_STREAM) for k in range(len(part))])
             tasks.append((self.domain, part, seeds, s, self.generation, a))
-        # each plan adopts its statistics as its task comes back, while the workers run
-        # the last tasks: the main process's share of a generation caps what more
-        # workers gain
+        # each plan adopts its statistics and makes its modified plan (new rules
+        # numbered in plan order) as its task comes back, while the workers run the last
+        # tasks: the main process's share of a generation caps what more workers gain
         results: list[Evaluated] = []
         try:
             for chunk in self._imap(generation_task, tasks):
                 for e in chunk:
                     e.adopt(self.population[len(results)], self.domain.controls)
+                    e.modified(self._new_id)
                     results.append(e)
         except BaseException:
             self._torn = bool(results)
@@ -210,7 +211,7 @@ class Learner:
     def _reproduce(self, results: list[Evaluated], fit: np.ndarray) -> None:
         """Selection (SUS on fitness) and clustered crossover of the modified plans."""
         s = self.settings
-        modified = [e.modified(self._new_id) for e in results]
+        modified: list[Plan] = [e.child for e in results]  # type: ignore[misc]  # made as adopted
         rng = np.random.default_rng([s.seed, _GA_STREAM, self.generation])
         parents = sus(fit, s.population, rng)
         rng.shuffle(parents)
@@ -253,6 +254,10 @@ def _own_rules(population: list[Plan]) -> list[Plan]:
     seen: set[int] = set()
     for plan in population:
         rules = plan.rules
+        ids = list(map(id, rules))
+        if seen.isdisjoint(ids) and len(set(ids)) == len(ids):  # most plans: set work in C
+            seen.update(ids)
+            continue
         for k, rule in enumerate(rules):
             if id(rule) in seen:
                 rules[k] = rule.copy()

@@ -42,7 +42,7 @@ class Evaluated:
     candidate champion); ``payoff``/``success_rate``: over its episodes; ``successes``:
     per successful episode, the ids of the rules that won a control in it (crossover's
     clusters); ``offspring``: the modified plan as entries, an int indexing a rule of
-    ``plan`` or a new ``Rule``.
+    ``plan`` or a new ``Rule``; ``child``: that modified plan once made (``modified``).
     """
 
     stats: np.ndarray
@@ -51,6 +51,7 @@ class Evaluated:
     successes: list[tuple[int, ...]]
     offspring: list[int | Rule]
     plan: Plan | None = None
+    child: Plan | None = None
 
     def adopt(self, plan: Plan, controls) -> None:
         """Write the evaluated statistics into ``plan`` (the plan as it was sent)."""
@@ -70,7 +71,8 @@ class Evaluated:
                 rules.append(entry)
             else:
                 rules.append(self.plan.rules[entry])
-        return Plan(rules)
+        self.child = Plan(rules)
+        return self.child
 
 
 def fired_in_successes(plan: Plan, trace: Trace) -> list[tuple[int, ...]]:
