@@ -18,6 +18,7 @@ Figures (keys of ``--json``; README "Benchmarks" documents them):
 
 from __future__ import annotations
 
+import gc
 import os
 import resource
 import statistics
@@ -140,6 +141,11 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
     same population: results never depend on the backend). The copies share the domain,
     as a run has one: a copied domain would make the serial copy rebuild this process's
     per-rule memos (keyed by the domain) every round, while the workers keep theirs.
+    Each timed generation starts after a full collection. The bench's own work (its
+    other parts, the deep copies) leaves this process a heap a run does not have; the
+    full collection it set off when a timed generation ended (0.3 to 0.4 s) fell in one
+    round of most runs and made its ratio about 1.0, or doubled it (a 40-generation
+    ``samuel train`` has one full collection, of 0.02 to 0.04 s).
     """
     import copy
 
@@ -159,6 +165,7 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
             one, two = copy.deepcopy(learner, dict(shared)), copy.deepcopy(learner, dict(shared))
             two.backend = pool
             for run, times in ((one, serial), (two, parallel)):
+                gc.collect()  # the copies' garbage is the bench's, not the run's
                 t = time.perf_counter()
                 run.step()
                 times.append(time.perf_counter() - t)
