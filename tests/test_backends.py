@@ -24,6 +24,7 @@ from samuel.errors import EvaluationError
 from samuel.lang.format import format_plan
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
+from samuel.learn.worker import generation_task
 from samuel.run.backends import DaskBackend, PoolBackend, SerialBackend
 
 HERE = Path(__file__).resolve().parent
@@ -76,17 +77,22 @@ def test_pool_reruns_the_tasks_of_a_killed_worker(tmp_path: Path) -> None:
 
 
 class _KillingPool(PoolBackend):
-    """A pool whose second map has one worker SIGKILLed from outside while it runs."""
+    """A pool whose second generation's evaluation has one worker SIGKILLed from outside
+    while it runs (the learner evaluates through ``imap``)."""
 
     def __init__(self) -> None:
         super().__init__(2)
         self.calls = 0
         self.killed = False
 
-    def map(self, fn, tasks):
+    def imap(self, fn, tasks):
+        if fn is not generation_task:
+            yield from super().imap(fn, tasks)
+            return
         self.calls += 1
         if self.calls != 2:
-            return super().map(fn, tasks)
+            yield from super().imap(fn, tasks)
+            return
         pids = self.worker_pids()
 
         def kill() -> None:
@@ -97,7 +103,7 @@ class _KillingPool(PoolBackend):
         killer = threading.Thread(target=kill)
         killer.start()
         try:
-            return super().map(fn, tasks)
+            yield from super().imap(fn, tasks)
         finally:
             killer.join()
 
@@ -106,7 +112,7 @@ def test_a_run_with_a_killed_pool_worker_ends_as_without(serial_result) -> None:
     backend = _KillingPool()
     try:
         assert _run(backend) == serial_result
-        assert backend.killed
+        assert backend.killed and backend.restarts >= 1
     finally:
         backend.close()
 
@@ -175,21 +181,25 @@ def _dask_worker_pids(backend: DaskBackend) -> list[int]:
 def test_dask_reruns_the_tasks_of_a_killed_worker(serial_result, dask_cluster) -> None:
     backend = DaskBackend(dask_cluster)
     calls = {"n": 0}
-    real_map = backend.map
+    real_imap = backend.imap
 
-    def map_and_kill(fn, tasks):
+    def imap_and_kill(fn, tasks):  # the learner evaluates through imap
+        if fn is not generation_task:
+            yield from real_imap(fn, tasks)
+            return
         calls["n"] += 1
         if calls["n"] != 2:
-            return real_map(fn, tasks)
+            yield from real_imap(fn, tasks)
+            return
         victim = _dask_worker_pids(backend)[0]
         timer = threading.Timer(0.05, os.kill, (victim, signal.SIGKILL))
         timer.start()
         try:
-            return real_map(fn, tasks)
+            yield from real_imap(fn, tasks)
         finally:
             timer.join()
 
-    backend.map = map_and_kill  # type: ignore[method-assign]
+    backend.imap = imap_and_kill  # type: ignore[method-assign]
     try:
         assert _run(backend) == serial_result
     finally:

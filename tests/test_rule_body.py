@@ -64,3 +64,14 @@ def test_a_pickled_plan_comes_back_rule_for_rule_and_shares_bodies():
     assert back.rules[0].body is back.rules[2].body  # one body, unpickled once
     assert back.rules[0].stats["turn"] is not back.rules[2].stats["turn"]
     assert pickle.loads(pickle.dumps(Plan([]))) == Plan([])
+
+
+def test_unpickling_gives_a_control_without_statistics_fresh_ones_as_init_does():
+    from samuel.lang.rule import Plan
+
+    r = rule()
+    r.actions = {"turn": Members((0,)), "speed": Members((1,))}  # speed has no stats
+    del r.stats["turn"]
+    for back in (pickle.loads(pickle.dumps(r)), pickle.loads(pickle.dumps(Plan([r]))).rules[0]):
+        assert set(back.stats) == {"turn", "speed"}
+        assert back.stats["speed"] == ControlStats()

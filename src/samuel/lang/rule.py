@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import pickle
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 from samuel.lang.sensors import Value
 
@@ -85,7 +85,7 @@ class ControlStats:
         return (ControlStats, self.values())
 
 
-_STAT_WIDTH = len(fields(ControlStats))
+_STAT_WIDTH = len(ControlStats().values())
 
 
 class Key:
@@ -157,8 +157,12 @@ def _rebuild(blob: bytes, stats: tuple, ident: int, parents: tuple[int, ...],
 
 def _bare_rule(body: Body, stats: dict[str, ControlStats], ident: int,
                parents: tuple[int, ...], born: int) -> Rule:
-    """A rule from parts known to be consistent (every control of the body has its
-    statistics), without ``__init__``'s checks: unpickling makes thousands a generation."""
+    """A rule without ``__init__``: unpickling makes thousands a generation. Like
+    ``__post_init__``, it gives a control of the actions without statistics fresh ones.
+    Sets every field of ``Rule``: a new field must be added here too."""
+    if len(stats) < len(body.actions):
+        for control in body.actions:
+            stats.setdefault(control, ControlStats())
     rule = Rule.__new__(Rule)
     rule.__dict__.update(conditions=body.conditions, actions=body.actions, stats=stats,
                          id=ident, parents=parents, born=born, _body=body)
@@ -253,8 +257,9 @@ class Plan:
     def __reduce__(self):
         """A plan pickles as a few flat lists, not rule by rule: plans cross to the
         workers every generation (a task of 12 plans: 1.2 to 1.7 ms to pickle against
-        1.8 to 2.0). A rule object in two plans of one pickle comes back as two; a
-        population's rules never are (``samuel.learn.loop._own_rules``)."""
+        1.8 to 2.0). A rule object held twice (in one plan, or in two plans of one
+        pickle or deep copy) comes back as two objects; a population's rules never are
+        (``samuel.learn.loop._own_rules``)."""
         rules = self.rules
         return (_rebuild_plan, ([r.body.blob() for r in rules],
                                 [tuple(r.stats) for r in rules],

@@ -88,7 +88,7 @@ class Learner:
     history: list[dict[str, Any]] = field(default_factory=list)
     best_plan: Plan | None = None
     best_test: tuple[float, float] = (-1.0, -np.inf)
-    _torn: bool = field(default=False, repr=False)
+    _torn: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.next_id = max(self.next_id, 1 + max((p.max_id() for p in self.population),
@@ -141,15 +141,15 @@ class Learner:
         # numbered in plan order) as its task comes back, while the workers run the last
         # tasks: the main process's share of a generation caps what more workers gain
         results: list[Evaluated] = []
-        try:
-            for chunk in self._imap(generation_task, tasks):
-                for e in chunk:
-                    e.adopt(self.population[len(results)], self.domain.controls)
-                    e.modified(self._new_id)
-                    results.append(e)
-        except BaseException:
-            self._torn = bool(results)
-            raise
+        for chunk in self._imap(generation_task, tasks):
+            for e in chunk:
+                self._torn = True  # until the generation is done (``_step``)
+                e.adopt(self.population[len(results)], self.domain.controls)
+                e.modified(self._new_id)
+                results.append(e)
+        if len(results) != len(self.population):
+            raise SamuelError(f"the evaluation gave {len(results)} results for "
+                              f"{len(self.population)} plans")
         return results
 
     def test_plan(self, plan: Plan, episodes: int, stream: int = TEST_STREAM,
@@ -163,8 +163,9 @@ class Learner:
     def step(self) -> dict[str, Any]:
         """Run one generation; returns its history record.
 
-        A generation whose evaluation failed part-way has left some plans with this
-        generation's statistics: the learner cannot go on (load its last checkpoint).
+        A generation that failed once its plans began to take this generation's
+        statistics (a later task, the champion's test, an interrupt) leaves a learner
+        that cannot go on: load its last checkpoint.
         """
         if self._torn:
             raise SamuelError("a generation failed part-way through its evaluation; "
@@ -202,6 +203,7 @@ class Learner:
         # --generations) continues exactly as a longer run would have
         self._reproduce(results, fit)
         self.generation += 1
+        self._torn = False
         for obs in self.observers:
             hook = getattr(obs, "on_generation", None)
             if hook:

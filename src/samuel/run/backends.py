@@ -30,7 +30,7 @@ from samuel.errors import SamuelError
 from samuel.learn.allocation import raise_threshold
 
 MAX_RESTARTS = 5
-"""How many times a pool may break during one ``map`` before the run gives up."""
+"""How many times a pool may break during one ``map`` (or ``imap``) before the run gives up."""
 
 
 _ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
