@@ -272,6 +272,26 @@ def test_a_generation_that_fails_part_way_stops_the_learner(monkeypatch) -> None
         learner.step()
 
 
+def test_adopting_copies_a_rule_object_another_plan_adopted() -> None:
+    """Plans of a pickled generation may share rule objects: each adopts its own."""
+    import numpy as np
+
+    from samuel.lang.rule import ControlStats, Members, Plan, Rule
+    from samuel.learn.worker import Evaluated
+
+    d = domains.make("reach")
+    control = d.controls[0].name
+    shared = Rule({}, {control: Members((0,))}, {control: ControlStats()}, id=5)
+    a, b = Plan([shared]), Plan([shared])
+    row = lambda m: np.array([[[m, 0.0, m, 1, 1, 1]]])  # noqa: E731
+    seen: set[int] = set()
+    Evaluated(row(0.2), 0.0, 0.0, [], [0]).adopt(a, d.controls, seen)
+    Evaluated(row(0.7), 0.0, 0.0, [], [0]).adopt(b, d.controls, seen)
+    assert a.rules[0] is shared and b.rules[0] is not shared
+    assert (a.rules[0].stats[control].mean, b.rules[0].stats[control].mean) == (0.2, 0.7)
+    assert b.rules[0].id == 5 and b.rules[0].body is shared.body
+
+
 def test_imap_gives_the_results_of_map_in_order() -> None:
     backend = PoolBackend(2)
     try:

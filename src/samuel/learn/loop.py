@@ -101,6 +101,11 @@ class Learner:
             return [fn(t) for t in tasks]
         return self.backend.map(fn, tasks)
 
+    def _pickles_tasks(self) -> bool:
+        """Whether tasks reach the plans as copies (a pool, Dask) rather than as the
+        population's own objects, which an evaluation in this process updates in place."""
+        return bool(getattr(self.backend, "pickles_tasks", False))
+
     def _imap(self, fn, tasks) -> Iterator[Any]:
         """Results in order as they come (a backend with only ``map``: all at once)."""
         if self.backend is None:
@@ -141,10 +146,13 @@ class Learner:
         # numbered in plan order) as its task comes back, while the workers run the last
         # tasks: the main process's share of a generation caps what more workers gain
         results: list[Evaluated] = []
+        # plans may share rule objects (crossover) when tasks are pickled: adopting
+        # copies them here, while the workers run, not before the map (``_reproduce``)
+        seen: set[int] | None = set() if self._pickles_tasks() else None
         for chunk in self._imap(generation_task, tasks):
             for e in chunk:
                 self._torn = True  # until the generation is done (``_step``)
-                e.adopt(self.population[len(results)], self.domain.controls)
+                e.adopt(self.population[len(results)], self.domain.controls, seen)
                 e.modified(self._new_id)
                 results.append(e)
         if len(results) != len(self.population):
@@ -228,7 +236,9 @@ class Learner:
             else:
                 c1, c2 = Plan(list(a.rules)), Plan(list(b.rules))
             nxt += [self._cap(c1), self._cap(c2)]
-        self.population = _own_rules(nxt[: s.population])
+        self.population = nxt[: s.population]
+        if not self._pickles_tasks():  # else adopting copies what two plans hold
+            _own_rules(self.population)
 
     def _cap(self, plan: Plan) -> Plan:
         """Keep at most ``max_rules`` rules, dropping the weakest."""

@@ -53,10 +53,20 @@ class Evaluated:
     plan: Plan | None = None
     child: Plan | None = None
 
-    def adopt(self, plan: Plan, controls) -> None:
-        """Write the evaluated statistics into ``plan`` (the plan as it was sent)."""
+    def adopt(self, plan: Plan, controls, seen: set[int] | None = None) -> None:
+        """Write the evaluated statistics into ``plan`` (the plan as it was sent).
+
+        With ``seen`` (the ids of the rule objects adopted so far this generation), a
+        rule object another plan already adopted is first replaced by a copy: statistics
+        are learned per plan, and a pickled task gave each plan its own copies anyway.
+        """
         column = {c.name: k for k, c in enumerate(controls)}
-        for rule, row in zip(plan.rules, self.stats.tolist(), strict=True):
+        rules = plan.rules
+        for k, (rule, row) in enumerate(zip(rules, self.stats.tolist(), strict=True)):
+            if seen is not None:
+                if id(rule) in seen:
+                    rule = rules[k] = rule.copy()
+                seen.add(id(rule))
             for name, st in rule.stats.items():
                 st.load(row[column[name]])
         self.plan = plan

@@ -81,6 +81,8 @@ class PoolBackend:
     """A process pool of spawned workers, reused across generations, that survives deaths."""
 
     name = "pool"
+    pickles_tasks = True
+    """Tasks reach the workers pickled (the learner relies on it: ``Learner``)."""
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
@@ -109,7 +111,9 @@ class PoolBackend:
 
     def imap(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
         """The results in order, each as soon as it and those before it are done: the
-        caller works on the first ones while the workers run the last."""
+        caller works on the first ones while the workers run the last. Every task is
+        pickled before the first result is given, so the caller may then change what
+        the later tasks hold (the learner adopts statistics into shared rules)."""
         tasks = list(tasks)
         chunks = _chunks(tasks, _chunk_size(len(tasks), self.workers))
         results: list[list[Any] | None] = [None] * len(chunks)
@@ -166,6 +170,7 @@ class DaskBackend:
     """
 
     name = "dask"
+    pickles_tasks = True
 
     def __init__(self, scheduler: str, workers: int | None = None,
                  timeout: str = "10s") -> None:
@@ -195,8 +200,11 @@ class DaskBackend:
     def imap(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
         tasks = list(tasks)
         n = max(1, len(self.client.scheduler_info().get("workers", {})) or self.workers)
-        chunks = _chunks(tasks, _chunk_size(len(tasks), n))
-        futures = self.client.map(_run_chunk, [fn] * len(chunks), chunks, pure=False)
+        # pickled here, all before the first result is given: the caller may change
+        # what later tasks hold once it has a result (``PoolBackend.imap``)
+        blobs = [pickle.dumps(c, pickle.HIGHEST_PROTOCOL)
+                 for c in _chunks(tasks, _chunk_size(len(tasks), n))]
+        futures = self.client.map(_run_pickled, [fn] * len(blobs), blobs, pure=False)
         for f in futures:
             yield from f.result()
 
