@@ -292,6 +292,25 @@ def test_adopting_copies_a_rule_object_another_plan_adopted() -> None:
     assert b.rules[0].id == 5 and b.rules[0].body is shared.body
 
 
+def test_a_run_that_moves_from_a_pool_to_this_process_ends_as_the_serial_run(
+        serial_result) -> None:
+    """After pooled generations plans may share rule objects; evaluating them here
+    (in place) first gives each plan its own."""
+    d = domains.make("reach")
+    s = LearnSettings(**SETTINGS)
+    backend = PoolBackend(2)
+    try:
+        learner = Learner(d, s, initial_population(d, s), backend=backend)
+        for _ in range(2):
+            learner.step()
+    finally:
+        backend.close()
+    learner.backend = None
+    best = learner.run()
+    assert ([format_plan(best)] + [format_plan(p) for p in learner.population],
+            learner.history) == serial_result
+
+
 def test_imap_gives_the_results_of_map_in_order() -> None:
     backend = PoolBackend(2)
     try:

@@ -129,6 +129,8 @@ class Learner:
         results.
         """
         s = self.settings
+        if not self._pickles_tasks():  # evaluated here, in place: each plan its own rules
+            _own_rules(self.population)
         workers = int(getattr(self.backend, "workers", 1) or 1)
         if getattr(self.domain, "episode_loop", "compiled") == "python":
             pieces = workers
@@ -146,8 +148,8 @@ class Learner:
         # numbered in plan order) as its task comes back, while the workers run the last
         # tasks: the main process's share of a generation caps what more workers gain
         results: list[Evaluated] = []
-        # plans may share rule objects (crossover) when tasks are pickled: adopting
-        # copies them here, while the workers run, not before the map (``_reproduce``)
+        # plans may share rule objects after crossover; when tasks are pickled, adopting
+        # copies them here, while the workers run, rather than all before the map
         seen: set[int] | None = set() if self._pickles_tasks() else None
         for chunk in self._imap(generation_task, tasks):
             for e in chunk:
@@ -236,9 +238,7 @@ class Learner:
             else:
                 c1, c2 = Plan(list(a.rules)), Plan(list(b.rules))
             nxt += [self._cap(c1), self._cap(c2)]
-        self.population = nxt[: s.population]
-        if not self._pickles_tasks():  # else adopting copies what two plans hold
-            _own_rules(self.population)
+        self.population = nxt[: s.population]  # may share rule objects: see below
 
     def _cap(self, plan: Plan) -> Plan:
         """Keep at most ``max_rules`` rules, dropping the weakest."""
