@@ -144,12 +144,11 @@ class Learner:
             seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
                                             TRAIN_STREAM) for k in range(len(part))])
             tasks.append((self.domain, part, seeds, s, self.generation, a))
-        # each plan adopts its statistics and makes its modified plan (new rules
-        # numbered in plan order) as its task comes back, while the workers run the last
-        # tasks: the main process's share of a generation caps what more workers gain
+        # each plan adopts its statistics (copying, when tasks are pickled, a rule object
+        # another plan adopted: crossover leaves some shared) and makes its modified plan
+        # (new rules numbered in plan order) as its task comes back, while the workers
+        # run the last tasks: the main process's share of a generation caps their gain
         results: list[Evaluated] = []
-        # plans may share rule objects after crossover; when tasks are pickled, adopting
-        # copies them here, while the workers run, rather than all before the map
         seen: set[int] | None = set() if self._pickles_tasks() else None
         for chunk in self._imap(generation_task, tasks):
             for e in chunk:
