@@ -35,10 +35,12 @@ from samuel.learn.allocation import few_collections
 from samuel.learn.crossover import crossover
 from samuel.learn.selection import fitness, sus, update_baseline
 from samuel.learn.settings import LearnSettings
-from samuel.learn.worker import Evaluated, frozen_task, generation_task
+from samuel.learn.worker import Evaluated, frozen_scores, frozen_task, generation_task
 
 TRAIN_STREAM, TEST_STREAM = 0, 1
 _GA_STREAM = 2
+EXTRACT_STREAM = 6
+"""Episodes that choose the extracted plan (``Learner.extract``); never a test's."""
 _TASKS_PER_WORKER = 4
 """Tasks per worker for a compiled domain: balance against per-task overhead."""
 _TAPER = 3.0
@@ -131,13 +133,7 @@ class Learner:
         s = self.settings
         if not self._pickles_tasks():  # evaluated here, in place: each plan its own rules
             _own_rules(self.population)
-        workers = int(getattr(self.backend, "workers", 1) or 1)
-        if getattr(self.domain, "episode_loop", "compiled") == "python":
-            pieces = workers
-        else:
-            pieces = _TASKS_PER_WORKER * workers if workers > 1 else 1
-        bounds = balanced_bounds([len(p.rules) + _TASK_COST for p in self.population], pieces,
-                                 _TAPER if pieces > workers else 1.0)
+        bounds = self._bounds(self.population)
         tasks = []
         for a, b in itertools.pairwise(bounds):
             part = self.population[a:b]
@@ -160,6 +156,58 @@ class Learner:
             raise SamuelError(f"the evaluation gave {len(results)} results for "
                               f"{len(self.population)} plans")
         return results
+
+    def _bounds(self, plans: list[Plan]) -> list[int]:
+        """Cut points of the backend tasks for ``plans`` (see ``evaluate_population``)."""
+        workers = int(getattr(self.backend, "workers", 1) or 1)
+        if getattr(self.domain, "episode_loop", "compiled") == "python":
+            pieces = workers
+        else:
+            pieces = _TASKS_PER_WORKER * workers if workers > 1 else 1
+        return balanced_bounds([len(p.rules) + _TASK_COST for p in plans], pieces,
+                               _TAPER if pieces > workers else 1.0)
+
+    def _frozen_scores(self, plans: list[Plan], episodes: int, key: int) -> list[tuple]:
+        """(success rate, payoff) of each plan, strengths frozen, all on the same
+        ``episodes`` episodes of the extraction stream (``key`` picks them)."""
+        if not plans or episodes <= 0:
+            return [(0.0, 0.0)] * len(plans)
+        seeds = episode_seeds(self.settings.seed, self.generation, key, episodes,
+                              EXTRACT_STREAM)
+        own = self._pickles_tasks()  # else evaluated here: copies keep the run's plans
+        tasks = [(self.domain, plans[a:b] if own else [p.copy() for p in plans[a:b]],
+                  seeds, self.settings) for a, b in itertools.pairwise(self._bounds(plans))]
+        return [score for part in self._map(frozen_scores, tasks) for score in part]
+
+    def extract(self, payoffs: np.ndarray) -> Plan:
+        """The generation's best plan, to be tested (SPEC section 3, extraction): a copy.
+
+        With ``extract_screen`` 0, the plan with the best training payoff. Else every plan
+        plays ``extract_screen`` episodes with frozen strengths (the same for all), the
+        ``extract_candidates`` best of them (ties: training payoff) play
+        ``extract_episodes`` more, and the best success rate over both (then payoff)
+        wins. Training payoffs come from 20 noisy episodes during which strengths still
+        move: the best of 100 such is mostly the luckiest, at times worse than the
+        population's mean (docs/learning.md). The episodes are the extraction stream's,
+        never a test's; the run's learning does not change.
+        """
+        s = self.settings
+        order = [int(i) for i in np.argsort(-payoffs, kind="stable")]
+        if s.extract_screen <= 0 or len(order) < 2:
+            return self.population[order[0]].copy()
+        first = self._frozen_scores([self.population[i] for i in order], s.extract_screen, 0)
+        rank = sorted(range(len(order)), key=lambda j: (-first[j][0], -first[j][1], j))
+        top = rank[: max(1, min(s.extract_candidates, len(order)))]
+        if len(top) == 1:
+            return self.population[order[top[0]]].copy()
+        second = self._frozen_scores([self.population[order[j]] for j in top],
+                                     s.extract_episodes, 1)
+        n1, n2 = s.extract_screen, s.extract_episodes
+        pooled = [((first[j][0] * n1 + second[k][0] * n2) / (n1 + n2),
+                   (first[j][1] * n1 + second[k][1] * n2) / (n1 + n2))
+                  for k, j in enumerate(top)]
+        best = max(range(len(top)), key=lambda k: (pooled[k], -k))
+        return self.population[order[top[best]]].copy()
 
     def test_plan(self, plan: Plan, episodes: int, stream: int = TEST_STREAM,
                   key: int | None = None) -> Trace:
@@ -198,7 +246,7 @@ class Learner:
         }
         last = self.generation >= s.generations
         if s.test_episodes > 0 and (self.generation % s.test_interval == 0 or last):
-            champion = self.population[int(payoffs.argmax())].copy()
+            champion = self.extract(payoffs)
             test = self.test_plan(champion, s.test_episodes)
             record["test_success"] = test.success_rate()
             record["test_payoff"] = test.fitness()

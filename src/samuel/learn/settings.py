@@ -35,6 +35,9 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "baseline_sd": (0.0, 100.0),
     "test_interval": (1, 1000000),
     "test_episodes": (0, 1000000),
+    "extract_screen": (0, 1000000),
+    "extract_candidates": (1, 100000),
+    "extract_episodes": (0, 1000000),
     "bid_bias": (0.0, math.inf),
     "psp_rate": (0.0, 1.0),
     "strength_bias": (0.0, 100.0),
@@ -59,6 +62,13 @@ class LearnSettings:
 
     ``delete_strength`` is a fraction of the domain's payoff range: a rule whose strength
     lies below ``lo + delete_strength * (hi - lo)`` is weak.
+
+    ``extract_screen``, ``extract_candidates``, ``extract_episodes`` (SPEC says "the
+    current best plan"): how the plan tested every ``test_interval`` generations is
+    chosen (``Learner.extract``): every plan plays ``extract_screen`` episodes with frozen
+    strengths, the ``extract_candidates`` best play ``extract_episodes`` more, and the
+    best over both is tested. ``extract_screen`` 0: the plan with the best training
+    payoff, as before (a checkpoint without these keys resumes that way).
 
     ``share_common_rules`` (SPEC is silent; on): crossover gives a rule both parents carry
     to both children (``samuel.learn.crossover``).
@@ -87,6 +97,9 @@ class LearnSettings:
     baseline_sd: float = 1.0
     test_interval: int = 10
     test_episodes: int = 100
+    extract_screen: int = 20
+    extract_candidates: int = 5
+    extract_episodes: int = 50
     bid_bias: float = math.inf
     psp_rate: float = 0.01
     strength_bias: float = 0.1

@@ -176,3 +176,13 @@ def frozen_task(task: tuple) -> Trace:
     domain, plan, seeds, settings = task
     return run_episodes(domain, [plan], seeds, cps_settings(settings), learn=False,
                         record=False)[0]
+
+
+def frozen_scores(task: tuple) -> list[tuple[float, float]]:
+    """One backend task: frozen-strength (success rate, payoff) of a few plans, each on
+    the same episodes (the extracted plan's validation, ``Learner.extract``)."""
+    domain, plans, seeds, settings = task
+    traces = run_episodes(domain, plans, np.repeat(seeds[None], len(plans), axis=0),
+                          cps_settings(settings), learn=False, record=False)
+    return [(tr.success_rate(), tr.fitness()) for tr in traces]
+

@@ -165,6 +165,7 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
             raise ValueError("domain must be a name and options a table")
         domain = domains.make(state["domain"], **state["options"])
         raw = dict(state["settings"])
+        raw.setdefault("extract_screen", 0)  # written before the extraction was validated
         if "bid_bias" in raw:
             raw["bid_bias"] = _num(raw["bid_bias"], "settings.bid_bias")
         settings = LearnSettings.from_dict(raw)
