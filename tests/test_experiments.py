@@ -54,3 +54,23 @@ def test_table2_writes_the_paper_layout(tmp_path) -> None:
     assert "| Evasion | 6 | 1 |" in text and "Gen 2 Performance" in text
     for name in ("evasion", "dogfight", "tracking", "auv"):
         assert Image.open(tmp_path / f"learning_curve_{name}.png").size[0] > 100
+
+
+def test_table2_initial_performance_is_the_starting_plan() -> None:
+    """The navigation row's initial figure is the paper's rules themselves on the
+    generation-0 test episodes, not the plan extracted after the first evaluation."""
+    from samuel.cps.evaluate import evaluate
+    from samuel.cps.rng import episode_seeds
+    from samuel.experiments.table1 import run_seed
+    from samuel.learn.loop import TEST_STREAM
+    from samuel.learn.worker import cps_settings
+
+    result = table2.run_one((TINY2, "auv", True, 0, False))
+    dom = make("auv")
+    seed = run_seed(TINY2.seed, 1000 * 4)
+    rules = load_plan(dom.initial_plan_path(), dom, initial_mean=dom.initial_mean())
+    seeds = episode_seeds(seed, 0, 0, TINY2.test_episodes, TEST_STREAM)[None]
+    trace = evaluate(dom, [rules], seeds, settings=cps_settings(table2.LearnSettings()),
+                     learn=False, record=False)[0]
+    assert result["initial"] == trace.success_rate()
+    assert result["curve"][0][0] == 0

@@ -4,8 +4,11 @@ For evasion and dogfight the population starts from the maximally general rule (
 walk, adaptive initialization); tracking starts from the paper's Figure 3 rules and
 navigation (the AUV, 25 mines) from the initial rules of section 2.3.2.1. Every
 ``test_interval`` generations the extracted plan is tested on ``test_episodes`` fresh
-episodes; "initial performance" is that test at generation 0, "generation-50 performance"
-the test at the last generation, both as mean (and spread) over runs.
+episodes; "initial performance" is the starting plan itself (the general rule or the
+paper's rules, strengths as given) on the generation-0 test's episodes, "generation-50
+performance" the test at the last generation, both as mean (and spread) over runs. (The
+extracted plan at generation 0 is the best of the first evaluation, whose strengths have
+moved: it is the learning curve's first point, not the initial performance.)
 """
 
 from __future__ import annotations
@@ -67,6 +70,7 @@ def run_one(task: tuple[Protocol, str, bool, int, bool]) -> dict[str, Any]:
         start_plan = load_plan(domain.initial_plan_path(), domain,
                                initial_mean=domain.initial_mean())
     learner = Learner(domain, settings, initial_population(domain, settings, start_plan))
+    initial = learner.test_plan(learner.population[0], protocol.test_episodes).success_rate()
     start = time.perf_counter()
     while learner.generation <= settings.generations:
         record = learner.step()
@@ -75,7 +79,7 @@ def run_one(task: tuple[Protocol, str, bool, int, bool]) -> dict[str, Any]:
                   f"{record['test_success']:.0%}", flush=True)
     curve = [(r["generation"], r["test_success"]) for r in learner.history
              if "test_success" in r]
-    return {"domain": name, "run": run, "seed": seed, "curve": curve,
+    return {"domain": name, "run": run, "seed": seed, "initial": initial, "curve": curve,
             "seconds": time.perf_counter() - start}
 
 
@@ -91,7 +95,7 @@ def summarize(protocol: Protocol, results: list[dict[str, Any]], wall: float) ->
         d = domains.make(name)
         table[row] = {
             "domain": name, "sensors": len(d.sensors), "controls": len(d.controls),
-            "initial": _stats([r["curve"][0][1] for r in mine]),
+            "initial": _stats([r["initial"] for r in mine]),
             "final": _stats([r["curve"][-1][1] for r in mine]),
             "initialized_with_rules": seeded,
             "paper_initial": PAPER[row][0] / 100, "paper_final": PAPER[row][1] / 100,
