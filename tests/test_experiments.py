@@ -74,3 +74,14 @@ def test_table2_initial_performance_is_the_starting_plan() -> None:
                      learn=False, record=False)[0]
     assert result["initial"] == trace.success_rate()
     assert result["curve"][0][0] == 0
+
+
+def test_table1_champion_weighs_both_tests_of_a_run() -> None:
+    """The luckiest best test (0.9, then 0.6 on fresh episodes) loses to a plan that
+    made 0.85 and 0.8."""
+    def run(k, best, fresh):
+        return {"run": k, "best_test": [best, 0.5], "tests": {"learned": {"25 mines": fresh}}}
+
+    results = [run(0, 0.9, 0.6), run(1, 0.85, 0.8), run(2, 0.7, 0.7)]
+    assert table1.champion(results)["run"] == 1
+    assert table1.champion([run(0, 0.8, 0.8), run(1, 0.8, 0.8)])["run"] == 0

@@ -5,7 +5,8 @@ and learns on 25-mine fields; every ``test_interval`` generations the extracted 
 tested on ``test_episodes`` fresh episodes (the learning curve). Afterwards the initial
 rules and each run's best plan are tested, strengths frozen, on 25 mines, 50 mines, 25
 drifting and 50 drifting mines (drift 7). The table gives mean and spread over runs; the
-best plan of the whole experiment (best test success of any run) is tested and saved too.
+best plan of the whole experiment is tested on fresh episodes and saved too
+(``champion``).
 
 Runs are independent and run in parallel over the backend's workers; every run's seed is
 derived from (seed, run), so the results do not depend on the number of workers.
@@ -105,6 +106,15 @@ def run_one(task: tuple[Protocol, int, bool]) -> dict[str, Any]:
             "train_seconds": time.perf_counter() - start}
 
 
+def champion(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """The run whose best plan is the experiment's: the best success over the 200
+    episodes of its best test and its 25-mine test. The best test alone is the best of
+    a run's 11 tests and so flatters the luckiest plan (the Table 1 of 9935f62 picked a
+    plan that tested 90 % and then made 77 % on fresh episodes)."""
+    return max(results, key=lambda r: (r["best_test"][0] + r["tests"]["learned"]["25 mines"],
+                                       r["best_test"][1], -r["run"]))
+
+
 def _stats(values: list[float]) -> dict[str, Any]:
     a = np.asarray(values, dtype=float)
     return {"mean": float(a.mean()), "sd": float(a.std()), "min": float(a.min()),
@@ -167,19 +177,21 @@ def reproduce(protocol: Protocol, out: Path, backend: Any = None,
     tasks = [(protocol, r, verbose) for r in range(protocol.runs)]
     results = backend.map(run_one, tasks) if backend is not None else \
         [run_one(t) for t in tasks]
-    champion = max(results, key=lambda r: (tuple(r["best_test"]), -r["run"]))
-    best_tests = {name: success_in(champion["best_plan"], options, protocol.test_episodes,
+    best = champion(results)
+    best_tests = {name: success_in(best["best_plan"], options, protocol.test_episodes,
                                    run_seed(protocol.seed, 10_000), k)
                   for k, (name, options) in enumerate(ENVIRONMENTS)}
     summary = summarize(protocol, results, time.perf_counter() - start, best_tests)
     out.mkdir(parents=True, exist_ok=True)
     domain = domains.make("auv")
-    save_plan(parse_plan(champion["best_plan"], domain), out / "best.plan", domain)
+    save_plan(parse_plan(best["best_plan"], domain), out / "best.plan", domain)
     for r in results:
         run_dir = out / "runs" / f"run-{r['run']:02d}"
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "best.plan").write_text(r["best_plan"])
-    initial = float(np.mean([r["curve"][0][1] for r in results]))
+    # the initial rules' level (the extracted plan at generation 0 already has the
+    # strengths of one evaluation, best of the population: ``Learner.extract``)
+    initial = float(np.mean([r["tests"]["initial"]["25 mines"] for r in results]))
     plot_learning_curve(summary["curve"]["generations"], summary["curve"]["runs"],
                         out / "learning_curve.png", initial=initial,
                         title="AUV navigation, 25 mines (Table 1 protocol)")
