@@ -110,7 +110,7 @@ def champion(results: list[dict[str, Any]]) -> dict[str, Any]:
     """The run whose best plan is the experiment's: the best success over the 200
     episodes of its best test and its 25-mine test. The best test alone is the best of
     a run's 11 tests and so flatters the luckiest plan (the Table 1 of 9935f62 picked a
-    plan that tested 90 % and then made 77 % on fresh episodes)."""
+    plan that tested 91 % and then made 77 % on fresh episodes)."""
     return max(results, key=lambda r: (r["best_test"][0] + r["tests"]["learned"]["25 mines"],
                                        r["best_test"][1], -r["run"]))
 

@@ -185,4 +185,3 @@ def frozen_scores(task: tuple) -> list[tuple[float, float]]:
     traces = run_episodes(domain, plans, np.repeat(seeds[None], len(plans), axis=0),
                           cps_settings(settings), learn=False, record=False)
     return [(tr.success_rate(), tr.fitness()) for tr in traces]
-
