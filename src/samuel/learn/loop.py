@@ -197,7 +197,7 @@ class Learner:
             return self.population[order[0]].copy()
         first = self._frozen_scores([self.population[i] for i in order], s.extract_screen, 0)
         rank = sorted(range(len(order)), key=lambda j: (-first[j][0], -first[j][1], j))
-        top = rank[: max(1, min(s.extract_candidates, len(order)))]
+        top = rank[: s.extract_candidates]  # at least 1 (the settings' bounds)
         if len(top) == 1:
             return self.population[order[top[0]]].copy()
         second = self._frozen_scores([self.population[order[j]] for j in top],
