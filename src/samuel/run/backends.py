@@ -78,7 +78,14 @@ class SerialBackend:
 
 
 class PoolBackend:
-    """A process pool of spawned workers, reused across generations, that survives deaths."""
+    """A process pool of spawned workers, reused across generations, that survives deaths.
+
+    Tried and not kept: this process as one of the workers (one child fewer; it ran the
+    last chunks no child had started). On two cores it was slower than two children with
+    this process's own share time-sliced between them: 2 workers over 1, paired, 1.17 to
+    1.57 against 1.77 to 1.85 (its child waited on this process, whose chunks hold the GIL
+    and whose BLAS threads spin on the child's core).
+    """
 
     name = "pool"
     pickles_tasks = True
