@@ -83,7 +83,7 @@ class PoolBackend:
     Tried and not kept: this process as one of the workers (one child fewer; it ran the
     last chunks no child had started). On two cores it was slower than two children with
     this process's own share time-sliced between them: 2 workers over 1, paired medians
-    1.17 to 1.57 against 1.70 to 1.85. This process ran 4 or 5 of a generation's 8 chunks
+    1.17 to 1.57 against 1.70 to 1.86. This process ran 4 or 5 of a generation's 8 chunks
     and then waited 0.1 to 0.4 s for its child; a kernel that releases the GIL and one BLAS
     thread here raised it from 1.17 to 1.33 and then 1.57, no further.
     """
