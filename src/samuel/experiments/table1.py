@@ -191,7 +191,7 @@ def reproduce(protocol: Protocol, out: Path, backend: Any = None,
         (run_dir / "best.plan").write_text(r["best_plan"])
     # the initial rules' level (the extracted plan at generation 0 already has the
     # strengths of one evaluation, best of the population: ``Learner.extract``)
-    initial = float(np.mean([r["tests"]["initial"]["25 mines"] for r in results]))
+    initial = summary["table"][ENVIRONMENTS[0][0]]["initial"]["mean"]  # 25 mines
     plot_learning_curve(summary["curve"]["generations"], summary["curve"]["runs"],
                         out / "learning_curve.png", initial=initial,
                         title="AUV navigation, 25 mines (Table 1 protocol)")
