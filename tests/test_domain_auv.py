@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hs
 
 from samuel.cps.evaluate import evaluate
 from samuel.cps.rng import episode_seeds, episode_states, integer
@@ -198,6 +200,46 @@ def test_fast_auv_does_not_jump_over_a_mine(exact):
     st = placed(exact, mines=[(14.0, 30.0)])
     assert A.world_step(exact.params(), st, act(exact, 0, 40), rng()) == RUNNING
     assert st[A.S_Y] == pytest.approx(80.0)  # two ticks of 40
+
+
+def _naive_step(dom, st, action) -> int:
+    """The world step's collision test as its docstring states it: every mine, and its
+    images one tile to either side, against each tick's whole segment."""
+    p = dom.params()
+    turn, speed = dom.controls[0].settings[action[0]], dom.controls[1].settings[action[1]]
+    x, y, h = st[A.S_X], st[A.S_Y], st[A.S_HEADING]
+    w, step = p[A.P_FIELD_W], speed * p[A.P_SPEED_SCALE] / A.TICKS
+    for _tick in range(A.TICKS):
+        h += turn
+        vx, vy = step * math.cos(math.radians(h)), step * math.sin(math.radians(h))
+        hits = [A._first_contact(x, y, vx, vy, x + A._wrap(st[A.S_MINES + 2 * i] - x, w)
+                                 + k * w, st[A.S_MINES + 2 * i + 1], p[A.P_RADIUS])
+                for i in range(dom.mines) for k in (-1, 0, 1)]
+        t_hit = min(hits, default=2.0)
+        t_goal = A._first_contact(x, y, vx, vy, st[A.S_GX], st[A.S_GY], p[A.P_GOAL_RADIUS])
+        if t_goal <= 1.0 and t_goal <= t_hit:
+            return SUCCESS
+        if t_hit <= 1.0:
+            return FAILURE
+        x, y = x + vx, y + vy
+    return RUNNING
+
+
+_NEAR = hs.tuples(hs.floats(-60.0, 60.0), hs.floats(-20.0, 110.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(mines=hs.lists(_NEAR, min_size=1, max_size=6), heading=hs.floats(-180.0, 180.0),
+       turn=hs.sampled_from(A.TURN_SETTINGS), speed=hs.sampled_from(A.SPEED_SETTINGS),
+       x=hs.floats(-300.0, 300.0))
+def test_collisions_equal_checking_every_mine(mines, heading, turn, speed, x):
+    """The world step skips mines out of a tick's reach; it ends episodes exactly as the
+    check of every mine and image does (mines near the path, a 145-wide tile)."""
+    dom = A.AUVDomain(mines=6, noise=0.0)
+    st = placed(dom, x=x, heading=heading, goal=(x + 40.0, 120.0),
+                mines=[(x + mx, my) for mx, my in mines])
+    want = _naive_step(dom, st, act(dom, turn, speed))
+    assert A.world_step(dom.params(), st, act(dom, turn, speed), rng()) == want
 
 
 def test_turn_sign_last_turn_and_speed(exact):

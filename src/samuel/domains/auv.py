@@ -372,10 +372,10 @@ def world_sense(params, state, rng, readings):
     images = int(math.ceil(reach / w))
     n = int(state[S_N_MINES])
     for i in range(n):
-        mx0 = _wrap(state[S_MINES + 2 * i] - x, w)
         my = state[S_MINES + 2 * i + 1] - y
         if abs(my) > reach:
             continue
+        mx0 = _wrap(state[S_MINES + 2 * i] - x, w)
         for k in range(-images, images + 1):
             mx = mx0 + k * w
             d = math.sqrt(mx * mx + my * my)
@@ -448,10 +448,23 @@ def world_step(params, state, action, rng):
         vx = step * math.cos(rad)
         vy = step * math.sin(rad)
         t_hit = 2.0
+        # only mines within reach of this tick's segment can be touched: a margin of one
+        # unit beyond the radius skips just those _first_contact would miss anyway
+        near = r + 1.0
+        y_lo = min(y, y + vy) - near
+        y_hi = max(y, y + vy) + near
+        x_lo = min(0.0, vx) - near
+        x_hi = max(0.0, vx) + near
         for i in range(n):
-            cx = x + _wrap(state[S_MINES + 2 * i] - x, w)
             cy = state[S_MINES + 2 * i + 1]
+            if cy < y_lo or cy > y_hi:
+                continue
+            dx = _wrap(state[S_MINES + 2 * i] - x, w)
+            cx = x + dx
             for k in range(-1, 2):
+                ox = dx + k * w
+                if ox < x_lo or ox > x_hi:
+                    continue
                 t = _first_contact(x, y, vx, vy, cx + k * w, cy, r)
                 if t < t_hit:
                     t_hit = t
