@@ -242,6 +242,58 @@ def test_collisions_equal_checking_every_mine(mines, heading, turn, speed, x):
     assert A.world_step(dom.params(), st, act(dom, turn, speed), rng()) == want
 
 
+def _naive_sonar(dom, st) -> list[int]:
+    """The sonar readings as the docstring states them (exact sensors): every mine and
+    image within reach entered into the cells its disc overlaps."""
+    p = dom.params()
+    best = np.full(A.N_CELLS, np.inf)
+    w, smax, radius = p[A.P_FIELD_W], p[A.P_SONAR_RANGE], p[A.P_RADIUS]
+    reach = smax + radius
+    for i in range(dom.mines):
+        for k in range(-3, 4):
+            mx = A._wrap(st[A.S_MINES + 2 * i] - st[A.S_X], w) + k * w
+            my = st[A.S_MINES + 2 * i + 1] - st[A.S_Y]
+            d = math.sqrt(mx * mx + my * my)
+            if d <= reach:
+                A._sonar_return(best, rng(), A._clockwise(st[A.S_HEADING], mx, my), d,
+                                radius, 0.0, 0.0, smax)
+    return [A.SONAR_NONE if b == np.inf else min(int(max(b, 0.0) / 10.0 + 0.5),
+                                                A.SONAR_BINS - 1) for b in best]
+
+
+def _mine_at(heading: float, angle: float, dist: float) -> tuple[float, float]:
+    """A mine ``dist`` from an AUV at (3, 0), ``angle`` degrees clockwise off its heading."""
+    rad = math.radians(heading - angle)
+    return 3.0 + dist * math.cos(rad), dist * math.sin(rad)
+
+
+def test_sonar_equals_entering_a_mine_anywhere_near():
+    """One mine on a polar grid around the cells' edges: world_sense's cone tests skip no
+    mine that enters a cell."""
+    dom = A.AUVDomain(mines=1, noise=0.0)
+    for heading in (90.0, 17.0):
+        for angle in np.arange(-80.0, 80.5, 1.0):
+            for dist in np.arange(0.5, 231.0, 1.5):
+                st = placed(dom, x=3.0, heading=heading,
+                            mines=[_mine_at(heading, angle, dist)])
+                got = sense(dom, st)[A.R_SONAR: A.R_SONAR + A.N_CELLS]
+                assert list(got) == _naive_sonar(dom, st), (heading, angle, dist)
+
+
+_AROUND = hs.tuples(hs.floats(-80.0, 80.0), hs.floats(0.0, 230.0))
+
+
+@settings(max_examples=400, deadline=None)
+@given(mines=hs.lists(_AROUND, min_size=1, max_size=8), heading=hs.floats(-180.0, 180.0))
+def test_sonar_equals_entering_every_mine(mines, heading):
+    """world_sense skips the mines its cone tests rule out; the readings are those of
+    entering every mine and image (exact sensors, a 145-wide tile)."""
+    dom = A.AUVDomain(mines=8, noise=0.0)
+    st = placed(dom, x=3.0, heading=heading, mines=[_mine_at(heading, a, d) for a, d in mines])
+    got = sense(dom, st)[A.R_SONAR: A.R_SONAR + A.N_CELLS]
+    assert list(got) == _naive_sonar(dom, st)
+
+
 def test_turn_sign_last_turn_and_speed(exact):
     p = exact.params()
     st = placed(exact)

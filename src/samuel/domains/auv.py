@@ -235,6 +235,9 @@ R_LAST_TURN, R_TIME, R_RANGE, R_BEARING, R_SPEED, R_SONAR = 0, 1, 2, 3, 4, 5
 
 N_CELLS = 7
 CELL_DEG = 10.0
+COS_65 = 0.42  # just below cos(65 degrees) = 0.4226: world_sense's forward-cone test
+COS_35 = math.cos(math.radians(0.5 * N_CELLS * CELL_DEG))
+SIN_35 = math.sin(math.radians(0.5 * N_CELLS * CELL_DEG))
 SONAR_BINS = 21
 """Sonar values 0, 10, ..., 200 are indices 0..20; index 21 is "nothing sensed" (INF)."""
 SONAR_NONE = SONAR_BINS
@@ -371,6 +374,14 @@ def world_sense(params, state, rng, readings):
     w = params[P_FIELD_W]
     images = int(math.ceil(reach / w))
     n = int(state[S_N_MINES])
+    # Cheap tests skip the mines that enter no cell before their angles are computed (no
+    # random draws are lost). A mine at d > 2 radii subtends hw < 30 degrees and enters a
+    # cell (35 degrees either side of the heading) only if its angle off the heading is
+    # under 35 + hw: so within 65 degrees (forward part over cos 65 = 0.4226 of d), and
+    # no farther than a radius from the cone's edge on its side (d sin(angle - 35)).
+    edge = radius + 0.01
+    ch = math.cos(math.radians(h))
+    sh = math.sin(math.radians(h))
     for i in range(n):
         my = state[S_MINES + 2 * i + 1] - y
         if abs(my) > reach:
@@ -378,9 +389,16 @@ def world_sense(params, state, rng, readings):
         mx0 = _wrap(state[S_MINES + 2 * i] - x, w)
         for k in range(-images, images + 1):
             mx = mx0 + k * w
+            if abs(mx) > reach:
+                continue
             d = math.sqrt(mx * mx + my * my)
-            if d <= reach:
-                _sonar_return(best, rng, _clockwise(h, mx, my), d, radius, ssd, miss, smax)
+            if d > reach:
+                continue
+            if d > 2.0 * radius:
+                fwd = mx * ch + my * sh
+                if fwd < COS_65 * d or abs(my * ch - mx * sh) * COS_35 - fwd * SIN_35 > edge:
+                    continue
+            _sonar_return(best, rng, _clockwise(h, mx, my), d, radius, ssd, miss, smax)
     for c in range(N_CELLS):
         if ghost > 0.0 and _rand_uniform(rng) < ghost:
             dg = _rand_uniform(rng) * smax
