@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from functools import lru_cache
+from itertools import chain
 
 import numpy as np
 
@@ -151,7 +152,11 @@ def _columns(sig: Signature, layout: _Layout, rule) -> tuple[np.ndarray, ...]:
 
 
 def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
-    """Arrays for ``plans`` over the domain signature ``sig`` (conditions must be legal)."""
+    """Arrays for ``plans`` over the domain signature ``sig`` (conditions must be legal).
+
+    Every rule's columns (memoized) are gathered into one array per kind and scattered
+    into place in one step: the cost per rule is a lookup, not a numpy call.
+    """
     layout = _layout(sig)
     controls = list(sig.controls)
     n_p, n_s, n_c = len(plans), len(sig.sensors), len(controls)
@@ -163,26 +168,27 @@ def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
     stats = {f: np.zeros((n_p, r_max, n_c), dtype=np.int64 if f in COUNTERS
                          else np.float64) for f in STAT_FIELDS}
     n_rules = np.array([len(p.rules) for p in plans], dtype=np.int64)
-    names = [c.name for c in controls]
-    unnamed = (0.0,) * len(STAT_FIELDS)
-    for p, plan in enumerate(plans):
-        rules = plan.rules
-        if not rules:
-            continue
-        n = len(rules)
+    rules = [rule for plan in plans for rule in plan.rules]
+    if rules:
         columns = [_columns(sig, layout, rule) for rule in rules]
-        cond[p, :, :, :n] = np.stack([col[0] for col in columns], axis=-1)
-        care[p, :, :n] = np.stack([col[1] for col in columns], axis=-1)
-        bits[p, :, :n] = np.stack([col[2] for col in columns], axis=-1)
-        act[p, :, :n] = np.stack([col[3] for col in columns], axis=-1)
+        at_p = np.repeat(np.arange(n_p), n_rules)
+        at_r = np.concatenate([np.arange(n) for n in n_rules])
+        cond.transpose(0, 3, 1, 2)[at_p, at_r] = np.array([col[0] for col in columns])
+        care.transpose(0, 2, 1)[at_p, at_r] = np.array([col[1] for col in columns])
+        bits.transpose(0, 2, 1)[at_p, at_r] = np.array([col[2] for col in columns])
+        acts = np.array([col[3] for col in columns])
+        act.transpose(0, 2, 1)[at_p, at_r] = acts
         # statistics of the controls a rule names (rules x controls x STAT_FIELDS)
-        table = np.array([[st.values()
-                           if named and (st := rule.stats.get(name)) is not None
-                           else unnamed for name, named in zip(names, flags, strict=True)]
-                          for rule, flags in zip(rules, act[p, :, :n].T.tolist(), strict=True)],
-                         dtype=np.float64).reshape(n, n_c, len(STAT_FIELDS))
+        names = [c.name for c in controls]
+        unnamed = (0.0,) * len(STAT_FIELDS)
+        flat = chain.from_iterable(
+            st.values() if named and (st := rule.stats.get(name)) is not None else unnamed
+            for rule, flags in zip(rules, acts.tolist(), strict=True)
+            for name, named in zip(names, flags, strict=True))
+        table = np.fromiter(flat, dtype=np.float64, count=len(rules) * n_c * len(STAT_FIELDS))
+        table = table.reshape(len(rules), n_c, len(STAT_FIELDS))
         for k, f in enumerate(STAT_FIELDS):
-            stats[f][p, :n] = table[:, :, k]
+            stats[f][at_p, at_r] = table[:, :, k]
     n_settings = np.array([c.n_settings for c in controls], dtype=np.int64)
     return CompiledPlans(cond, care, bits, layout.slot, act, n_settings, stats["mean"],
                          stats["var"], stats["strength"], stats["matched"], stats["active"],
