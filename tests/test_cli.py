@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 import subprocess
 import sys
@@ -83,6 +84,19 @@ def test_domains_lists_reach_with_sensors(capsys, dom):
         assert re.search(rf"sensor\s+{sensor.name}\s+{sensor.kind}\b", out), sensor.name
     assert re.search(r"control\s+move\s+north east south west stay", out)
     assert "size=9" in out
+
+
+def test_command_line_gives_blas_one_thread_unless_set(monkeypatch, capsys):
+    """Before numpy loads in a command's process, BLAS gets one thread (the operators'
+    products are small); a value the user set stays."""
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert main(["domains"]) == 0
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+    assert os.environ["OMP_NUM_THREADS"] == "3"
+    code = "import samuel.cli, sys; print('numpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.stdout.strip() == "False"  # so the setting is made before numpy loads
 
 
 def test_train_writes_outputs(trained, dom):

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from samuel.errors import EvaluationError, SamuelError
+from samuel.run.backends import one_blas_thread
 
 EXIT_USAGE = 2
 
@@ -372,6 +373,7 @@ COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show"
 
 
 def main(argv: list[str] | None = None) -> int:
+    one_blas_thread()  # before numpy loads: see samuel.run.backends
     args = build_parser().parse_args(argv)
     if getattr(args, "sensors", None):  # --sensors FILE is --set sensors=FILE
         args.options.append(f"sensors={args.sensors}")

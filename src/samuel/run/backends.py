@@ -36,10 +36,15 @@ MAX_RESTARTS = 5
 _ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def _one_thread_per_worker() -> None:
-    """Workers get one BLAS thread each (unless the user set otherwise): the operators'
-    small matrix products otherwise start a thread per core in every worker, and the
-    spinning threads of two workers halve each other's speed on two cores."""
+def one_blas_thread() -> None:
+    """One BLAS thread per process from here on (unless the user set otherwise).
+
+    Effective only before numpy is first imported: workers call it as they start, the
+    command line before anything loads numpy. The operators' matrix products are small
+    (rules x a few hundred values); a thread per core gains nothing on them, and threads
+    that spin while another process runs slow the products several times over: the
+    operators of a late AUV generation took 1.1 to 1.2 s with the default threads, 0.5 to
+    0.8 s with one, beside a training run on the other core."""
     for key in _ONE_THREAD:
         os.environ.setdefault(key, "1")
 
@@ -99,7 +104,7 @@ class PoolBackend:
 
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
-            _one_thread_per_worker()
+            one_blas_thread()
             ctx = multiprocessing.get_context("spawn")
             # workers keep few garbage collections all their life, not only inside a
             # task: unpickling chunks and pickling results otherwise ran young
@@ -189,7 +194,7 @@ class DaskBackend:
         self._cluster = None
         if scheduler == "local":
             n = workers or os.cpu_count() or 1
-            _one_thread_per_worker()
+            one_blas_thread()
             self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                          dashboard_address=None)
             self.client = Client(self._cluster)
