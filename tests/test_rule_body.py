@@ -75,3 +75,12 @@ def test_unpickling_gives_a_control_without_statistics_fresh_ones_as_init_does()
     for back in (pickle.loads(pickle.dumps(r)), pickle.loads(pickle.dumps(Plan([r]))).rules[0]):
         assert set(back.stats) == {"turn", "speed"}
         assert back.stats["speed"] == ControlStats()
+
+
+def test_rules_made_apart_with_equal_conditions_share_their_keys():
+    """Keys are interned: the memos then find a rule's entries by identity."""
+    a, b = rule(), rule()
+    assert a.body is not b.body
+    assert a.body.ckey is b.body.ckey and a.body.akey is b.body.akey
+    other = Rule({"x": Range(0, 2)}, {"go": Members((1,))})
+    assert other.body.ckey is not a.body.ckey and other.body.ckey != a.body.ckey

@@ -106,6 +106,25 @@ class Key:
                                  and self.items == other.items)
 
 
+_KEYS: dict[Key, Key] = {}
+_KEYS_LIMIT = 1 << 17
+
+
+def _interned(key: Key) -> Key:
+    """The process's one ``Key`` object for these items. The memos are keyed by tuples
+    holding keys; a lookup then finds its entry by identity instead of comparing two
+    equal keys item by item (rules made apart often have equal conditions: at generation
+    12 of an AUV run, 707 bodies held 431 distinct conditions). Clearing the table when
+    full only costs that sharing."""
+    held = _KEYS.get(key)
+    if held is not None:
+        return held
+    if len(_KEYS) >= _KEYS_LIMIT:
+        _KEYS.clear()
+    _KEYS[key] = key
+    return key
+
+
 class Body:
     """What a rule does, its conditions and actions, with their keys and pickled form.
 
@@ -121,8 +140,8 @@ class Body:
     def __init__(self, conditions: dict, actions: dict, blob: bytes | None = None) -> None:
         self.conditions = conditions
         self.actions = actions
-        self.ckey = Key(conditions)
-        self.akey = Key(actions)
+        self.ckey = _interned(Key(conditions))
+        self.akey = _interned(Key(actions))
         self._blob = blob
         self.text: tuple | None = None  # samuel.lang.format's lines for one layout
 
