@@ -125,6 +125,11 @@ def _interned(key: Key) -> Key:
     return key
 
 
+def key_of(mapping: dict) -> Key:
+    """The interned ``Key`` of a dict's items (see ``_interned``)."""
+    return _interned(Key(mapping))
+
+
 class Body:
     """What a rule does, its conditions and actions, with their keys and pickled form.
 

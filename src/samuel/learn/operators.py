@@ -39,6 +39,7 @@ from samuel.lang.rule import (
     Plan,
     Range,
     Rule,
+    key_of,
 )
 from samuel.lang.semantics import action_mask, condition_mask, pattern_bits
 from samuel.lang.sensors import (
@@ -167,7 +168,7 @@ def _rule_sets(domain, conditions: dict[str, Condition],
     ``key``, here and below: the conditions' (or actions') ``Key`` when they are a rule's
     (``rule.body``, made once), else one is made from the dict.
     """
-    return _memo(("sets", domain, key or Key(conditions)),
+    return _memo(("sets", domain, key or key_of(conditions)),
                  lambda: _rule_sets_of(domain, conditions))
 
 
@@ -187,13 +188,13 @@ def _actions_key(domain, actions: dict[str, Action], key: Key | None = None) -> 
         return tuple(sorted((name, action_mask(controls[name], act).tobytes())
                             for name, act in actions.items()))
 
-    return _memo(("actions", domain, key or Key(actions)), make)
+    return _memo(("actions", domain, key or key_of(actions)), make)
 
 
 def _behaviour_key(domain, conditions: dict[str, Condition], actions: dict[str, Action],
                    body: Body | None = None):
     """Hashable key of what a rule does: equal keys = same condition sets and actions."""
-    ckey = body.ckey if body is not None else Key(conditions)
+    ckey = body.ckey if body is not None else key_of(conditions)
 
     def make() -> tuple:
         sets = _rule_sets(domain, conditions, ckey)
@@ -240,7 +241,7 @@ def _rule_vector(domain, conditions: dict[str, Condition], key: Key | None = Non
                 parts.append(_mask(sensor, cond))
         return np.concatenate(parts) if parts else np.zeros(0, dtype=bool)
 
-    return _memo(("vector", domain, key or Key(conditions)), make)
+    return _memo(("vector", domain, key or key_of(conditions)), make)
 
 
 def _rule_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
