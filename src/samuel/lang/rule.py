@@ -78,6 +78,12 @@ class ControlStats:
         self.mean, self.var, self.strength, matched, active, fired = values
         self.matched, self.active, self.fired = int(matched), int(active), int(fired)
 
+    @staticmethod
+    def of(values) -> ControlStats:
+        """From ``values()``-ordered numbers (counters made int), as ``load`` sets them."""
+        mean, var, strength, matched, active, fired = values
+        return ControlStats(mean, var, strength, int(matched), int(active), int(fired))
+
     def copy(self) -> ControlStats:
         return ControlStats(*self.values())
 
@@ -256,11 +262,13 @@ class Rule:
 
     def copy(self) -> Rule:
         """A copy with its own statistics; the body (never changed in place) is shared."""
-        rule = Rule(self.conditions, self.actions,
-                    {k: v.copy() for k, v in self.stats.items()}, self.id, self.parents,
-                    self.born)
-        rule._body = self.body
-        return rule
+        return self.with_stats({k: v.copy() for k, v in self.stats.items()})
+
+    def with_stats(self, stats: dict[str, ControlStats]) -> Rule:
+        """This rule (body shared, same identity) with the statistics ``stats`` (kept, not
+        copied); made without ``__init__``, as crossover and adoption copy thousands of
+        rules a generation."""
+        return _bare_rule(self.body, stats, self.id, self.parents, self.born)
 
 
 @dataclass

@@ -22,7 +22,7 @@ from samuel.cps.evaluate import CPSSettings, evaluate
 from samuel.cps.trace import Trace
 from samuel.domains.base import Domain
 from samuel.errors import EvaluationError, SamuelError
-from samuel.lang.rule import Plan, Rule
+from samuel.lang.rule import ControlStats, Plan, Rule
 from samuel.learn.allocation import few_collections
 from samuel.learn.modify import modify
 from samuel.learn.operators import OpContext
@@ -64,8 +64,11 @@ class Evaluated:
         rules = plan.rules
         for k, (rule, row) in enumerate(zip(rules, self.stats.tolist(), strict=True)):
             if seen is not None:
-                if id(rule) in seen:
-                    rule = rules[k] = rule.copy()
+                if id(rule) in seen:  # a copy, made straight from the new statistics
+                    rule = rules[k] = rule.with_stats(
+                        {name: ControlStats.of(row[column[name]]) for name in rule.stats})
+                    seen.add(id(rule))
+                    continue
                 seen.add(id(rule))
             for name, st in rule.stats.items():
                 st.load(row[column[name]])
