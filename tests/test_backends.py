@@ -288,6 +288,8 @@ def test_adopting_copies_a_rule_object_another_plan_adopted() -> None:
     assert a.rules[0] is shared and b.rules[0] is not shared
     assert (a.rules[0].stats[control].mean, b.rules[0].stats[control].mean) == (0.2, 0.7)
     assert b.rules[0].id == 5 and b.rules[0].body is shared.body
+    copied = b.rules[0].stats[control]
+    assert copied.values() == (0.7, 0.0, 0.7, 1, 1, 1) and type(copied.matched) is int
 
 
 def test_a_run_that_moves_from_a_pool_to_this_process_ends_as_the_serial_run(
