@@ -235,7 +235,10 @@ R_LAST_TURN, R_TIME, R_RANGE, R_BEARING, R_SPEED, R_SONAR = 0, 1, 2, 3, 4, 5
 
 N_CELLS = 7
 CELL_DEG = 10.0
-COS_65 = 0.42  # just below cos(65 degrees) = 0.4226: world_sense's forward-cone test
+# world_sense's cone tests (the cells span 35 degrees either side of the heading): the
+# forward test's bound sits a little below cos(35 + 30 degrees) = 0.4226, so rounding
+# never skips a mine that enters a cell
+COS_65 = math.cos(math.radians(0.5 * N_CELLS * CELL_DEG + 30.0)) - 0.002
 COS_35 = math.cos(math.radians(0.5 * N_CELLS * CELL_DEG))
 SIN_35 = math.sin(math.radians(0.5 * N_CELLS * CELL_DEG))
 SONAR_BINS = 21
