@@ -1,6 +1,9 @@
 """The benchmark's figures come out as documented (values are measured, not asserted)."""
 
 from samuel import domains
+from samuel.cps.evaluate import evaluate
+from samuel.cps.rng import episode_seeds
+from samuel.lang.parse import load_plan
 from samuel.run.bench import decision_rate, paired_speedup
 
 
@@ -14,3 +17,14 @@ def test_paired_speedup_times_the_same_generation_both_ways():
 def test_decision_rate_counts_steps():
     r = decision_rate(domains.make("auv"), 8, plans=2, episodes=2, repeats=1)
     assert r["median"] > 0 and r["mean_episode_steps"] >= 1
+    # the compiled loop alone is part of the whole call, so it runs at least as fast
+    assert r["kernel_median"] >= r["median"] and 0.0 < r["setup_share"] < 1.0
+
+
+def test_evaluate_adds_its_phase_timings():
+    d = domains.make("auv")
+    plan = load_plan(d.initial_plan_path(), d)
+    phases = {"kernel": 1.0}
+    evaluate(d, [plan], episode_seeds(1, 0, 0, 3)[None], timings=phases)
+    assert set(phases) == {"setup", "kernel", "write_back"}
+    assert phases["kernel"] > 1.0 and phases["setup"] > 0.0 and phases["write_back"] >= 0.0

@@ -8,6 +8,7 @@ strengths are frozen, as for tests of an extracted plan.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -32,12 +33,16 @@ class CPSSettings:
 
 def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
              settings: CPSSettings = CPSSettings(), learn: bool = True,
-             record: bool | str = True) -> list[Trace]:
+             record: bool | str = True,
+             timings: dict[str, float] | None = None) -> list[Trace]:
     """Run ``seeds.shape[1]`` episodes of each plan; ``seeds`` is uint64 (plans, episodes).
 
     ``record``: True keeps every episode's step log; ``"successes"`` keeps it only as far
     as the longest successful episode, in the smallest integer types that hold it (all
     the operators read; much less to send back from a worker); False keeps none.
+    ``timings`` (compiled domains): seconds spent compiling the plans and allocating the
+    step logs (``"setup"``), in the episode kernel (``"kernel"``) and writing statistics
+    back (``"write_back"``) are added to it, for the benchmarks.
     """
     trim = record == "successes"
     record = bool(record)
@@ -50,6 +55,8 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
 
         return evaluate_python(domain, plans, seeds, settings=settings, learn=learn,
                                record=record)
+    clock = time.perf_counter
+    t0 = clock()
     compiled = compile_plans(plans, domain)
     states = episode_states(seeds.ravel()).reshape(n_p, n_e, 4)
     n_s, n_c = len(domain.sensors), len(domain.controls)
@@ -66,13 +73,18 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     steps = np.zeros((n_p, n_e), dtype=np.int64)
     run = episode_kernel(domain.world_module)
     c = compiled
+    t1 = clock()
     run(domain.params(), domain.state_size, domain.max_steps, states, c.cond, c.care, c.bits,
         c.slot, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched, c.active, c.fired,
         c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
         float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
         log_act, log_win, log_partial, log_active, c.cbits, c.nbits)
+    t2 = clock()
     if learn:
         write_back(plans, compiled, domain)
+    if timings is not None:
+        for key, dt in (("setup", t1 - t0), ("kernel", t2 - t1), ("write_back", clock() - t2)):
+            timings[key] = timings.get(key, 0.0) + dt
     traces = []
     for p in range(n_p):
         tr = Trace(payoffs[p].copy(), status[p].copy(), steps[p].copy())

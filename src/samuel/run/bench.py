@@ -4,7 +4,8 @@ Figures (keys of ``--json``; README "Benchmarks" documents them):
 
 - ``decision_steps_per_second``: {rules: median steps/s} of the whole decision loop on one
   core (sensing with noise, matching, bids, selection, trace, world step, credit) for
-  plans of 32 and 128 random legal rules;
+  plans of 32 and 128 random legal rules, compiling the plans included; with
+  ``kernel_median`` (the compiled loop alone) and ``setup_share`` beside it;
 - ``generations_per_second``: {workers: median generations/s} of the learning loop at
   population 100 x 20 episodes, timed after 20 untimed generations (the plans' size then:
   ``mean_rules``); ``speedup_2_workers``: the median over rounds of (1 worker time / 2
@@ -71,20 +72,32 @@ def random_plan(domain, n_rules: int, rng: np.random.Generator) -> Plan:
 
 def decision_rate(domain, n_rules: int, plans: int = 20, episodes: int = 20,
                   repeats: int = 5) -> dict[str, Any]:
-    """Median decision steps per second of ``evaluate(learn=True, record=True)``."""
+    """Median decision steps per second of ``evaluate(learn=True, record=True)``.
+
+    ``median``: the whole call, plans compiled and statistics written back included, as
+    the learning loop runs it (a plan's 20 episodes per compilation). ``kernel_median``:
+    the compiled episode loop alone; ``setup_share``: the share of the call spent on
+    compiling plans, allocating step logs and writing statistics back."""
     rng = np.random.default_rng(n_rules)
     population = [random_plan(domain, n_rules, rng) for _ in range(plans)]
     seeds = np.stack([episode_seeds(0, 0, i, episodes) for i in range(plans)])
     evaluate(domain, [population[0].copy()], seeds[:1])  # load the kernel
-    rates = []
+    rates, kernel, setup = [], [], []
     for _ in range(repeats):
         batch = [p.copy() for p in population]
+        phases: dict[str, float] = {}
         t = time.perf_counter()
-        traces = evaluate(domain, batch, seeds)
+        traces = evaluate(domain, batch, seeds, timings=phases)
         dt = time.perf_counter() - t
-        rates.append(sum(int(tr.steps.sum()) for tr in traces) / dt)
+        steps = sum(int(tr.steps.sum()) for tr in traces)
+        rates.append(steps / dt)
+        if "kernel" in phases:  # a compiled domain (a Python one has no separate kernel)
+            kernel.append(steps / phases["kernel"])
+            setup.append((phases["setup"] + phases["write_back"]) / dt)
     return {"median": statistics.median(rates), "runs": [round(r) for r in rates],
-            "mean_episode_steps": float(np.mean([tr.steps.mean() for tr in traces]))}
+            "mean_episode_steps": float(np.mean([tr.steps.mean() for tr in traces])),
+            "kernel_median": statistics.median(kernel) if kernel else None,
+            "setup_share": statistics.median(setup) if setup else None}
 
 
 def _seeded_learner(domain_name: str, population: int, episodes: int, generations: int,
@@ -243,8 +256,12 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
 def format_bench(result: dict[str, Any]) -> str:
     lines = [f"domain {result['domain']} {result['options']}"]
     for n, r in result["decision_steps_per_second"].items():
-        lines.append(f"decision loop, {n:>3} rules: {r['median']:>12,.0f} steps/s on one core "
-                     f"(episodes average {r['mean_episode_steps']:.0f} steps)")
+        line = (f"decision loop, {n:>3} rules: {r['median']:>12,.0f} steps/s on one core "
+                f"(episodes average {r['mean_episode_steps']:.0f} steps")
+        if r.get("kernel_median") is not None:
+            line += (f"; the compiled loop alone {r['kernel_median']:,.0f}, compiling the "
+                     f"plans and writing back {r['setup_share']:.0%} of the time")
+        lines.append(line + ")")
     for w, r in result["generations_per_second"].items():
         lines.append(f"learning loop, {w} worker{'s' if w != '1' else ''}: "
                      f"{r['median']:.3f} generations/s (population 100 x 20 episodes, "
