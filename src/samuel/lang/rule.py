@@ -81,8 +81,9 @@ class ControlStats:
     @staticmethod
     def of(values) -> ControlStats:
         """From ``values()``-ordered numbers (counters made int), as ``load`` sets them."""
-        mean, var, strength, matched, active, fired = values
-        return ControlStats(mean, var, strength, int(matched), int(active), int(fired))
+        stats = ControlStats()
+        stats.load(values)
+        return stats
 
     def copy(self) -> ControlStats:
         return ControlStats(*self.values())
@@ -151,8 +152,8 @@ class Body:
     def __init__(self, conditions: dict, actions: dict, blob: bytes | None = None) -> None:
         self.conditions = conditions
         self.actions = actions
-        self.ckey = _interned(Key(conditions))
-        self.akey = _interned(Key(actions))
+        self.ckey = key_of(conditions)
+        self.akey = key_of(actions)
         self._blob = blob
         self.text: tuple | None = None  # samuel.lang.format's lines for one layout
 
