@@ -320,6 +320,15 @@ def test_condition_reference_agrees_with_semantics(case):
         assert bool(semantics.matches(sig, rule, [x])) == ref(x), (sensor, cond, x)
 
 
+def packed(flags: np.ndarray) -> np.ndarray:
+    """Boolean (..., R) as uint64 words (..., ceil(R / 64)), bit r % 64 of word r // 64."""
+    n_w = max((flags.shape[-1] + 63) // 64, 1)
+    words = np.zeros(flags.shape[:-1] + (n_w,), dtype=np.uint64)
+    for r in range(flags.shape[-1]):
+        words[..., r // 64] |= flags[..., r].astype(np.uint64) << np.uint64(r % 64)
+    return words
+
+
 @given(mask_problem())
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 def test_compiled_masks_are_the_condition_sets(problem):
@@ -327,6 +336,8 @@ def test_compiled_masks_are_the_condition_sets(problem):
     rnd = np.random.default_rng(salt)
     cp = compile_plans(plans, sig)
     n_s = len(sig.sensors)
+    assert np.array_equal(cp.cbits, packed(cp.cond != 0))
+    assert np.array_equal(cp.nbits, packed(cp.act != 0))
     assert cp.n_rules.tolist() == [len(p.rules) for p in plans]
     assert cp.n_settings.tolist() == [c.n_settings for c in sig.controls]
     for p, plan in enumerate(plans):
@@ -337,7 +348,7 @@ def test_compiled_masks_are_the_condition_sets(problem):
                 single = Rule({} if cond is None else {sensor.name: cond}, {})
                 for x in readings_of(sensor, rnd):
                     if cp.slot[i] < 0:
-                        compiled = bool(cp.cond[p, i, x, r])
+                        compiled = bool(cp.cond[p, cp.offset[i] + x, r])
                     else:
                         j = cp.slot[i]
                         care, bits = int(cp.care[p, j, r]), int(cp.bits[p, j, r])
@@ -367,11 +378,44 @@ def test_compiled_masks_are_the_condition_sets(problem):
                 score = 0
                 for i in range(n_s):
                     if cp.slot[i] < 0:
-                        score += int(cp.cond[p, i, readings[i], r])
+                        score += int(cp.cond[p, cp.offset[i] + readings[i], r])
                     else:
                         j = cp.slot[i]
                         score += (readings[i] & int(cp.care[p, j, r])) == int(cp.bits[p, j, r])
                 assert score == semantics.matches(sig, rule, readings)
+
+
+def _arrays(cp) -> list[np.ndarray]:
+    return [cp.cond, cp.care, cp.bits, cp.act, cp.cbits, cp.nbits, cp.mean, cp.strength]
+
+
+def test_compiled_rows_are_reused_and_a_full_table_starts_afresh(monkeypatch):
+    """A body is compiled once per signature; copies and equal bodies share its row, and
+    replacing a full table (or compiling under another signature) changes no array."""
+    from samuel.cps import compile as C
+
+    x = LinearSensor("x", (0, 1, 2, 3))
+    sig = Sig((x, CyclicSensor("b", tuple(range(1, 7)))), (Control("turn", (-1, 0, 1)),))
+    rules = [Rule({"x": Range(1, 2)}, {"turn": Members((1,))}),
+             Rule({"b": Range(5, 2)}, {"turn": ANY}),
+             Rule({"x": Range(1, 2)}, {"turn": Members((1,))})]  # equal to the first
+    plans = [Plan(rules), Plan([r.copy() for r in reversed(rules)])]
+    first = _arrays(compile_plans(plans, sig))
+    table = C._table(sig)
+    assert table.n == 2  # two distinct bodies
+    again = _arrays(compile_plans([p.copy() for p in plans], sig))
+    assert C._table(sig) is table and table.n == 2
+    monkeypatch.setattr(C._Columns, "LIMIT", 2)
+    fresh = _arrays(compile_plans(plans, sig))
+    assert C._table(sig) is not table
+    for a, b, c in zip(first, again, fresh, strict=True):
+        assert np.array_equal(a, b) and np.array_equal(a, c)
+    # the same rule objects under a signature with other values for x
+    other = Sig((LinearSensor("x", (0, 1, 2, 3, 4, 5)), sig.sensors[1]), sig.controls)
+    cp = compile_plans(plans, other)
+    assert cp.cond.shape[1] == 6 + 6
+    assert cp.cond[0, 0:6, 0].tolist() == [0, 1, 1, 0, 0, 0]
+    assert np.array_equal(_arrays(compile_plans(plans, sig))[0], first[0])
 
 
 def test_action_mask_of_a_64_setting_control():
@@ -396,9 +440,11 @@ def test_mask_regressions():
         Rule({"bits": Pattern("1" + "#" * 60 + "0")}, {"turn": Members((0, 1))}),
     ]
     cp = compile_plans([Plan(rules)], sig)
-    assert cp.cond[0, 0, :4, 0].tolist() == [0, 1, 1, 1]
-    assert cp.cond[0, 1, :12, 1].tolist() == [1] + [0] * 9 + [1, 1]
-    admitted = {dag.nodes[k] for k in range(dag.n_values) if cp.cond[0, 2, k, 2]}
+    assert cp.offset[:3].tolist() == [0, 4, 16]  # rows: 4 sonar values, 12 bearings, zones
+    assert cp.cond.shape[1] == 4 + 12 + dag.n_values
+    assert cp.cond[0, 0:4, 0].tolist() == [0, 1, 1, 1]
+    assert cp.cond[0, 4:16, 1].tolist() == [1] + [0] * 9 + [1, 1]
+    admitted = {dag.nodes[k] for k in range(dag.n_values) if cp.cond[0, 16 + k, 2]}
     assert admitted == {"b", "c", "d"}
     j = cp.slot[3]
     assert int(cp.care[0, j, 3]) == (1 << 61) | 1 and int(cp.bits[0, j, 3]) == 1 << 61

@@ -98,16 +98,16 @@ def test_adversary_decides_as_cps_does(dom):
     c = compile_plans([dom.adversary], dom)
     p = dom.params()
     g = np.random.default_rng(0)
-    n_r = c.cond.shape[3]
+    n_r = c.cond.shape[2]
     for trial in range(300):
         readings = np.array([g.integers(s.n_values) for s in dom.sensors], dtype=np.int64)
         mine = D.adversary_choice(p, readings, rng(trial))
         choice = np.zeros(1, dtype=np.int64)
         winners = np.zeros(1, dtype=np.int64)
-        decide(0, readings, c.cond, c.care, c.bits, c.slot, c.act, c.n_settings, c.strength,
-               c.n_rules, np.inf, rng(trial), np.zeros(n_r, dtype=np.int64), np.zeros(9),
-               choice, winners, np.zeros((n_r, 1), dtype=np.bool_), c.matched, c.active,
-               False, c.cbits, c.nbits, c.words())
+        decide(0, readings, c.cond, c.care, c.bits, c.slot, c.offset, c.act, c.n_settings,
+               c.strength, c.n_rules, np.inf, rng(trial), np.zeros(n_r, dtype=np.int64),
+               np.zeros(9), choice, winners, np.zeros((n_r, 1), dtype=np.bool_), c.matched,
+               c.active, False, c.cbits, c.nbits, c.words())
         assert mine == choice[0], leaves(dom, readings)
 
 

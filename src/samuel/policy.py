@@ -96,7 +96,7 @@ class Policy:
         self.bid_bias = float(bid_bias)
         self._c = compile_plans([self.plan], domain)
         n_c = len(domain.controls)
-        r_max = self._c.cond.shape[3]
+        r_max = self._c.cond.shape[2]
         self._score = np.zeros(max(r_max, 1), dtype=np.int64)
         self._bids = np.zeros(max([1, *(c.n_settings for c in domain.controls)]))
         self._choice = np.zeros(n_c, dtype=np.int64)
@@ -133,7 +133,7 @@ class Policy:
         c = self._c
         self._active_ep[:] = False
         decide(0, np.ascontiguousarray(readings, dtype=np.int64), c.cond, c.care, c.bits,
-               c.slot, c.act, c.n_settings, c.strength, c.n_rules, self.bid_bias, rng,
+               c.slot, c.offset, c.act, c.n_settings, c.strength, c.n_rules, self.bid_bias, rng,
                self._score, self._bids, self._choice, self._winners, self._active_ep,
                c.matched, c.active, False, c.cbits, c.nbits, self._words)
         return self._choice.copy(), self._winners.copy()
@@ -163,7 +163,7 @@ class Policy:
         for s in range(len(d.sensors)):
             j = int(c.slot[s])
             if j < 0:
-                scores += c.cond[0, s, x[s], :n_r].astype(np.int64)
+                scores += c.cond[0, c.offset[s] + x[s], :n_r].astype(np.int64)
             else:
                 xs = np.uint64(x[s])
                 scores += ((xs & c.care[0, j, :n_r]) == c.bits[0, j, :n_r]).astype(np.int64)

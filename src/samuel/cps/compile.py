@@ -1,11 +1,11 @@
 """Compile plans to the arrays the decision kernel reads, and write learned statistics back.
 
 DESIGN: a condition is a set of values. For linear, cyclic and structured sensors the set
-is a row of ``cond[p, s, v, r]`` (1 if rule r of plan p admits value v of sensor s), laid
-out so one sensor reading selects a contiguous row over rules. Pattern sensors compile to
-(care, bits) words. An action is a bitmask over the control's settings; 0 means the rule
-does not name the control. The arrays are derived and thrown away after use: the Plan
-objects stay the source of truth.
+is a column of ``cond[p, offset[s] + v, r]`` (1 if rule r of plan p admits value v of
+sensor s), laid out so one sensor reading selects a contiguous row over rules. Pattern
+sensors compile to (care, bits) words. An action is a bitmask over the control's
+settings; 0 means the rule does not name the control. The arrays are derived and thrown
+away after use: the Plan objects stay the source of truth.
 """
 
 from __future__ import annotations
@@ -16,8 +16,9 @@ from functools import lru_cache
 from itertools import chain
 
 import numpy as np
+from numba import njit, uint64
 
-from samuel.lang.rule import Action, Condition, ControlStats, Plan
+from samuel.lang.rule import Action, Condition, ControlStats, Plan, Rule
 from samuel.lang.semantics import Signature, action_mask, condition_mask, pattern_bits
 from samuel.lang.sensors import Control, PatternSensor, Sensor
 
@@ -29,12 +30,18 @@ COUNTERS = ("matched", "active", "fired")
 
 @dataclass
 class CompiledPlans:
-    """A population slice as arrays (shapes use P plans, R rules, S sensors, C controls)."""
+    """A population slice as arrays (shapes use P plans, R rules, S sensors, C controls).
 
-    cond: np.ndarray  # uint8 (P, S, V, R)
+    ``cond`` is ragged over the sensors: sensor s's values are rows ``offset[s]`` to
+    ``offset[s] + n_values - 1`` (N rows in all), so a plan's table holds each sensor's
+    own values, not S times the largest sensor's (AUV: 285 rows, not 12 x 81).
+    """
+
+    cond: np.ndarray  # uint8 (P, N, R)
     care: np.ndarray  # uint64 (P, S_pattern, R)
     bits: np.ndarray  # uint64 (P, S_pattern, R)
     slot: np.ndarray  # int64 (S,): -1 for table sensors, else index into care/bits
+    offset: np.ndarray  # int64 (S,): a table sensor's first row of cond/cbits (else 0)
     act: np.ndarray  # uint64 (P, C, R)
     n_settings: np.ndarray  # int64 (C,)
     mean: np.ndarray  # float64 (P, R, C)
@@ -44,28 +51,12 @@ class CompiledPlans:
     active: np.ndarray
     fired: np.ndarray
     n_rules: np.ndarray  # int64 (P,)
-    cbits: np.ndarray | None = None  # uint64 (P, S, V, W): ``cond`` packed, 64 rules a word
-    nbits: np.ndarray | None = None  # uint64 (P, C, W): the rules that name each control
-
-    def __post_init__(self) -> None:
-        if self.cbits is None:
-            self.cbits = pack_rules(self.cond.astype(bool))
-        if self.nbits is None:
-            self.nbits = pack_rules(self.act != 0)
+    cbits: np.ndarray  # uint64 (P, N, W): ``cond`` packed, bit r % 64 of word r // 64
+    nbits: np.ndarray  # uint64 (P, C, W): the rules that name each control, packed
 
     def words(self) -> np.ndarray:
         """Scratch for ``decide``: (2, words per plan) uint64."""
         return np.zeros((2, self.cbits.shape[-1]), dtype=np.uint64)
-
-
-def pack_rules(flags: np.ndarray) -> np.ndarray:
-    """Boolean (..., R) to uint64 (..., ceil(R / 64)): bit r % 64 of word r // 64."""
-    r = flags.shape[-1]
-    n_w = max((r + 63) // 64, 1)
-    padded = np.zeros(flags.shape[:-1] + (64 * n_w,), dtype=bool)
-    padded[..., :r] = flags
-    packed = np.packbits(padded, axis=-1, bitorder="little")
-    return np.ascontiguousarray(packed).view("<u8").astype(np.uint64)
 
 
 @lru_cache(maxsize=65536)
@@ -84,115 +75,158 @@ def _act_bits(control: Control, action: Action) -> int:
     return sum(1 << int(k) for k in np.flatnonzero(mask))
 
 
-@dataclass(frozen=True)
-class _Layout:
-    """Where each sensor goes in the arrays, for one signature."""
+class _Columns:
+    """Every rule body compiled for one signature, one row each: ``cond`` (its N rows of
+    value flags), ``care``/``bits`` (its pattern words) and ``act`` (its setting bits).
 
-    slot: np.ndarray
-    n_pat: int
-    v_max: int
-
-
-_LAYOUTS: dict[int, tuple[Signature, _Layout]] = {}
-_COLUMNS: dict[tuple, tuple[Signature, tuple[np.ndarray, ...]]] = {}
-_COLUMNS_LIMIT = 1 << 16
-
-
-def _layout(sig: Signature) -> _Layout:
-    held = _LAYOUTS.get(id(sig))
-    if held is not None and held[0] is sig:
-        return held[1]
-    sensors = list(sig.sensors)
-    slot = np.full(len(sensors), -1, dtype=np.int64)
-    n_pat = 0
-    for i, s in enumerate(sensors):
-        if isinstance(s, PatternSensor):
-            slot[i] = n_pat
-            n_pat += 1
-    v_max = max([s.n_values for s in sensors if not isinstance(s, PatternSensor)] + [1])
-    layout = _Layout(slot, n_pat, v_max)
-    _LAYOUTS[id(sig)] = (sig, layout)
-    return layout
-
-
-def _columns(sig: Signature, layout: _Layout, rule) -> tuple[np.ndarray, ...]:
-    """One rule's column of every array: cond (S, V), care and bits (S_pattern,), act (C,).
-
-    Memoized by the rule's conditions and actions: most rules of a generation were
-    compiled in the one before.
+    A plan's arrays are gathered from these rows by index. Most rules of a generation
+    were compiled in the one before, so a rule costs a lookup: its ``Body`` keeps its
+    row (``Body.compiled``), and bodies with equal conditions and actions share one row.
     """
-    body = rule.body
-    key = (id(sig), body.ckey, body.akey)
-    hit = _COLUMNS.get(key)
-    if hit is not None and hit[0] is sig:  # an id can be reused once a domain is freed
-        return hit[1]
-    sensors, controls = sig.sensors, sig.controls
-    cond = np.zeros((len(sensors), layout.v_max), dtype=np.uint8)
-    care = np.zeros(max(layout.n_pat, 1), dtype=np.uint64)
-    bits = np.zeros_like(care)
-    act = np.zeros(len(controls), dtype=np.uint64)
-    for i, sensor in enumerate(sensors):
-        c = rule.conditions.get(sensor.name)
-        j = layout.slot[i]
-        if j >= 0:
-            if c is not None:
-                care[j], bits[j] = _pattern(sensor, c)
-        elif c is None:
-            cond[i, : sensor.n_values] = 1
-        else:
-            cond[i, : sensor.n_values] = _cond_set(sensor, c)
-    for j, control in enumerate(controls):
-        a = rule.actions.get(control.name)
-        if a is not None:
-            act[j] = np.uint64(_act_bits(control, a))
-    if len(_COLUMNS) >= _COLUMNS_LIMIT:
-        _COLUMNS.clear()
-    _COLUMNS[key] = (sig, (cond, care, bits, act))
-    return cond, care, bits, act
+
+    LIMIT = 1 << 16  # rows; a full table is replaced by an empty one
+
+    def __init__(self, sig: Signature) -> None:
+        self.sig = sig
+        self.token = object()  # what a Body holds: not the table, which a full one frees
+        sensors = list(sig.sensors)
+        self.slot = np.full(len(sensors), -1, dtype=np.int64)
+        self.offset = np.zeros(len(sensors), dtype=np.int64)
+        n_pat = n_rows = 0
+        for i, s in enumerate(sensors):
+            if isinstance(s, PatternSensor):
+                self.slot[i] = n_pat
+                n_pat += 1
+            else:
+                self.offset[i] = n_rows
+                n_rows += s.n_values
+        self.n_rows = max(n_rows, 1)
+        self.index: dict[tuple, int] = {}
+        self.n = 0
+        self.cond = np.zeros((0, self.n_rows), dtype=np.uint8)
+        self.care = np.zeros((0, max(n_pat, 1)), dtype=np.uint64)
+        self.bits = np.zeros_like(self.care)
+        self.act = np.zeros((0, len(sig.controls)), dtype=np.uint64)
+
+    def row(self, rule: Rule) -> int:
+        body = rule.body
+        held = body.compiled
+        if held is not None and held[0] is self.token:
+            return held[1]
+        key = (body.ckey, body.akey)
+        i = self.index.get(key)
+        if i is None:
+            i = self.index[key] = self._add(rule)
+        body.compiled = (self.token, i)
+        return i
+
+    def _add(self, rule: Rule) -> int:
+        i = self.n
+        if i == len(self.cond):
+            grow = max(64, len(self.cond))
+            self.cond = np.concatenate([self.cond, np.zeros((grow, self.n_rows), np.uint8)])
+            for name in ("care", "bits", "act"):
+                old = getattr(self, name)
+                setattr(self, name, np.concatenate([old, np.zeros((grow, old.shape[1]),
+                                                                   np.uint64)]))
+        for k, sensor in enumerate(self.sig.sensors):
+            c = rule.conditions.get(sensor.name)
+            j = self.slot[k]
+            if j >= 0:
+                if c is not None:
+                    self.care[i, j], self.bits[i, j] = _pattern(sensor, c)
+                continue
+            at = self.offset[k]
+            self.cond[i, at : at + sensor.n_values] = 1 if c is None else _cond_set(sensor, c)
+        for j, control in enumerate(self.sig.controls):
+            a = rule.actions.get(control.name)
+            if a is not None:
+                self.act[i, j] = np.uint64(_act_bits(control, a))
+        self.n += 1
+        return i
+
+
+_TABLES: dict[int, _Columns] = {}
+_TABLES_LIMIT = 8  # signatures; the oldest table goes first
+
+
+def _table(sig: Signature) -> _Columns:
+    """The table of ``sig`` (a table holds its signature, so ``id(sig)`` stays its own)."""
+    table = _TABLES.get(id(sig))
+    if table is None or table.n >= _Columns.LIMIT:
+        if table is None and len(_TABLES) >= _TABLES_LIMIT:
+            del _TABLES[next(iter(_TABLES))]
+        table = _TABLES[id(sig)] = _Columns(sig)
+    return table
+
+
+@njit(cache=True)
+def _gather(rows, at_p, at_r, t_cond, t_care, t_bits, t_act, cond, care, bits, act, cbits,
+            nbits):
+    """Rule i of the batch is table row ``rows[i]``, rule ``at_r[i]`` of plan ``at_p[i]``:
+    copy its columns into place and set its bit in the packed tables."""
+    for i in range(rows.shape[0]):
+        src = rows[i]
+        p = at_p[i]
+        r = at_r[i]
+        w = r >> 6
+        bit = uint64(1) << uint64(r & 63)
+        for v in range(t_cond.shape[1]):
+            if t_cond[src, v]:
+                cond[p, v, r] = 1
+                cbits[p, v, w] |= bit
+        for j in range(t_care.shape[1]):
+            care[p, j, r] = t_care[src, j]
+            bits[p, j, r] = t_bits[src, j]
+        for c in range(t_act.shape[1]):
+            m = t_act[src, c]
+            act[p, c, r] = m
+            if m != 0:
+                nbits[p, c, w] |= bit
 
 
 def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
     """Arrays for ``plans`` over the domain signature ``sig`` (conditions must be legal).
 
-    Every rule's columns (memoized) are gathered into one array per kind and scattered
-    into place in one step: the cost per rule is a lookup, not a numpy call.
+    Every rule's columns are a row of the signature's table (``_Columns``), compiled once
+    per body; the plans' arrays are gathered from those rows in one compiled pass.
     """
-    layout = _layout(sig)
-    controls = list(sig.controls)
-    n_p, n_s, n_c = len(plans), len(sig.sensors), len(controls)
+    table = _table(sig)
+    n_p, n_c = len(plans), len(sig.controls)
     r_max = max(max((len(p.rules) for p in plans), default=0), 1)
-    cond = np.zeros((n_p, n_s, layout.v_max, r_max), dtype=np.uint8)
-    care = np.zeros((n_p, max(layout.n_pat, 1), r_max), dtype=np.uint64)
+    n_w = (r_max + 63) // 64
+    cond = np.zeros((n_p, table.n_rows, r_max), dtype=np.uint8)
+    care = np.zeros((n_p, table.care.shape[1], r_max), dtype=np.uint64)
     bits = np.zeros_like(care)
     act = np.zeros((n_p, n_c, r_max), dtype=np.uint64)
+    cbits = np.zeros((n_p, table.n_rows, n_w), dtype=np.uint64)
+    nbits = np.zeros((n_p, n_c, n_w), dtype=np.uint64)
     stats = {f: np.zeros((n_p, r_max, n_c), dtype=np.int64 if f in COUNTERS
                          else np.float64) for f in STAT_FIELDS}
     n_rules = np.array([len(p.rules) for p in plans], dtype=np.int64)
     rules = [rule for plan in plans for rule in plan.rules]
     if rules:
-        columns = [_columns(sig, layout, rule) for rule in rules]
-        at_p = np.repeat(np.arange(n_p), n_rules)
-        at_r = np.concatenate([np.arange(n) for n in n_rules])
-        cond.transpose(0, 3, 1, 2)[at_p, at_r] = np.array([col[0] for col in columns])
-        care.transpose(0, 2, 1)[at_p, at_r] = np.array([col[1] for col in columns])
-        bits.transpose(0, 2, 1)[at_p, at_r] = np.array([col[2] for col in columns])
-        acts = np.array([col[3] for col in columns])
-        act.transpose(0, 2, 1)[at_p, at_r] = acts
+        rows = np.fromiter(map(table.row, rules), dtype=np.int64, count=len(rules))
+        at_p = np.repeat(np.arange(n_p, dtype=np.int64), n_rules)
+        at_r = np.arange(len(rules), dtype=np.int64) - np.repeat(np.cumsum(n_rules) - n_rules,
+                                                                 n_rules)
+        _gather(rows, at_p, at_r, table.cond, table.care, table.bits, table.act, cond, care,
+                bits, act, cbits, nbits)
         # statistics of the controls a rule names (rules x controls x STAT_FIELDS)
-        names = [c.name for c in controls]
+        names = [c.name for c in sig.controls]
         unnamed = (0.0,) * len(STAT_FIELDS)
         flat = chain.from_iterable(
-            st.values() if named and (st := rule.stats.get(name)) is not None else unnamed
-            for rule, flags in zip(rules, acts.tolist(), strict=True)
-            for name, named in zip(names, flags, strict=True))
-        table = np.fromiter(flat, dtype=np.float64, count=len(rules) * n_c * len(STAT_FIELDS))
-        table = table.reshape(len(rules), n_c, len(STAT_FIELDS))
+            st.values() if (st := rule.stats.get(name)) is not None else unnamed
+            for rule in rules for name in names)
+        values = np.fromiter(flat, dtype=np.float64, count=len(rules) * n_c * len(STAT_FIELDS))
+        values = values.reshape(len(rules), n_c, len(STAT_FIELDS))
+        values *= (table.act[rows] != 0)[:, :, None]  # a control the rule does not name
         for k, f in enumerate(STAT_FIELDS):
-            stats[f][at_p, at_r] = table[:, :, k]
-    n_settings = np.array([c.n_settings for c in controls], dtype=np.int64)
-    return CompiledPlans(cond, care, bits, layout.slot, act, n_settings, stats["mean"],
-                         stats["var"], stats["strength"], stats["matched"], stats["active"],
-                         stats["fired"], n_rules)
+            stats[f][at_p, at_r] = values[:, :, k]
+    n_settings = np.array([c.n_settings for c in sig.controls], dtype=np.int64)
+    return CompiledPlans(cond, care, bits, table.slot, table.offset, act, n_settings,
+                         stats["mean"], stats["var"], stats["strength"], stats["matched"],
+                         stats["active"], stats["fired"], n_rules, cbits, nbits)
 
 
 def write_back(plans: Sequence[Plan], compiled: CompiledPlans, sig: Signature) -> None:

@@ -75,7 +75,7 @@ def select_setting(bids: np.ndarray, n: int, bid_bias: float, state: np.ndarray)
 
 
 @njit(cache=True)
-def _scores(p, readings, cond, care, bits, slot, n_r, score) -> int:
+def _scores(p, readings, cond, care, bits, slot, offset, n_r, score) -> int:
     """Match scores of plan ``p``'s rules; returns the highest."""
     n_s = readings.shape[0]
     for r in range(n_r):
@@ -83,7 +83,7 @@ def _scores(p, readings, cond, care, bits, slot, n_r, score) -> int:
     for s in range(n_s):
         j = slot[s]
         if j < 0:
-            row = cond[p, s, readings[s]]
+            row = cond[p, offset[s] + readings[s]]
             for r in range(n_r):
                 score[r] += row[r]
         else:
@@ -99,7 +99,7 @@ def _scores(p, readings, cond, care, bits, slot, n_r, score) -> int:
 
 
 @njit(cache=True)
-def _full_matches(p, readings, cbits, care, bits, slot, n_r, full) -> bool:
+def _full_matches(p, readings, cbits, care, bits, slot, offset, n_r, full) -> bool:
     """full[w]: bit r % 64 of word r // 64 set when rule r matches every sensor."""
     n_w = (n_r + 63) // 64
     for w in range(n_w):
@@ -108,8 +108,9 @@ def _full_matches(p, readings, cbits, care, bits, slot, n_r, full) -> bool:
     for s in range(readings.shape[0]):
         j = slot[s]
         if j < 0:
+            row = offset[s] + readings[s]
             for w in range(n_w):
-                full[w] &= cbits[p, s, readings[s], w]
+                full[w] &= cbits[p, row, w]
         else:
             x = uint64(readings[s])
             for r in range(n_r):
@@ -123,7 +124,7 @@ def _full_matches(p, readings, cbits, care, bits, slot, n_r, full) -> bool:
 
 
 @njit(cache=True)
-def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rules,
+def decide(p, readings, cond, care, bits, slot, offset, act, n_settings, strength, n_rules,
            bid_bias, state, score, bids, choice, winners, active_ep, matched, active,
            count, cbits, nbits, words) -> bool:
     """Choose one setting per control for plan ``p``; returns True for a partial match.
@@ -137,7 +138,7 @@ def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rul
     n_w = (n_r + 63) // 64
     full = words[0]
     cand = words[1]
-    any_full = _full_matches(p, readings, cbits, care, bits, slot, n_r, full)
+    any_full = _full_matches(p, readings, cbits, care, bits, slot, offset, n_r, full)
     scored = False
     for c in range(n_settings.shape[0]):
         n_k = n_settings[c]
@@ -151,7 +152,7 @@ def decide(p, readings, cond, care, bits, slot, act, n_settings, strength, n_rul
                     found = True
         if not found:
             if not scored:
-                _scores(p, readings, cond, care, bits, slot, n_r, score)
+                _scores(p, readings, cond, care, bits, slot, offset, n_r, score)
                 scored = True
             top = -1
             for r in range(n_r):

@@ -66,7 +66,7 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     log_act = np.zeros(shape + (n_c,), dtype=np.int16)
     log_win = np.zeros(shape + (n_c,), dtype=np.int16)
     log_partial = np.zeros(shape, dtype=np.bool_)
-    r_max = compiled.cond.shape[3]
+    r_max = compiled.cond.shape[2]
     log_active = np.zeros((n_p, n_e, r_max, n_c) if record else (1, 1, 1, n_c), dtype=np.bool_)
     payoffs = np.zeros((n_p, n_e))
     status = np.zeros((n_p, n_e), dtype=np.int64)
@@ -75,8 +75,8 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     c = compiled
     t1 = clock()
     run(domain.params(), domain.state_size, domain.max_steps, states, c.cond, c.care, c.bits,
-        c.slot, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched, c.active, c.fired,
-        c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
+        c.slot, c.offset, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched,
+        c.active, c.fired, c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
         float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
         log_act, log_win, log_partial, log_active, c.cbits, c.nbits)
     t2 = clock()

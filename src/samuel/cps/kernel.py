@@ -34,8 +34,8 @@ def world_payoff(params, state, status):  # pragma: no cover - replaced per doma
     raise NotImplementedError
 
 
-def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, slot, act,
-                 n_settings, mean, var, strength, matched, active, fired, n_rules,
+def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, slot, offset,
+                 act, n_settings, mean, var, strength, matched, active, fired, n_rules,
                  bid_bias, psp_rate, strength_bias, learn, record, payoffs, status, steps,
                  log_read, log_act, log_win, log_partial, log_active, cbits, nbits):
     """Run ``rng_states.shape[1]`` episodes of each of ``rng_states.shape[0]`` plans.
@@ -49,7 +49,7 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
     n_e = rng_states.shape[1]
     n_s = slot.shape[0]
     n_c = n_settings.shape[0]
-    r_max = cond.shape[3]
+    r_max = cond.shape[2]
     k_max = 1
     for c in range(n_c):
         k_max = max(k_max, n_settings[c])
@@ -60,7 +60,7 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
     score = np.zeros(max(r_max, 1), dtype=np.int64)
     bids = np.zeros(k_max)
     active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.bool_)
-    words = np.zeros((2, cbits.shape[3]), dtype=np.uint64)
+    words = np.zeros((2, cbits.shape[2]), dtype=np.uint64)
     for p in range(n_p):
         for e in range(n_e):
             rng = rng_states[p, e].copy()
@@ -71,9 +71,9 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
             st = 0
             while True:
                 world_sense(params, state, rng, readings)
-                part = decide(p, readings, cond, care, bits, slot, act, n_settings, strength,
-                              n_rules, bid_bias, rng, score, bids, choice, winners, active_ep,
-                              matched, active, learn, cbits, nbits, words)
+                part = decide(p, readings, cond, care, bits, slot, offset, act, n_settings,
+                              strength, n_rules, bid_bias, rng, score, bids, choice, winners,
+                              active_ep, matched, active, learn, cbits, nbits, words)
                 if record:
                     for s in range(n_s):
                         log_read[p, e, t, s] = readings[s]

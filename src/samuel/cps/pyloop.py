@@ -39,16 +39,16 @@ from samuel.lang.rule import Plan
 
 
 @njit(cache=True)
-def decide_batch(rows, plan_of, readings, cond, care, bits, slot, act, n_settings, strength,
-                 n_rules, bid_bias, rng, score, bids, choice, winners, partial, active_ep,
+def decide_batch(rows, plan_of, readings, cond, care, bits, slot, offset, act, n_settings,
+                 strength, n_rules, bid_bias, rng, score, bids, choice, winners, partial, active_ep,
                  matched, active, count, cbits, nbits, words):
     """``decide`` for each row ``i`` in ``rows``: plan ``plan_of[i]``, readings ``readings[i]``,
     random state ``rng[i]``; writes ``choice[i]``, ``winners[i]``, ``partial[i]``,
     ``active_ep[i]``."""
     for j in range(rows.shape[0]):
         i = rows[j]
-        partial[i] = decide(plan_of[i], readings[i], cond, care, bits, slot, act, n_settings,
-                            strength, n_rules, bid_bias, rng[i], score, bids, choice[i],
+        partial[i] = decide(plan_of[i], readings[i], cond, care, bits, slot, offset, act,
+                            n_settings, strength, n_rules, bid_bias, rng[i], score, bids, choice[i],
                             winners[i], active_ep[i], matched, active, count, cbits, nbits,
                             words)
 
@@ -95,7 +95,7 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
     log_act = np.zeros(shape + (n_c,), dtype=np.int16)
     log_win = np.zeros(shape + (n_c,), dtype=np.int16)
     log_partial = np.zeros(shape, dtype=np.bool_)
-    r_max = c.cond.shape[3]
+    r_max = c.cond.shape[2]
     log_active = np.zeros((n_p, n_e, r_max, n_c) if record else (1, 1, 1, n_c), dtype=np.bool_)
     payoffs = np.zeros((n_p, n_e))
     status = np.zeros((n_p, n_e), dtype=np.int64)
@@ -119,8 +119,8 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
         t = 0
         while alive.any():
             rows = np.flatnonzero(alive)
-            decide_batch(rows, plan_of, readings, c.cond, c.care, c.bits, c.slot, c.act,
-                         c.n_settings, c.strength, c.n_rules, bid_bias, rng, score, bids,
+            decide_batch(rows, plan_of, readings, c.cond, c.care, c.bits, c.slot, c.offset,
+                         c.act, c.n_settings, c.strength, c.n_rules, bid_bias, rng, score, bids,
                          choice, winners, partial, active_ep, c.matched, c.active, learn,
                          c.cbits, c.nbits, c.words())
             if record:

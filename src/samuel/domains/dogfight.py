@@ -476,7 +476,10 @@ class DogfightDomain(Domain):
         from samuel.cps.compile import compile_plans
 
         c = compile_plans([self.adversary], self)
-        cond = c.cond[0].astype(np.float64)  # (S, V, R)
+        n_v = max(s.n_values for s in self.sensors)
+        cond = np.zeros((len(self.sensors), n_v, c.cond.shape[2]))  # (S, V, R)
+        for i, s in enumerate(self.sensors):
+            cond[i, : s.n_values] = c.cond[0, c.offset[i] : c.offset[i] + s.n_values]
         act = c.act[0, 0].astype(np.float64)  # (R,): setting bits of turn
         strength = c.strength[0, :, 0].copy()  # (R,)
         return cond.ravel(), act, strength, cond.shape[2], cond.shape[1]

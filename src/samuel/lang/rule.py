@@ -147,7 +147,7 @@ class Body:
     (``_BODIES``), so it unpickles each body once and its memos keep hitting.
     """
 
-    __slots__ = ("conditions", "actions", "ckey", "akey", "_blob", "text")
+    __slots__ = ("conditions", "actions", "ckey", "akey", "_blob", "text", "compiled")
 
     def __init__(self, conditions: dict, actions: dict, blob: bytes | None = None) -> None:
         self.conditions = conditions
@@ -156,6 +156,7 @@ class Body:
         self.akey = key_of(actions)
         self._blob = blob
         self.text: tuple | None = None  # samuel.lang.format's lines for one layout
+        self.compiled: tuple | None = None  # samuel.cps.compile's (table token, row)
 
     def blob(self) -> bytes:
         if self._blob is None:

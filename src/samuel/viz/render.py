@@ -121,7 +121,7 @@ def record_episode(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 
     params = domain.params()
     c = compile_plans([plan.copy()], domain)
     n_s, n_c = len(domain.sensors), len(domain.controls)
-    r_max = c.cond.shape[3]
+    r_max = c.cond.shape[2]
     k_max = max([1, *(ctl.n_settings for ctl in domain.controls)])
     score = np.zeros(max(r_max, 1), dtype=np.int64)
     bids = np.zeros(k_max)
@@ -138,8 +138,8 @@ def record_episode(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 
     while True:  # the loop of samuel.cps.kernel.run_episodes, one episode
         mod.world_sense(params, state, rng, readings)
         reads.append(readings.copy())
-        decide(0, readings, c.cond, c.care, c.bits, c.slot, c.act, c.n_settings, c.strength,
-               c.n_rules, float(settings.bid_bias), rng, score, bids, choice, winners,
+        decide(0, readings, c.cond, c.care, c.bits, c.slot, c.offset, c.act, c.n_settings,
+               c.strength, c.n_rules, float(settings.bid_bias), rng, score, bids, choice, winners,
                active_ep, c.matched, c.active, False, c.cbits, c.nbits, c.words())
         acts.append(choice.copy())
         t += 1
