@@ -51,6 +51,7 @@ from samuel.lang.sensors import (
     StructuredSensor,
 )
 from samuel.learn.settings import LearnSettings
+from samuel.learn.valuesets import overlaps, supersets, survivors
 
 __all__ = [
     "CREATIVE",
@@ -245,29 +246,22 @@ def _rule_vector(domain, conditions: dict[str, Condition], key: Key | None = Non
 
 
 def _rule_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
+    """The rules' ``_rule_vector``s as rows: bool (rules, width)."""
     width, _ = _layout(domain)
     if not rules:
-        return np.zeros((0, width), dtype=np.float32)
-    return np.stack([_rule_vector(domain, r.conditions, r.body.ckey)
-                     for r in rules]).astype(np.float32)
+        return np.zeros((0, width), dtype=bool)
+    return np.stack([_rule_vector(domain, r.conditions, r.body.ckey) for r in rules])
 
 
 def _superset_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
     """sup[j, i]: rule j's conditions admit every situation rule i's admit."""
-    m = _rule_matrix(domain, rules)
-    return ((1.0 - m) @ m.T) == 0  # [j, i]: values i admits that j does not
+    return supersets(_rule_matrix(domain, rules))
 
 
 def _overlap_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
     """ovl[i, j]: for every sensor the two rules' value sets intersect."""
-    m = _rule_matrix(domain, rules)
-    _, starts = _layout(domain)
-    ovl = np.ones((len(rules), len(rules)), dtype=bool)
-    bounds = list(starts) + [m.shape[1]]
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        seg = m[:, a:b]
-        ovl &= (seg @ seg.T) > 0
-    return ovl
+    width, starts = _layout(domain)
+    return overlaps(_rule_matrix(domain, rules), np.append(starts, width))
 
 
 # structured-sensor hierarchy helpers (sensors are frozen, hence hashable)
@@ -664,7 +658,7 @@ def _won_by_partial_match(plan: Plan, trace: Trace, ok: np.ndarray, domain) -> n
     winners = np.asarray(trace.winners)[e, t, c].astype(np.intp)
     readings = np.asarray(trace.readings)[e, t].astype(np.int64)
     columns = _reading_columns(domain, readings)
-    m = _rule_matrix(domain, plan.rules) > 0
+    m = _rule_matrix(domain, plan.rules)
     full = m[winners[:, None], columns].all(axis=1)
     out[e, t, c] = ~full
     return out
@@ -1020,18 +1014,10 @@ def delete(plan: Plan, ctx: OpContext, trace: Trace | None = None) -> Plan:
     cover = _superset_matrix(domain, rules) & (group[:, None] == group[None, :])
     cover &= strength[:, None] >= strength[None, :]
     np.fill_diagonal(cover, False)
-    alive = np.ones(n, dtype=bool)
-
-    count = n
-    for i in sorted(range(n), key=lambda k: (strengths[k], k)):
-        if count <= max(s.delete_trigger, 1):
-            break
-        if ctx.generation - rules[i].born < s.min_age:
-            continue
-        if idle[i] or strengths[i] < threshold or (cover[:, i] & alive).any():
-            alive[i] = False
-            count -= 1
-    return Plan([r for r, keep in zip(rules, alive, strict=True) if keep])
+    young = np.array([ctx.generation - r.born < s.min_age for r in rules])
+    alive = survivors(np.argsort(strength, kind="stable"), young,
+                      np.array(idle) | (strength < threshold), cover, max(s.delete_trigger, 1))
+    return Plan([r for r, keep in zip(rules, alive.tolist(), strict=True) if keep])
 
 
 CREATIVE: dict[str, Callable[[Plan, Trace, np.random.Generator, OpContext], Rule | None]] = {

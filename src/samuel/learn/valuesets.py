@@ -1,0 +1,99 @@
+"""Compiled tests between rules' value sets, for the operators (MERGE, DELETE).
+
+A rule is a row of booleans over the segments of ``operators._layout``: per sensor the
+values its condition admits. Between every two rules of a plan these ask whether in every
+segment the two sets meet (MERGE's overlap) or whether one holds the other (DELETE's
+subsumption). Rows are packed 64 values a word first, so a pair costs a few word
+operations: for plans of 50 to 100 rules several times faster than the matrix products
+on small matrices that did the same. ``survivors`` is DELETE's pass over its candidates,
+which tests subsumption against the rules still alive at each step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, uint64
+
+
+@njit(cache=True)
+def _packed(m: np.ndarray) -> np.ndarray:
+    """bool (n, width) to uint64 (n, ceil(width / 64)): value v is bit v % 64 of word v // 64."""
+    n, width = m.shape
+    words = np.zeros((n, max((width + 63) // 64, 1)), dtype=np.uint64)
+    for i in range(n):
+        for v in range(width):
+            if m[i, v]:
+                words[i, v >> 6] |= uint64(1) << uint64(v & 63)
+    return words
+
+
+@njit(cache=True)
+def overlaps(m: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """ovl[i, j]: in every segment ``bounds[g]:bounds[g + 1]`` rows i and j share a value."""
+    words = _packed(m)
+    n, n_w = words.shape
+    n_g = bounds.shape[0] - 1
+    masks = np.zeros((n_g, n_w), dtype=np.uint64)  # the values of each segment, packed
+    for g in range(n_g):
+        for v in range(bounds[g], bounds[g + 1]):
+            masks[g, v >> 6] |= uint64(1) << uint64(v & 63)
+    both = np.zeros(n_w, dtype=np.uint64)
+    ovl = np.zeros((n, n), dtype=np.bool_)
+    for i in range(n):
+        for j in range(i, n):
+            for w in range(n_w):
+                both[w] = words[i, w] & words[j, w]
+            meet = True
+            for g in range(n_g):
+                hit = False
+                for w in range(n_w):
+                    if both[w] & masks[g, w]:
+                        hit = True
+                        break
+                if not hit:
+                    meet = False
+                    break
+            ovl[i, j] = meet
+            ovl[j, i] = meet
+    return ovl
+
+
+@njit(cache=True)
+def supersets(m: np.ndarray) -> np.ndarray:
+    """sup[j, i]: row j admits every value row i admits."""
+    words = _packed(m)
+    n, n_w = words.shape
+    sup = np.ones((n, n), dtype=np.bool_)
+    for j in range(n):
+        for i in range(n):
+            for w in range(n_w):
+                if words[i, w] & ~words[j, w]:
+                    sup[j, i] = False
+                    break
+    return sup
+
+
+@njit(cache=True)
+def survivors(order: np.ndarray, young: np.ndarray, unwanted: np.ndarray, cover: np.ndarray,
+              keep: int) -> np.ndarray:
+    """DELETE's pass: rules in ``order`` go while more than ``keep`` are alive, skipping
+    the ``young``; a rule goes if ``unwanted`` or if a rule still alive covers it
+    (``cover[j, i]``). Returns the alive flags."""
+    n = order.shape[0]
+    alive = np.ones(n, dtype=np.bool_)
+    count = n
+    for i in order:
+        if count <= keep:
+            break
+        if young[i]:
+            continue
+        gone = unwanted[i]
+        if not gone:
+            for j in range(n):
+                if cover[j, i] and alive[j]:
+                    gone = True
+                    break
+        if gone:
+            alive[i] = False
+            count -= 1
+    return alive

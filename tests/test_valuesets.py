@@ -1,0 +1,64 @@
+"""The operators' compiled set tests against their definitions, on random value sets."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from samuel.learn.valuesets import overlaps, supersets, survivors
+
+
+@st.composite
+def rows(draw):
+    """Random rules as value-set rows over random segments (some wider than 64 values)."""
+    sizes = draw(st.lists(st.integers(1, 90), min_size=1, max_size=8))
+    n = draw(st.integers(0, 70))
+    seed = draw(st.integers(0, 2**32 - 1))
+    g = np.random.default_rng(seed)
+    density = draw(st.sampled_from([0.1, 0.5, 0.9, 1.0]))
+    m = g.random((n, sum(sizes))) < density
+    if n > 1 and draw(st.booleans()):
+        m[1] = m[0] | m[1]  # a superset of row 0
+    bounds = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    return m, bounds
+
+
+@given(rows())
+@settings(max_examples=150, deadline=None)
+def test_overlaps_and_supersets_are_their_definitions(case):
+    m, bounds = case
+    f = m.astype(np.float64)
+    want_sup = ((1.0 - f) @ f.T) == 0  # [j, i]: no value of i outside j
+    want_ovl = np.ones((len(m), len(m)), dtype=bool)
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        want_ovl &= (f[:, a:b] @ f[:, a:b].T) > 0
+    assert np.array_equal(supersets(m), want_sup)
+    assert np.array_equal(overlaps(m, bounds), want_ovl)
+
+
+def _survivors_reference(order, young, unwanted, cover, keep):
+    alive = np.ones(len(order), dtype=bool)
+    count = len(order)
+    for i in order:
+        if count <= keep:
+            break
+        if young[i]:
+            continue
+        if unwanted[i] or (cover[:, i] & alive).any():
+            alive[i] = False
+            count -= 1
+    return alive
+
+
+@given(st.integers(1, 60), st.integers(0, 2**32 - 1), st.integers(0, 60))
+@settings(max_examples=150, deadline=None)
+def test_survivors_is_deletes_pass(n, seed, keep):
+    g = np.random.default_rng(seed)
+    order = g.permutation(n).astype(np.int64)
+    young = g.random(n) < 0.2
+    unwanted = g.random(n) < 0.3
+    cover = g.random((n, n)) < 0.05
+    np.fill_diagonal(cover, False)
+    assert np.array_equal(survivors(order, young, unwanted, cover, keep),
+                          _survivors_reference(order, young, unwanted, cover, keep))
