@@ -107,3 +107,30 @@ def test_worker_results_do_not_depend_on_the_split():
                 for e in out]
 
     assert run([(0, 6)]) == run([(0, 1), (1, 4), (4, 6)])
+
+
+def _fired_reference(plan: Plan, trace) -> list[tuple[int, ...]]:
+    """fired_in_successes as first written: episode by episode."""
+    n = len(plan.rules)
+    out = []
+    for e in trace.successes:
+        won = np.unique(np.asarray(trace.winners[e, : trace.steps[e]]).ravel())
+        out.append(tuple(sorted({plan.rules[int(r)].id for r in won if 0 <= r < n})))
+    return out
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(1, 30), st.booleans())
+@settings(max_examples=120, deadline=None)
+def test_fired_in_successes_lists_each_successes_winners(seed, n_rules, repeat_ids):
+    from samuel.cps.trace import SUCCESS, Trace
+    from samuel.learn.worker import fired_in_successes
+
+    g = np.random.default_rng(seed)
+    n_e, n_t, n_c = int(g.integers(1, 8)), int(g.integers(1, 12)), int(g.integers(1, 3))
+    ids = g.permutation(1000)[:n_rules] if not repeat_ids else g.integers(0, 5, n_rules)
+    plan = Plan([Rule({}, {"turn": Members((0,))}, id=int(i)) for i in ids])
+    status = np.where(g.random(n_e) < 0.6, SUCCESS, 2)
+    steps = g.integers(0, n_t + 1, n_e)
+    winners = g.integers(-1, n_rules + 2, (n_e, n_t, n_c)).astype(np.int16)
+    trace = Trace(np.zeros(n_e), status, steps, winners=winners)
+    assert fired_in_successes(plan, trace) == _fired_reference(plan, trace)

@@ -90,14 +90,21 @@ class Evaluated:
 
 def fired_in_successes(plan: Plan, trace: Trace) -> list[tuple[int, ...]]:
     """Per successful episode, the sorted ids of the rules that won a control in it."""
-    if trace.winners is None:
+    wins = trace.successes
+    if trace.winners is None or len(wins) == 0:
         return []
     n = len(plan.rules)
-    out = []
-    for e in trace.successes:
-        won = np.unique(np.asarray(trace.winners[e, : trace.steps[e]]).ravel())
-        out.append(tuple(sorted({plan.rules[int(r)].id for r in won if 0 <= r < n})))
-    return out
+    winners = np.asarray(trace.winners)[wins]  # (successes, steps, controls)
+    valid = (winners >= 0) & (winners < n)
+    valid &= (np.arange(winners.shape[1])[None, :] < trace.steps[wins][:, None])[:, :, None]
+    won = np.zeros((len(wins), n), dtype=bool)
+    won[np.nonzero(valid)[0], winners[valid]] = True
+    ids = np.array([r.id for r in plan.rules], dtype=np.int64)
+    order = np.argsort(ids, kind="stable")
+    ids, won = ids[order], won[:, order]
+    if n > 1 and (ids[1:] == ids[:-1]).any():  # a repeated id counts once
+        return [tuple(sorted(set(ids[row].tolist()))) for row in won]
+    return [tuple(ids[row].tolist()) for row in won]
 
 
 def stats_table(plan: Plan, controls) -> np.ndarray:
