@@ -2,7 +2,7 @@
 
 import pickle
 
-from samuel.lang.rule import ControlStats, Key, Members, Range, Rule
+from samuel.lang.rule import ControlStats, Members, Range, Rule, key_of
 
 
 def rule() -> Rule:
@@ -36,15 +36,15 @@ def test_a_copy_shares_the_body_not_the_statistics():
     assert r.stats["turn"].strength == 0.69
 
 
-def test_keys_compare_by_content_and_follow_a_replaced_dict():
+def test_keys_are_one_per_content_and_follow_a_replaced_dict():
     r = rule()
-    assert Key(r.conditions) == Key(dict(r.conditions))
-    assert hash(Key(r.conditions)) == hash(r.body.ckey)
-    assert Key({"a": 1}) != Key({"a": 2})
+    assert key_of(r.conditions) is key_of(dict(r.conditions)) is r.body.ckey
+    assert key_of({"a": 1}) is not key_of({"a": 2})
+    assert key_of({"a": 1}) != key_of({"a": 2})
     old = r.body
     r.conditions = {"range": Range(0, 100)}
     assert r.body is not old
-    assert r.body.ckey == Key({"range": Range(0, 100)})
+    assert r.body.ckey is key_of({"range": Range(0, 100)})
 
 
 def test_a_pickled_plan_comes_back_rule_for_rule_and_shares_bodies():

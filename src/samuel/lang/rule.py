@@ -96,45 +96,37 @@ _STAT_WIDTH = len(ControlStats().values())
 
 
 class Key:
-    """A dict's items as a hashable snapshot, hashed once: the memo key of a rule's
-    conditions or actions (``samuel.learn.operators``, ``samuel.cps.compile``)."""
+    """A dict's items as a hashable snapshot: the memo key of a rule's conditions or
+    actions (``samuel.learn.operators``, ``samuel.cps.compile``).
 
-    __slots__ = ("items", "_hash")
+    Made only by ``key_of``, which gives one ``Key`` object per content, so a key hashes
+    and compares by identity, in C: a memo lookup then costs no call of Python code
+    (hashing a memo's key tuple through a Python ``__hash__`` took about as long as the
+    rest of the lookup). Clearing ``key_of``'s table when full can give equal contents
+    two keys; a memo then misses and computes the same value again.
+    """
 
-    def __init__(self, mapping: dict) -> None:
-        self.items = tuple(mapping.items())
-        self._hash = hash(self.items)
+    __slots__ = ("items",)
 
-    def __hash__(self) -> int:
-        return self._hash
-
-    def __eq__(self, other: object) -> bool:
-        return self is other or (isinstance(other, Key) and self._hash == other._hash
-                                 and self.items == other.items)
+    def __init__(self, items: tuple) -> None:
+        self.items = items
 
 
-_KEYS: dict[Key, Key] = {}
+_KEYS: dict[tuple, Key] = {}
 _KEYS_LIMIT = 1 << 17
 
 
-def _interned(key: Key) -> Key:
-    """The process's one ``Key`` object for these items. The memos are keyed by tuples
-    holding keys; a lookup then finds its entry by identity instead of comparing two
-    equal keys item by item (rules made apart often have equal conditions: at generation
-    12 of an AUV run, 707 bodies held 431 distinct conditions). Clearing the table when
-    full only costs that sharing."""
-    held = _KEYS.get(key)
-    if held is not None:
-        return held
-    if len(_KEYS) >= _KEYS_LIMIT:
-        _KEYS.clear()
-    _KEYS[key] = key
-    return key
-
-
 def key_of(mapping: dict) -> Key:
-    """The interned ``Key`` of a dict's items (see ``_interned``)."""
-    return _interned(Key(mapping))
+    """The process's one ``Key`` for a dict's items. Rules made apart often have equal
+    conditions (at generation 12 of an AUV run, 707 bodies held 431 distinct
+    conditions): they share a key, so the memos keyed by it share their entries."""
+    items = tuple(mapping.items())
+    held = _KEYS.get(items)
+    if held is None:
+        if len(_KEYS) >= _KEYS_LIMIT:
+            _KEYS.clear()
+        held = _KEYS[items] = Key(items)
+    return held
 
 
 class Body:
