@@ -134,3 +134,27 @@ def test_fired_in_successes_lists_each_successes_winners(seed, n_rules, repeat_i
     winners = g.integers(-1, n_rules + 2, (n_e, n_t, n_c)).astype(np.int16)
     trace = Trace(np.zeros(n_e), status, steps, winners=winners)
     assert fired_in_successes(plan, trace) == _fired_reference(plan, trace)
+
+
+def test_the_evaluations_statistics_table_is_the_rules_own() -> None:
+    """stats_table from the evaluation's arrays equals reading every rule, NaN and all,
+    including a rule holding statistics for a control it does not name."""
+    from samuel.cps.evaluate import evaluate
+    from samuel.learn.worker import stats_table
+
+    dom = domains.make("auv")
+    s = LearnSettings.for_domain(dom, population=6, seed=3)
+    plans = initial_population(dom, s, None)
+    odd = Rule({"range": Range(0, 500)}, {"turn": Members((0,))},
+               {"turn": ControlStats(), "speed": ControlStats(0.3, 0.1, 0.2, 4, 2, 1)})
+    plans[0].rules.append(odd)
+    plans[0].rules.append(Rule({"bearing": Range(1, 3)}, {"turn": Members((5,))}))
+    seeds = np.stack([episode_seeds(3, 0, k, 5) for k in range(len(plans))])
+    traces = evaluate(dom, plans, seeds)
+    for plan, trace in zip(plans, traces, strict=True):
+        assert trace.stats is not None
+        np.testing.assert_array_equal(stats_table(plan, dom.controls, trace),
+                                      stats_table(plan, dom.controls))
+    table = stats_table(plans[0], dom.controls, traces[0])
+    assert np.isnan(table[-1, 1]).all() and not np.isnan(table[-1, 0]).any()
+    assert not np.isnan(table[-2]).any()  # statistics for "speed", which it does not name

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from samuel.cps.compile import compile_plans, write_back
+from samuel.cps.compile import STAT_FIELDS, compile_plans, write_back
 from samuel.cps.rng import episode_states
 from samuel.cps.runner import episode_kernel
 from samuel.cps.trace import SUCCESS, Trace
@@ -80,14 +80,18 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
         float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
         log_act, log_win, log_partial, log_active, c.cbits, c.nbits)
     t2 = clock()
+    learned = None
     if learn:
         write_back(plans, compiled, domain)
+        learned = np.stack([getattr(c, f) for f in STAT_FIELDS], axis=-1).astype(np.float64)
     if timings is not None:
         for key, dt in (("setup", t1 - t0), ("kernel", t2 - t1), ("write_back", clock() - t2)):
             timings[key] = timings.get(key, 0.0) + dt
     traces = []
     for p in range(n_p):
         tr = Trace(payoffs[p].copy(), status[p].copy(), steps[p].copy())
+        if learned is not None:
+            tr.stats = learned[p, : len(plans[p].rules)]
         if record:
             tr.readings, tr.actions = log_read[p], log_act[p]
             tr.winners, tr.partial = log_win[p], log_partial[p]

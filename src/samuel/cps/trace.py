@@ -38,6 +38,7 @@ class Trace:
     winners: np.ndarray | None = None
     partial: np.ndarray | None = None
     active: np.ndarray | None = None
+    stats: np.ndarray | None = None  # float64 (rules, controls, STAT_FIELDS) after learning
 
     @property
     def successes(self) -> np.ndarray:

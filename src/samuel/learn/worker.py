@@ -107,9 +107,16 @@ def fired_in_successes(plan: Plan, trace: Trace) -> list[tuple[int, ...]]:
     return [tuple(ids[row].tolist()) for row in won]
 
 
-def stats_table(plan: Plan, controls) -> np.ndarray:
-    """float64 (rules, controls, ``STAT_FIELDS``), NaN where a rule does not name the
-    control; exact, since the counters stay far below 2**53."""
+def stats_table(plan: Plan, controls, trace: Trace | None = None) -> np.ndarray:
+    """float64 (rules, controls, ``STAT_FIELDS``), NaN where a rule has no statistics for
+    the control; exact, since the counters stay far below 2**53. From the evaluation's
+    own arrays (``trace.stats``) when it learned, else read from the rules."""
+    if trace is not None and trace.stats is not None and len(trace.stats) == len(plan):
+        names = [c.name for c in controls]
+        held = np.fromiter((name in rule.stats for rule in plan.rules for name in names),
+                           dtype=bool, count=len(plan) * len(names))
+        return np.where(held.reshape(len(plan), len(names))[:, :, None], trace.stats,
+                        math.nan)
     missing = [math.nan] * len(STAT_FIELDS)
     rows = [[st.values() if (st := rule.stats.get(c.name)) is not None else missing
              for c in controls]
@@ -147,7 +154,7 @@ def _generation(domain: Domain, plans: list[Plan], seeds: np.ndarray,
         ctx = OpContext(domain=domain, generation=generation, settings=settings,
                         new_id=lambda it=provisional: next(it))
         modified = modify(plan, trace, rng, ctx)
-        out.append(Evaluated(stats_table(plan, domain.controls), trace.fitness(),
+        out.append(Evaluated(stats_table(plan, domain.controls, trace), trace.fitness(),
                              trace.success_rate(), fired_in_successes(plan, trace),
                              _offspring(plan, modified)))
     return out
