@@ -241,7 +241,10 @@ class Rule:
         """The rule's overall strength: the mean of its per-control strengths."""
         if not self.stats:
             return 0.0
-        return sum(s.strength for s in self.stats.values()) / len(self.stats)
+        total = 0  # left to right, as sum() adds floats on Python 3.11 (3.12 compensates)
+        for s in self.stats.values():
+            total += s.strength
+        return total / len(self.stats)
 
     def fired(self) -> int:
         return max((s.fired for s in self.stats.values()), default=0)

@@ -146,8 +146,10 @@ _MEMO: dict[tuple, _Any] = {}
 _MEMO_LIMIT = 1 << 17
 
 
-def _memo(key: tuple, make: Callable[[], _Any]) -> _Any:
-    """A bounded memo of per-rule derived values (rules are re-examined every generation).
+def _memo(key: tuple, make: Callable[..., _Any], *args: _Any) -> _Any:
+    """A bounded memo of per-rule derived values (rules are re-examined every generation):
+    ``make(*args)`` on a miss. Module-level makers, not closures: a hit then builds no
+    function object.
 
     Keys hold the domain object (hashed by identity), so two domains never share
     entries; the values must not be mutated by callers.
@@ -158,7 +160,7 @@ def _memo(key: tuple, make: Callable[[], _Any]) -> _Any:
         pass
     if len(_MEMO) >= _MEMO_LIMIT:
         _MEMO.clear()
-    value = _MEMO[key] = make()
+    value = _MEMO[key] = make(*args)
     return value
 
 
@@ -169,8 +171,8 @@ def _rule_sets(domain, conditions: dict[str, Condition],
     ``key``, here and below: the conditions' (or actions') ``Key`` when they are a rule's
     (``rule.body``, made once), else one is made from the dict.
     """
-    return _memo(("sets", domain, key or key_of(conditions)),
-                 lambda: _rule_sets_of(domain, conditions))
+    return _memo(("sets", domain, key or key_of(conditions)), _rule_sets_of, domain,
+                 conditions)
 
 
 def _rule_sets_of(domain, conditions: dict[str, Condition]) -> dict[str, _Any]:
@@ -184,26 +186,28 @@ def _rule_sets_of(domain, conditions: dict[str, Condition]) -> dict[str, _Any]:
 
 
 def _actions_key(domain, actions: dict[str, Action], key: Key | None = None) -> tuple:
-    def make() -> tuple:
-        controls = _control_map(domain)
-        return tuple(sorted((name, action_mask(controls[name], act).tobytes())
-                            for name, act in actions.items()))
+    return _memo(("actions", domain, key or key_of(actions)), _actions_key_of, domain,
+                 actions)
 
-    return _memo(("actions", domain, key or key_of(actions)), make)
+
+def _actions_key_of(domain, actions: dict[str, Action]) -> tuple:
+    controls = _control_map(domain)
+    return tuple(sorted((name, action_mask(controls[name], act).tobytes())
+                        for name, act in actions.items()))
 
 
 def _behaviour_key(domain, conditions: dict[str, Condition], actions: dict[str, Action],
                    body: Body | None = None):
     """Hashable key of what a rule does: equal keys = same condition sets and actions."""
     ckey = body.ckey if body is not None else key_of(conditions)
-
-    def make() -> tuple:
-        sets = _rule_sets(domain, conditions, ckey)
-        return tuple(sorted((name, s.tobytes() if isinstance(s, np.ndarray) else s)
-                            for name, s in sets.items()))
-
-    ck = _memo(("behaviour", domain, ckey), make)
+    ck = _memo(("behaviour", domain, ckey), _conditions_key_of, domain, conditions, ckey)
     return ck, _actions_key(domain, actions, body.akey if body is not None else None)
+
+
+def _conditions_key_of(domain, conditions: dict[str, Condition], ckey: Key) -> tuple:
+    sets = _rule_sets(domain, conditions, ckey)
+    return tuple(sorted((name, s.tobytes() if isinstance(s, np.ndarray) else s)
+                        for name, s in sets.items()))
 
 
 def _layout(domain) -> tuple[int, np.ndarray]:
@@ -228,21 +232,23 @@ def _layout(domain) -> tuple[int, np.ndarray]:
 
 def _rule_vector(domain, conditions: dict[str, Condition], key: Key | None = None) -> np.ndarray:
     """The value sets of a rule's conditions, every sensor, as one boolean vector."""
-    def make() -> np.ndarray:
-        parts = []
-        for sensor in domain.sensors:
-            cond = conditions.get(sensor.name)
-            if isinstance(sensor, PatternSensor):
-                care, bits = _bits(sensor, cond)
-                for i in range(sensor.length):
-                    bit = 1 << (sensor.length - 1 - i)
-                    fixed, one = bool(care & bit), bool(bits & bit)
-                    parts.append(np.array([not fixed or not one, not fixed or one]))
-            else:
-                parts.append(_mask(sensor, cond))
-        return np.concatenate(parts) if parts else np.zeros(0, dtype=bool)
+    return _memo(("vector", domain, key or key_of(conditions)), _rule_vector_of, domain,
+                 conditions)
 
-    return _memo(("vector", domain, key or key_of(conditions)), make)
+
+def _rule_vector_of(domain, conditions: dict[str, Condition]) -> np.ndarray:
+    parts = []
+    for sensor in domain.sensors:
+        cond = conditions.get(sensor.name)
+        if isinstance(sensor, PatternSensor):
+            care, bits = _bits(sensor, cond)
+            for i in range(sensor.length):
+                bit = 1 << (sensor.length - 1 - i)
+                fixed, one = bool(care & bit), bool(bits & bit)
+                parts.append(np.array([not fixed or not one, not fixed or one]))
+        else:
+            parts.append(_mask(sensor, cond))
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=bool)
 
 
 def _rule_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
