@@ -28,3 +28,11 @@ def test_evaluate_adds_its_phase_timings():
     evaluate(d, [plan], episode_seeds(1, 0, 0, 3)[None], timings=phases)
     assert set(phases) == {"setup", "kernel", "write_back"}
     assert phases["kernel"] > 1.0 and phases["setup"] > 0.0 and phases["write_back"] >= 0.0
+
+
+def test_machine_gauge_times_the_loop_alone_and_two_at_once():
+    from samuel.run.bench import machine_gauge
+
+    g = machine_gauge(20_000)
+    assert g["loops"] == 20_000 and g["alone"] > 0 and len(g["two_at_once"]) == 2
+    assert g["two_cores"] == 2.0 * g["alone"] / max(g["two_at_once"])

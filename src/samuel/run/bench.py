@@ -14,7 +14,11 @@ Figures (keys of ``--json``; README "Benchmarks" documents them):
 - ``compile_seconds``: {cold, warm}: a fresh process evaluating one plan, with empty
   numba caches and then with the caches it left;
 - ``eval_seconds``: ``samuel eval DOMAIN <initial plan> --episodes 100`` end to end with a
-  warm cache.
+  warm cache;
+- ``machine``: a fixed pure-Python loop timed alone and two at once, in fresh processes:
+  the machine's speed at the hour of the bench (on this project's shared 2-core machine
+  the same code ran 1.6 to 1.9 times slower from one hour to the next) and how much of a
+  second core it gave (``two_cores``), which bounds ``speedup_2_workers``.
 """
 
 from __future__ import annotations
@@ -226,6 +230,24 @@ def eval_seconds(domain_name: str) -> float | None:
     return time.perf_counter() - t
 
 
+_GAUGE = ("import time\nt = time.perf_counter()\nx = 0\nfor i in range({n}): x += i\n"
+          "print(time.perf_counter() - t)")
+
+
+def machine_gauge(loops: int = 3_000_000) -> dict[str, Any]:
+    """Seconds of ``loops`` additions in a Python loop, in one fresh process and then in
+    two at once; ``two_cores`` = 2 x alone / the slower of the two (2.0: both cores free)."""
+    def run(n: int) -> list[float]:
+        procs = [subprocess.Popen([sys.executable, "-c", _GAUGE.format(n=loops)],
+                                  stdout=subprocess.PIPE, text=True) for _ in range(n)]
+        return [float(p.communicate()[0]) for p in procs]
+
+    alone = run(1)[0]
+    pair = run(2)
+    return {"loops": loops, "alone": alone, "two_at_once": pair,
+            "two_cores": 2.0 * alone / max(pair)}
+
+
 def peak_memory_mb() -> dict[str, float]:
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
@@ -237,7 +259,8 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
     domain = domains.make(domain_name)
     repeats = 3 if quick else 5
     out: dict[str, Any] = {"domain": domain_name, "options": domain.options,
-                           "cpu_count": os.cpu_count()}
+                           "cpu_count": os.cpu_count(),
+                           "machine": machine_gauge(1_000_000 if quick else 3_000_000)}
     out["decision_steps_per_second"] = {
         str(n): decision_rate(domain, n, repeats=repeats) for n in (32, 128)}
     gens, warmup = (2, 3) if quick else (4, 20)
@@ -254,7 +277,10 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
 
 
 def format_bench(result: dict[str, Any]) -> str:
-    lines = [f"domain {result['domain']} {result['options']}"]
+    g = result["machine"]
+    lines = [f"domain {result['domain']} {result['options']}",
+             f"machine: {g['loops']:,} Python additions in {g['alone']:.2f} s alone; two "
+             f"at once give {g['two_cores']:.2f} cores' worth"]
     for n, r in result["decision_steps_per_second"].items():
         line = (f"decision loop, {n:>3} rules: {r['median']:>12,.0f} steps/s on one core "
                 f"(episodes average {r['mean_episode_steps']:.0f} steps")
