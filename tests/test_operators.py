@@ -698,3 +698,23 @@ def test_rule_vectors_give_the_inclusions_and_overlaps_of_the_sets(plan):
                         for s in DOM.sensors]
             assert sup[j, i] == all(sa <= sb for sa, sb in admitted)
             assert ovl[i, j] == all(sa & sb for sa, sb in admitted)
+
+
+def test_a_new_rule_that_behaves_like_one_of_the_plan_is_dropped_memo_or_not():
+    """``_finish`` remembers a plan's behaviours; one context used on another plan, or on
+    the same plan after it changed, must not answer from the old plan."""
+    from samuel.learn.operators import _finish
+
+    a = rule({"range": Range(100, 500)}, {"turn": Members((5,))}, rid=1)
+    b = rule({"bearing": Range(3, 5)}, {"speed": Members(("low",))}, rid=2)
+    plan_a, plan_b = Plan([a]), Plan([b])
+    ctx = ctx_for(plan_a)
+    # the same sets written another way ([100 .. 500] with an ANY) is the same behaviour
+    same_a = {"range": Range(100, 500), "time": ANY}
+    assert _finish(plan_a, ctx, same_a, dict(a.actions), {}, (1,)) is None
+    assert _finish(plan_b, ctx, same_a, dict(a.actions), {}, (1,)) is not None
+    assert _finish(plan_b, ctx, dict(b.conditions), dict(b.actions), {}, (2,)) is None
+    plan_b.rules.append(a)  # the plan changed under the same context
+    assert _finish(plan_b, ctx, same_a, dict(a.actions), {}, (1,)) is None
+    plan_b.rules[1] = rule({"range": Range(0, 100)}, {"turn": Members((5,))}, rid=3)
+    assert _finish(plan_b, ctx, same_a, dict(a.actions), {}, (1,)) is not None

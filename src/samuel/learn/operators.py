@@ -20,7 +20,7 @@ condition of a new rule that admits every value of its sensor (built or inherite
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any as _Any
 
@@ -71,13 +71,16 @@ class OpContext:
 
     ``domain``: sensors, controls, ``payoff_range`` and ``initial_mean()`` (a ``Domain``);
     ``generation``: the current generation (birth date of new rules, age for DELETE);
-    ``new_id``: allocates a fresh rule id (called once per rule actually returned).
+    ``new_id``: allocates a fresh rule id (called once per rule actually returned);
+    ``behaviours``: ``_finish``'s memo, (a plan's rules, the set of their behaviour keys),
+    as every creative operator of one ``modify`` call builds on the same plan.
     """
 
     domain: _Any
     generation: int
     settings: LearnSettings
     new_id: Callable[[], int]
+    behaviours: tuple | None = field(default=None, repr=False, compare=False)
 
 
 # --------------------------------------------------------------------------------------
@@ -256,7 +259,12 @@ def _rule_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
     width, _ = _layout(domain)
     if not rules:
         return np.zeros((0, width), dtype=bool)
-    return np.stack([_rule_vector(domain, r.conditions, r.body.ckey) for r in rules])
+    rows = []
+    for r in rules:  # _rule_vector, its memo looked up here: a plan asks for ~100 a call
+        ckey = r.body.ckey
+        row = _MEMO.get(("vector", domain, ckey))
+        rows.append(row if row is not None else _rule_vector(domain, r.conditions, ckey))
+    return np.concatenate(rows).reshape(len(rows), width)  # stack() costs more per row
 
 
 def _superset_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
@@ -401,14 +409,14 @@ def _finish(plan: Plan, ctx: OpContext, conditions, actions, stats, parents) -> 
     """
     sensors = _sensor_map(ctx.domain)
     conditions = {k: c for k, c in conditions.items() if not _is_full(sensors[k], c)}
-    akey = _actions_key(ctx.domain, actions)
-    ckey = None
-    for r in plan.rules:
-        if _actions_key(ctx.domain, r.actions, r.body.akey) != akey:
-            continue
-        ckey = ckey or _behaviour_key(ctx.domain, conditions, actions)
-        if _behaviour_key(ctx.domain, r.conditions, r.actions, r.body) == ckey:
-            return None
+    rules = plan.rules
+    held = ctx.behaviours
+    if held is None or len(held[0]) != len(rules) or \
+            any(a is not b for a, b in zip(held[0], rules, strict=True)):
+        keys = {_behaviour_key(ctx.domain, r.conditions, r.actions, r.body) for r in rules}
+        held = ctx.behaviours = (tuple(rules), keys)
+    if _behaviour_key(ctx.domain, conditions, actions) in held[1]:
+        return None
     return Rule(conditions=dict(conditions), actions=dict(actions), stats=stats,
                 id=ctx.new_id(), parents=tuple(parents), born=ctx.generation)
 
