@@ -83,7 +83,7 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     learned = None
     if learn:
         write_back(plans, compiled, domain)
-        learned = np.stack([getattr(c, f) for f in STAT_FIELDS], axis=-1).astype(np.float64)
+        learned = np.stack([getattr(c, f) for f in STAT_FIELDS], axis=-1)  # float64
     if timings is not None:
         for key, dt in (("setup", t1 - t0), ("kernel", t2 - t1), ("write_back", clock() - t2)):
             timings[key] = timings.get(key, 0.0) + dt

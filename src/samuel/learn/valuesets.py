@@ -4,8 +4,10 @@ A rule is a row of booleans over the segments of ``operators._layout``: per sens
 values its condition admits. Between every two rules of a plan these ask whether in every
 segment the two sets meet (MERGE's overlap) or whether one holds the other (DELETE's
 subsumption). Rows are packed 64 values a word first, so a pair costs a few word
-operations: for plans of 50 to 100 rules several times faster than the matrix products
-on small matrices that did the same. ``survivors`` is DELETE's pass over its candidates,
+operations. Against the float32 matrix products that did the same (random AUV-shaped
+rows, 12 segments): the overlap 108 against 351 us for 40 rules and
+the same 590 us for 100; subsumption 22 against 47 us for 40 rules
+and 224 against 448 us for 100. ``survivors`` is DELETE's pass over its candidates,
 which tests subsumption against the rules still alive at each step.
 """
 
