@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from samuel.lang.format import format_plan
-from samuel.lang.parse import parse_plan
+from samuel.lang.parse import PlanReader, parse_plan
 from samuel.lang.rule import ANY, ControlStats, Members, Pattern, Plan, Range, Rule
 from samuel.lang.sensors import (
     INF,
@@ -156,3 +157,51 @@ def test_inf_and_names_survive(case):
             if isinstance(cond, Range) and cond.hi == INF:
                 assert back.conditions[name].hi == INF
             assert type(back.conditions[name]) is type(cond)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(plans(), plans())
+def test_plan_reader_reads_canonical_text_as_parse_plan(case, other):
+    """PlanReader (a checkpoint's many plans) gives parse_plan's plans, reading the
+    canonical layout itself: the fast path is taken, not only the fallback."""
+    domain, plan = case
+    read = PlanReader(domain)
+    for text in (format_plan(plan, domain), format_plan(plan)):
+        if plan.rules:
+            assert read._canonical(text) == parse_plan(text, domain)
+        assert read(text) == parse_plan(text, domain) == plan
+    # a second plan of shared rule bodies with other statistics, through the same memo
+    shuffled = Plan([r.with_stats({n: ControlStats(s.mean / 2, s.var, s.strength, 1, 2, 3)
+                                   for n, s in r.stats.items()}) for r in plan.rules[::-1]])
+    assert read(format_plan(shuffled, domain)) == shuffled
+    assert PlanReader()(format_plan(other[1])) == other[1]
+
+
+def test_plan_reader_falls_back_to_parse_plan_for_other_layouts_and_errors():
+    from samuel import domains as _domains
+    from samuel.errors import RuleSyntaxError
+
+    auv = _domains.make("auv")
+    read = PlanReader(auv)
+    written = (auv.initial_plan_path().read_text(encoding="utf-8"))  # comments, no headers
+    assert read(written) == parse_plan(written, auv)
+    assert read._canonical(written) is None
+    good = ("RULE 4 parents 1 2 born 3\nIF bearing is [11 .. 1]\nTHEN turn is [0]\n"
+            "STATS turn mean 0.5 var 0.0 strength 0.5 matched 1 active 1 fired 1\n")
+    assert read._canonical(good) == parse_plan(good, auv)
+    bad = [good.replace("var 0.0", "var -1.0"),  # negative variance
+           good.replace("STATS turn", "STATS speed"),  # statistics of a control not named
+           good.replace("IF bearing", "RULE 1 born 0\nIF bearing"),  # two headers
+           good.replace("[11 .. 1]", "[11 .. 13]")]  # a value the sensor does not have
+    other = [good + "\n\n" + good.replace("RULE 4", "RULE 5"),  # two blank lines
+             good.replace("IF bearing", "# a comment\nIF bearing"),
+             good.replace("THEN", "  THEN"), good.replace("mean 0.5", "mean 5e-1")]
+    for text in other:
+        assert read(text) == parse_plan(text, auv)
+    assert read._canonical(other[-1]) == parse_plan(other[-1], auv)
+    for text in bad:
+        with pytest.raises(RuleSyntaxError) as slow:
+            parse_plan(text, auv, filename="f")
+        with pytest.raises(RuleSyntaxError) as fast:
+            read(text, filename="f")
+        assert str(fast.value) == str(slow.value)

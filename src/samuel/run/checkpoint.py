@@ -35,7 +35,7 @@ from typing import Any
 
 from samuel.errors import RuleSyntaxError, SamuelError
 from samuel.lang.format import format_plan
-from samuel.lang.parse import parse_plan
+from samuel.lang.parse import PlanReader
 from samuel.lang.rule import Plan
 from samuel.learn.loop import Learner
 from samuel.learn.settings import LearnSettings
@@ -137,11 +137,11 @@ def save_checkpoint(learner: Learner, path: str | PathLike[str]) -> None:
     write_atomic(path, json.dumps(learner_state(learner), allow_nan=False) + "\n")
 
 
-def _plan(text: Any, domain, what: str) -> Plan:
+def _plan(text: Any, read: PlanReader, what: str) -> Plan:
     if not isinstance(text, str):
         raise ValueError(f"{what} must be plan text, got {type(text).__name__}")
     try:
-        return parse_plan(text, domain, filename=what)
+        return read(text, filename=what)
     except RuleSyntaxError as e:
         raise ValueError(f"{what}: line {e.line}: {e.reason}") from None
 
@@ -181,9 +181,10 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
         population = state["population"]
         if not isinstance(population, list) or not population:
             raise ValueError("population must be a non-empty list of plans")
-        plans = [_plan(t, domain, f"population[{i}]") for i, t in enumerate(population)]
+        read = PlanReader(domain)  # the plans share most rules: each body parsed once
+        plans = [_plan(t, read, f"population[{i}]") for i, t in enumerate(population)]
         best = state["best_plan"]
-        best_plan = None if best is None else _plan(best, domain, "best_plan")
+        best_plan = None if best is None else _plan(best, read, "best_plan")
         return Learner(domain, settings, plans, backend=backend, observers=observers,
                        generation=_int(state["generation"], "generation"),
                        baseline=_num(state["baseline"], "baseline"),
