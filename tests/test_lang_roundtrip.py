@@ -183,7 +183,7 @@ def test_plan_reader_falls_back_to_parse_plan_for_other_layouts_and_errors():
 
     auv = _domains.make("auv")
     read = PlanReader(auv)
-    written = (auv.initial_plan_path().read_text(encoding="utf-8"))  # comments, no headers
+    written = auv.initial_plan_path().read_text(encoding="utf-8")  # comments, no headers
     assert read(written) == parse_plan(written, auv)
     assert read._canonical(written) is None
     good = ("RULE 4 parents 1 2 born 3\nIF bearing is [11 .. 1]\nTHEN turn is [0]\n"
