@@ -154,8 +154,8 @@ class PlanReader:
                 plan = parse_plan(text, self.domain)
             except RuleSyntaxError:
                 plan = None
-            self._bodies[text] = None if plan is None or len(plan.rules) != 1 or \
-                plan.rules[0].id != 1 else (plan.rules[0].conditions, plan.rules[0].actions)
+            self._bodies[text] = None if plan is None or len(plan.rules) != 1 else \
+                (plan.rules[0].conditions, plan.rules[0].actions)
         return self._bodies[text]
 
 
