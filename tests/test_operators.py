@@ -22,7 +22,13 @@ from samuel.lang.rule import (
     Rule,
     general_rule,
 )
-from samuel.lang.semantics import check_rule, condition_mask, matches, pattern_bits
+from samuel.lang.semantics import (
+    action_mask,
+    check_rule,
+    condition_mask,
+    matches,
+    pattern_bits,
+)
 from samuel.lang.sensors import (
     INF,
     Control,
@@ -718,3 +724,73 @@ def test_a_new_rule_that_behaves_like_one_of_the_plan_is_dropped_memo_or_not():
     assert _finish(plan_b, ctx, same_a, dict(a.actions), {}, (1,)) is None
     plan_b.rules[1] = rule({"range": Range(0, 100)}, {"turn": Members((5,))}, rid=3)
     assert _finish(plan_b, ctx, same_a, dict(a.actions), {}, (1,)) is not None
+
+
+def _same_rule(a: Rule | None, b: Rule | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return (a.conditions, a.actions, a.stats, a.parents, a.born) == \
+        (b.conditions, b.actions, b.stats, b.parents, b.born)
+
+
+@PROPERTY
+@given(plan=plans(), seed=st.integers(0, 2**32 - 1),
+       picks=st.lists(st.sampled_from(sorted(CREATIVE)), min_size=1, max_size=8))
+def test_one_context_for_many_operators_gives_what_fresh_contexts_give(plan, seed, picks):
+    """The operators of a ``modify`` call share what they read of the plan (``PlanFacts``,
+    on the context): any sequence of them, then DELETE of the plan they grew, gives the
+    same rules and draws as when every call has a context of its own."""
+    trace = random_trace(plan, seed)
+    shared = ctx_for(plan)
+    g1, g2 = np.random.default_rng(seed), np.random.default_rng(seed)
+    grown = Plan(list(plan.rules))
+    for name in picks:
+        fresh = ctx_for(plan)
+        a = CREATIVE[name](plan, trace, g1, shared)
+        b = CREATIVE[name](plan, trace, g2, fresh)
+        assert _same_rule(a, b)
+        if a is not None:
+            grown.rules.append(a)
+    assert g1.random() == g2.random()
+    kept = delete(grown, shared, trace)
+    alone = delete(grown, ctx_for(plan), trace)
+    assert [id(r) for r in kept.rules] == [id(r) for r in alone.rules]
+
+
+@PROPERTY
+@given(plan=plans(), more=plans())
+def test_plan_facts_extended_equal_the_facts_of_the_longer_plan(plan, more):
+    from samuel.learn.operators import PlanFacts
+
+    head = PlanFacts(DOM, plan.rules)
+    head.strengths, head.matrix, head.behaviours  # made before extending  # noqa: B018
+    longer = head.extended(more.rules)
+    whole = PlanFacts(DOM, plan.rules + more.rules)
+    assert longer.holds(plan.rules + more.rules)
+    assert np.array_equal(longer.strengths, whole.strengths)
+    assert np.array_equal(longer.matrix, whole.matrix)
+    assert longer.akeys == whole.akeys and longer.behaviours == whole.behaviours
+    assert whole.strengths.tolist() == [r.strength() for r in whole.rules]
+
+
+@PROPERTY
+@given(plan=plans())
+def test_merge_pairs_are_the_strong_overlapping_pairs_of_equal_actions(plan):
+    """``_merge_pairs`` against the definition, pair by pair, in MERGE's order."""
+    from samuel.learn.operators import PlanFacts, _merge_pairs, _overlap_matrix
+
+    rules = plan.rules
+    strength = [r.strength() for r in rules]
+    strong = [i for i in range(len(rules)) if strength[i] >= float(np.median(strength))]
+    groups: dict[tuple, list[int]] = {}
+    for i in strong:
+        sets = sorted((k, tuple(action_mask(CONTROLS[k], v).tolist()))
+                      for k, v in rules[i].actions.items())  # equal settings, not text
+        groups.setdefault(tuple(sets), []).append(i)
+    want = []
+    for members in groups.values():
+        ovl = _overlap_matrix(DOM, [rules[i] for i in members])
+        want += [(members[x], members[y]) for x in range(len(members))
+                 for y in range(x + 1, len(members)) if ovl[x, y]]
+    first, second = _merge_pairs(PlanFacts(DOM, rules))
+    assert list(zip(first, second, strict=True)) == want

@@ -139,7 +139,7 @@ class Body:
     (``_BODIES``), so it unpickles each body once and its memos keep hitting.
     """
 
-    __slots__ = ("conditions", "actions", "ckey", "akey", "_blob", "text", "compiled")
+    __slots__ = ("conditions", "actions", "ckey", "akey", "_blob", "text", "compiled", "ops")
 
     def __init__(self, conditions: dict, actions: dict, blob: bytes | None = None) -> None:
         self.conditions = conditions
@@ -149,6 +149,7 @@ class Body:
         self._blob = blob
         self.text: tuple | None = None  # samuel.lang.format's lines for one layout
         self.compiled: tuple | None = None  # samuel.cps.compile's (table token, row)
+        self.ops: tuple | None = None  # samuel.learn.operators' keys and value sets
 
     def blob(self) -> bytes:
         if self._blob is None:

@@ -72,15 +72,17 @@ class OpContext:
     ``domain``: sensors, controls, ``payoff_range`` and ``initial_mean()`` (a ``Domain``);
     ``generation``: the current generation (birth date of new rules, age for DELETE);
     ``new_id``: allocates a fresh rule id (called once per rule actually returned);
-    ``behaviours``: ``_finish``'s memo, (a plan's rules, the set of their behaviour keys),
-    as every creative operator of one ``modify`` call builds on the same plan.
+    ``facts``: what the operators read of the plan they build on (``PlanFacts``), made
+    once, as every operator of one ``modify`` call builds on the same plan. A context
+    serves one evaluated plan: its rules may be replaced (the facts check them by
+    identity), their statistics must not change while it is in use.
     """
 
     domain: _Any
     generation: int
     settings: LearnSettings
     new_id: Callable[[], int]
-    behaviours: tuple | None = field(default=None, repr=False, compare=False)
+    facts: PlanFacts | None = field(default=None, repr=False, compare=False)
 
 
 # --------------------------------------------------------------------------------------
@@ -265,15 +267,7 @@ def _rule_vector_of(domain, conditions: dict[str, Condition]) -> np.ndarray:
 
 def _rule_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
     """The rules' ``_rule_vector``s as rows: bool (rules, width)."""
-    width, _ = _layout(domain)
-    if not rules:
-        return np.zeros((0, width), dtype=bool)
-    rows = []
-    for r in rules:  # _rule_vector, its memo looked up here: a plan asks for ~100 a call
-        ckey = r.body.ckey
-        row = _MEMO.get(("vector", domain, ckey))
-        rows.append(row if row is not None else _rule_vector(domain, r.conditions, ckey))
-    return np.concatenate(rows).reshape(len(rows), width)  # stack() costs more per row
+    return PlanFacts(domain, rules).matrix
 
 
 def _superset_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
@@ -283,8 +277,13 @@ def _superset_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
 
 def _overlap_matrix(domain, rules: Sequence[Rule]) -> np.ndarray:
     """ovl[i, j]: for every sensor the two rules' value sets intersect."""
+    return overlaps(_rule_matrix(domain, rules), _segment_bounds(domain))
+
+
+def _segment_bounds(domain) -> np.ndarray:
+    """The segments of ``_rule_vector`` as cut points (``overlaps``' ``bounds``)."""
     width, starts = _layout(domain)
-    return overlaps(_rule_matrix(domain, rules), np.append(starts, width))
+    return np.append(starts, width)
 
 
 # structured-sensor hierarchy helpers (sensors are frozen, hence hashable)
@@ -397,6 +396,109 @@ def _members_of(sensor, indices) -> Members:
 
 
 # --------------------------------------------------------------------------------------
+# What the operators read of a plan, made once per modify call
+# --------------------------------------------------------------------------------------
+
+class PlanFacts:
+    """Per-rule values of one plan that several operators of a ``modify`` call read.
+
+    Up to eight creative operators and DELETE look at the same evaluated plan in one
+    call; each used to rebuild its rules' strengths, action keys and value-set matrix
+    (about half of the operators' time at generation 50 of an AUV run). Each value is
+    made on first use; ``extended`` adds the rules a call appended (DELETE's plan).
+    """
+
+    __slots__ = ("domain", "rules", "_strengths", "_bodies", "_matrix", "_behaviours",
+                 "_candidates", "_pairs")
+
+    def __init__(self, domain, rules: Sequence[Rule]) -> None:
+        self.domain = domain
+        self.rules = tuple(rules)
+        self._strengths: np.ndarray | None = None
+        self._bodies: list[tuple] | None = None
+        self._matrix: np.ndarray | None = None
+        self._behaviours: set | None = None
+        self._candidates: dict[tuple, tuple[Trace, np.ndarray]] = {}
+        self._pairs: tuple[list[int], list[int]] | None = None
+
+    def holds(self, rules: Sequence[Rule]) -> bool:
+        """Whether these are the facts of ``rules``: the same rule objects (or rules
+        equal in every field, whose facts are the same)."""
+        return self.rules == tuple(rules)  # identical items compare without __eq__
+
+    @property
+    def strengths(self) -> np.ndarray:
+        """float64 (rules,): each rule's overall strength (``Rule.strength``)."""
+        if self._strengths is None:
+            self._strengths = np.array([r.strength() for r in self.rules], dtype=float)
+        return self._strengths
+
+    @property
+    def bodies(self) -> list[tuple]:
+        """Each rule's ``_body_facts``."""
+        if self._bodies is None:
+            domain = self.domain
+            self._bodies = [_body_facts(domain, r.body) for r in self.rules]
+        return self._bodies
+
+    @property
+    def akeys(self) -> list[tuple]:
+        """Each rule's actions key (``_actions_key``): equal keys, equal actions."""
+        return [b[1] for b in self.bodies]
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The rules' value-set vectors as rows (``_rule_matrix``)."""
+        if self._matrix is None:
+            width, _ = _layout(self.domain)
+            rows = [b[3] for b in self.bodies]
+            self._matrix = np.concatenate(rows).reshape(len(rows), width) if rows else \
+                np.zeros((0, width), dtype=bool)
+        return self._matrix
+
+    @property
+    def behaviours(self) -> set:
+        """The rules' behaviour keys (``_behaviour_key``), for ``_finish``."""
+        if self._behaviours is None:
+            self._behaviours = {b[2] for b in self.bodies}
+        return self._behaviours
+
+    def extended(self, extra: Sequence[Rule]) -> PlanFacts:
+        """The facts of these rules followed by ``extra``, reusing what is made."""
+        out = PlanFacts(self.domain, (*self.rules, *extra))
+        more = PlanFacts(self.domain, extra)
+        if self._strengths is not None:
+            out._strengths = np.concatenate([self._strengths, more.strengths])
+        if self._bodies is not None:
+            out._bodies = self._bodies + more.bodies
+        if self._matrix is not None:
+            out._matrix = np.concatenate([self._matrix, more.matrix])
+        return out
+
+
+def _body_facts(domain, body: Body) -> tuple:
+    """(domain, actions key, behaviour key, ``_rule_vector``) of a rule body, kept on the
+    body (``Body.ops``) for the domain last asked: the memos' lookups cost more."""
+    held = body.ops
+    if held is not None and held[0] is domain:
+        return held
+    akey = _actions_key(domain, body.actions, body.akey)
+    ckey = _memo(("behaviour", domain, body.ckey), _conditions_key_of, domain,
+                 body.conditions, body.ckey)
+    held = body.ops = (domain, akey, (ckey, akey),
+                       _rule_vector(domain, body.conditions, body.ckey))
+    return held
+
+
+def facts_of(plan: Plan, ctx: OpContext) -> PlanFacts:
+    """The context's facts of ``plan``, made anew when the plan is not the one they hold."""
+    facts = ctx.facts
+    if facts is None or facts.domain is not ctx.domain or not facts.holds(plan.rules):
+        facts = ctx.facts = PlanFacts(ctx.domain, plan.rules)
+    return facts
+
+
+# --------------------------------------------------------------------------------------
 # Building the new rule
 # --------------------------------------------------------------------------------------
 
@@ -418,13 +520,7 @@ def _finish(plan: Plan, ctx: OpContext, conditions, actions, stats, parents) -> 
     """
     sensors = _sensor_map(ctx.domain)
     conditions = {k: c for k, c in conditions.items() if not _is_full(sensors[k], c)}
-    rules = plan.rules
-    held = ctx.behaviours
-    if held is None or len(held[0]) != len(rules) or \
-            any(a is not b for a, b in zip(held[0], rules, strict=True)):
-        keys = {_behaviour_key(ctx.domain, r.conditions, r.actions, r.body) for r in rules}
-        held = ctx.behaviours = (tuple(rules), keys)
-    if _behaviour_key(ctx.domain, conditions, actions) in held[1]:
+    if _behaviour_key(ctx.domain, conditions, actions) in facts_of(plan, ctx).behaviours:
         return None
     return Rule(conditions=dict(conditions), actions=dict(actions), stats=stats,
                 id=ctx.new_id(), parents=tuple(parents), born=ctx.generation)
@@ -667,12 +763,14 @@ def _strength_table(plan: Plan, controls: Sequence[Control]) -> np.ndarray:
     return table
 
 
-def _won_by_partial_match(plan: Plan, trace: Trace, ok: np.ndarray, domain) -> np.ndarray:
+def _won_by_partial_match(matrix: np.ndarray, trace: Trace, ok: np.ndarray,
+                          domain) -> np.ndarray:
     """ok-shaped: the winning rule of (e, t, c) does not match step (e, t) fully.
 
     Per control, not per step: a rule can win a control by partial match (the fallback
     of SPEC section 2) while another rule matches fully for another control. One gather
-    from the rules' value-set vectors (``_rule_vector``) tests every candidate at once.
+    from the rules' value-set vectors (``matrix``, the plan's ``_rule_matrix``) tests
+    every candidate at once.
     """
     out = np.zeros_like(ok)
     e, t, c = np.nonzero(ok)
@@ -681,8 +779,7 @@ def _won_by_partial_match(plan: Plan, trace: Trace, ok: np.ndarray, domain) -> n
     winners = np.asarray(trace.winners)[e, t, c].astype(np.intp)
     readings = np.asarray(trace.readings)[e, t].astype(np.int64)
     columns = _reading_columns(domain, readings)
-    m = _rule_matrix(domain, plan.rules)
-    full = m[winners[:, None], columns].all(axis=1)
+    full = matrix[winners[:, None], columns].all(axis=1)
     out[e, t, c] = ~full
     return out
 
@@ -720,8 +817,23 @@ def generality(domain, rule: Rule) -> float:
     return _memo(("generality", domain, rule.body.ckey), make)
 
 
-def _candidates(plan: Plan, trace: Trace, domain, *, partial: bool, low: bool) -> np.ndarray:
-    """(e, t, c) rows: episode e successful, step t recorded, a plan rule won control c."""
+def _candidates(plan: Plan, trace: Trace, ctx: OpContext, *, partial: bool,
+                low: bool) -> np.ndarray:
+    """(e, t, c) rows: episode e successful, step t recorded, a plan rule won control c;
+    made once per plan, trace and kind (``PlanFacts``), read-only."""
+    facts = facts_of(plan, ctx)
+    held = facts._candidates.get((partial, low))
+    if held is not None and held[0] is trace:
+        return held[1]
+    cands = _find_candidates(plan, trace, facts, partial=partial, low=low)
+    cands.flags.writeable = False
+    facts._candidates[partial, low] = (trace, cands)
+    return cands
+
+
+def _find_candidates(plan: Plan, trace: Trace, facts: PlanFacts, *, partial: bool,
+                     low: bool) -> np.ndarray:
+    domain = facts.domain
     if trace.readings is None or trace.winners is None or trace.actions is None:
         return np.zeros((0, 3), dtype=np.int64)
     winners = np.asarray(trace.winners)
@@ -730,7 +842,7 @@ def _candidates(plan: Plan, trace: Trace, domain, *, partial: bool, low: bool) -
     ok &= (np.asarray(trace.status)[:n_e] == SUCCESS)[:, None, None]
     ok &= (np.arange(n_t)[None, :] < np.asarray(trace.steps)[:n_e, None])[:, :, None]
     if partial and ok.any():
-        ok &= _won_by_partial_match(plan, trace, ok, domain)
+        ok &= _won_by_partial_match(facts.matrix, trace, ok, domain)
     if low and ok.any():
         table = _strength_table(plan, domain.controls)
         strength = table[np.clip(winners, 0, max(len(plan) - 1, 0)),
@@ -840,7 +952,7 @@ def specialize(plan: Plan, trace: Trace, rng: np.random.Generator,
     strength"), variance 0. None when no candidate or a duplicate.
     """
     domain = ctx.domain
-    cands = _candidates(plan, trace, domain, partial=False, low=True)
+    cands = _candidates(plan, trace, ctx, partial=False, low=True)
     if len(cands) and ctx.settings.specialize_generality > 0:
         general = np.array([generality(domain, r) >= ctx.settings.specialize_generality
                             for r in plan.rules])
@@ -908,7 +1020,7 @@ def generalize(plan: Plan, trace: Trace, rng: np.random.Generator,
     mean/variance per control are the winner's. None when no candidate or a duplicate.
     """
     domain = ctx.domain
-    cands = _candidates(plan, trace, domain, partial=True, low=False)
+    cands = _candidates(plan, trace, ctx, partial=True, low=False)
     if len(cands) == 0:
         return None
     e, t, c = (int(x) for x in cands[int(rng.integers(len(cands)))])
@@ -944,6 +1056,33 @@ def _hull(sensor: Sensor, a: Condition, b: Condition) -> Condition | None:
     return _cyclic_range(sensor, start, start + length - 1)
 
 
+def _merge_pairs(facts: PlanFacts) -> tuple[list[int], list[int]]:
+    """MERGE's qualifying pairs (i < j by plan index), grouped by actions in the order of
+    each group's first strong rule, then row by row: the two rules of each pair."""
+    if facts._pairs is not None:
+        return facts._pairs
+    strengths = facts.strengths
+    strong = np.flatnonzero(strengths >= float(np.median(strengths)))
+    groups: dict[tuple, list[int]] = {}
+    akeys = facts.akeys
+    for i in strong.tolist():
+        groups.setdefault(akeys[i], []).append(i)
+    bounds = _segment_bounds(facts.domain)
+    firsts, seconds = [], []
+    for members in groups.values():
+        if len(members) < 2:
+            continue
+        index = np.array(members)
+        x, y = np.nonzero(np.triu(overlaps(facts.matrix[index], bounds), 1))
+        firsts.append(index[x])
+        seconds.append(index[y])
+    if not firsts:
+        facts._pairs = ([], [])
+    else:
+        facts._pairs = (np.concatenate(firsts).tolist(), np.concatenate(seconds).tolist())
+    return facts._pairs
+
+
 def merge(plan: Plan, trace: Trace, rng: np.random.Generator, ctx: OpContext) -> Rule | None:
     """MERGE: the hull of two strong rules with the same actions and overlapping conditions.
 
@@ -960,27 +1099,14 @@ def merge(plan: Plan, trace: Trace, rng: np.random.Generator, ctx: OpContext) ->
     rules = plan.rules
     if len(rules) < 2:
         return None
-    strengths = np.array([r.strength() for r in rules])
-    median = float(np.median(strengths))
-    groups: dict[tuple, list[int]] = {}
-    for i, rule in enumerate(rules):
-        if strengths[i] >= median:
-            groups.setdefault(_actions_key(domain, rule.actions, rule.body.akey),
-                              []).append(i)
-    pairs = []
-    for members in groups.values():
-        if len(members) < 2:
-            continue
-        ovl = _overlap_matrix(domain, [rules[i] for i in members])
-        for x, y in zip(*np.nonzero(np.triu(ovl, 1)), strict=True):
-            pairs.append((members[int(x)], members[int(y)]))
-    if not pairs:
+    first, second = _merge_pairs(facts_of(plan, ctx))
+    if not len(first):
         return None
     sensors = _sensor_map(domain)
     bias = ctx.settings.strength_bias
     mean0 = domain.initial_mean()
-    for p in rng.permutation(len(pairs)):
-        a, b = (rules[k] for k in pairs[int(p)])
+    for p in rng.permutation(len(first)).tolist():
+        a, b = rules[first[p]], rules[second[p]]
         conds: dict[str, Condition] = {}
         for name in a.conditions:
             if name in b.conditions:
@@ -1023,24 +1149,36 @@ def delete(plan: Plan, ctx: OpContext, trace: Trace | None = None) -> Plan:
     domain = ctx.domain
     lo, hi = domain.payoff_range
     threshold = lo + s.delete_strength * (hi - lo)
-    strengths = [r.strength() for r in rules]
-    idle = [r.fired() == 0 for r in rules]
+    facts = _delete_facts(rules, ctx)
+    idle = np.zeros(n, dtype=bool)
+    seen = 0
     if trace is not None and trace.active is not None:
         recent = trace.active.any(axis=(0, 2))
-        for i in range(min(len(recent), n)):
-            idle[i] = not bool(recent[i])
-    akeys = [_actions_key(domain, r.actions, r.body.akey) for r in rules]
+        seen = min(len(recent), n)
+        idle[:seen] = ~recent[:seen]
+    idle[seen:] = [r.fired() == 0 for r in rules[seen:]]
+    akeys = facts.akeys
     ids = {k: g for g, k in enumerate(dict.fromkeys(akeys))}
     group = np.array([ids[k] for k in akeys])
-    strength = np.array(strengths)
+    strength = facts.strengths
     # cover[j, i]: j could subsume i (same actions, at least as strong, superset)
-    cover = _superset_matrix(domain, rules) & (group[:, None] == group[None, :])
+    cover = supersets(facts.matrix) & (group[:, None] == group[None, :])
     cover &= strength[:, None] >= strength[None, :]
     np.fill_diagonal(cover, False)
     young = np.array([ctx.generation - r.born < s.min_age for r in rules])
     alive = survivors(np.argsort(strength, kind="stable"), young,
-                      np.array(idle) | (strength < threshold), cover, max(s.delete_trigger, 1))
+                      idle | (strength < threshold), cover, max(s.delete_trigger, 1))
     return Plan([r for r, keep in zip(rules, alive.tolist(), strict=True) if keep])
+
+
+def _delete_facts(rules: list[Rule], ctx: OpContext) -> PlanFacts:
+    """Facts of DELETE's rules: the context's plan extended by the rules ``modify`` added
+    (the usual case), else made anew."""
+    held = ctx.facts
+    if held is not None and held.domain is ctx.domain and len(held.rules) <= len(rules) \
+            and held.holds(rules[: len(held.rules)]):
+        return held.extended(rules[len(held.rules):])
+    return PlanFacts(ctx.domain, rules)
 
 
 CREATIVE: dict[str, Callable[[Plan, Trace, np.random.Generator, OpContext], Rule | None]] = {
