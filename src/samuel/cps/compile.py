@@ -195,6 +195,24 @@ def _gather(rows, at_p, at_r, t_cond, t_care, t_bits, t_act, cond, care, bits, a
                 nbits[p, c, w] |= bit
 
 
+@njit(cache=True)
+def _scatter_stats(rows, at_p, at_r, t_act, values, mean, var, strength, matched, active,
+                   fired):
+    """Rule i's statistics (``values[i, c]``, ``STAT_FIELDS`` order) into place; those of
+    a control the rule does not name are multiplied by 0 (its slot stays 0)."""
+    for i in range(rows.shape[0]):
+        p = at_p[i]
+        r = at_r[i]
+        for c in range(values.shape[1]):
+            k = 1.0 if t_act[rows[i], c] != 0 else 0.0  # x * 1.0 is x, bit for bit
+            mean[p, r, c] = values[i, c, 0] * k
+            var[p, r, c] = values[i, c, 1] * k
+            strength[p, r, c] = values[i, c, 2] * k
+            matched[p, r, c] = np.int64(values[i, c, 3] * k)
+            active[p, r, c] = np.int64(values[i, c, 4] * k)
+            fired[p, r, c] = np.int64(values[i, c, 5] * k)
+
+
 def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
     """Arrays for ``plans`` over the domain signature ``sig`` (conditions must be legal).
 
@@ -229,10 +247,9 @@ def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
             st.values() if (st := rule.stats.get(name)) is not None else unnamed
             for rule in rules for name in names)
         values = np.fromiter(flat, dtype=np.float64, count=len(rules) * n_c * len(STAT_FIELDS))
-        values = values.reshape(len(rules), n_c, len(STAT_FIELDS))
-        values *= (table.act[rows] != 0)[:, :, None]  # a control the rule does not name
-        for k, f in enumerate(STAT_FIELDS):
-            stats[f][at_p, at_r] = values[:, :, k]
+        _scatter_stats(rows, at_p, at_r, table.act,
+                       values.reshape(len(rules), n_c, len(STAT_FIELDS)),
+                       *(stats[f] for f in STAT_FIELDS))
     n_settings = np.array([c.n_settings for c in sig.controls], dtype=np.int64)
     return CompiledPlans(cond, care, bits, table.slot, table.offset, act, n_settings,
                          stats["mean"], stats["var"], stats["strength"], stats["matched"],

@@ -140,7 +140,7 @@ class Learner:
             seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
                                             TRAIN_STREAM) for k in range(len(part))])
             tasks.append((self.domain, part, seeds, s, self.generation, a))
-        # each plan adopts its statistics (copying, when tasks are pickled, a rule object
+        # each plan adopts its statistics when tasks are pickled (copying a rule object
         # another plan adopted: crossover leaves some shared) and makes its modified plan
         # (new rules numbered in plan order) as its task comes back, while the workers
         # run the last tasks: the main process's share of a generation caps their gain
@@ -149,7 +149,11 @@ class Learner:
         for chunk in self._imap(generation_task, tasks):
             for e in chunk:
                 self._torn = True  # until the generation is done (``_step``)
-                e.adopt(self.population[len(results)], self.domain.controls, seen)
+                plan = self.population[len(results)]
+                if seen is None:  # evaluated here: the plan holds its statistics already
+                    e.plan = plan
+                else:
+                    e.adopt(plan, self.domain.controls, seen)
                 e.modified(self._new_id)
                 results.append(e)
         if len(results) != len(self.population):
