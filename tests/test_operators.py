@@ -794,3 +794,24 @@ def test_merge_pairs_are_the_strong_overlapping_pairs_of_equal_actions(plan):
                  for y in range(x + 1, len(members)) if ovl[x, y]]
     first, second = _merge_pairs(PlanFacts(DOM, rules))
     assert list(zip(first, second, strict=True)) == want
+
+
+@PROPERTY
+@given(rates=st.lists(st.sampled_from([0.0, 0.25, 1.0, 2.0, 3.7]), min_size=1, max_size=7),
+       seed=st.integers(0, 2**32 - 1))
+def test_modify_draws_its_operators_as_generator_choice_would(rates, seed):
+    """``modify`` picks operators by ``choice_cdf``: the same index from the same double as
+    ``Generator.choice(n, p=p)``, and the generator left in the same state."""
+    from bisect import bisect_right
+
+    from samuel.learn.modify import choice_cdf
+
+    r = np.array(rates)
+    if r.sum() == 0:
+        r[0] = 1.0
+    p = r / r.sum()
+    a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+    cdf = choice_cdf(p)
+    for _ in range(30):
+        assert bisect_right(cdf, a.random()) == int(b.choice(len(p), p=p))
+    assert a.bit_generator.state == b.bit_generator.state
