@@ -45,6 +45,25 @@ def serial_result():
     return _run(SerialBackend())
 
 
+class _CopyingBackend:
+    """A backend that does not say it pickles its tasks and does: each plan comes back
+    from a copy, as from another process."""
+
+    workers = 2
+
+    def map(self, fn, tasks):
+        import pickle
+
+        return [fn(pickle.loads(pickle.dumps(t))) for t in tasks]
+
+
+def test_a_backend_that_copies_tasks_unannounced_gives_the_serial_run(serial_result):
+    """The learner trusts a plan evaluated in place to hold its statistics only when the
+    result names that very plan; a copy's statistics are adopted."""
+    assert _run(_CopyingBackend()) == serial_result
+    assert _run(None) == serial_result
+
+
 def _square_or_die(task):
     """Square a number; the first time it meets a marker task, kill its own process."""
     value, marker = task

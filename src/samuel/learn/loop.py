@@ -35,7 +35,13 @@ from samuel.learn.allocation import few_collections
 from samuel.learn.crossover import crossover
 from samuel.learn.selection import fitness, sus, update_baseline
 from samuel.learn.settings import LearnSettings
-from samuel.learn.worker import Evaluated, frozen_scores, frozen_task, generation_task
+from samuel.learn.worker import (
+    Evaluated,
+    frozen_scores,
+    frozen_task,
+    generation_task,
+    stats_table,
+)
 
 TRAIN_STREAM, TEST_STREAM = 0, 1
 _GA_STREAM = 2
@@ -131,7 +137,8 @@ class Learner:
         results.
         """
         s = self.settings
-        if not self._pickles_tasks():  # evaluated here, in place: each plan its own rules
+        in_place = not self._pickles_tasks()
+        if in_place:  # evaluated here: each plan its own rules
             _own_rules(self.population)
         bounds = self._bounds(self.population)
         tasks = []
@@ -139,20 +146,20 @@ class Learner:
             part = self.population[a:b]
             seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
                                             TRAIN_STREAM) for k in range(len(part))])
-            tasks.append((self.domain, part, seeds, s, self.generation, a))
+            tasks.append((self.domain, part, seeds, s, self.generation, a, in_place))
         # each plan adopts its statistics when tasks are pickled (copying a rule object
         # another plan adopted: crossover leaves some shared) and makes its modified plan
         # (new rules numbered in plan order) as its task comes back, while the workers
         # run the last tasks: the main process's share of a generation caps their gain
         results: list[Evaluated] = []
-        seen: set[int] | None = set() if self._pickles_tasks() else None
+        seen: set[int] | None = None if in_place else set()
         for chunk in self._imap(generation_task, tasks):
             for e in chunk:
                 self._torn = True  # until the generation is done (``_step``)
                 plan = self.population[len(results)]
-                if seen is None:  # evaluated here: the plan holds its statistics already
-                    e.plan = plan
-                else:
+                if e.plan is not plan:  # else evaluated here: it holds its statistics
+                    if e.stats is None:  # a backend that copied an in-place task
+                        e.stats = stats_table(e.plan, self.domain.controls)
                     e.adopt(plan, self.domain.controls, seen)
                 e.modified(self._new_id)
                 results.append(e)

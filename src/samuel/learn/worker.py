@@ -38,14 +38,15 @@ class Evaluated:
 
     ``stats``: the rules' statistics after the evaluation (``stats_table``), which the
     main process writes into its own copy of the plan (``adopt``): numbers travel back,
-    not rule objects, which are slow to unpickle; ``plan``: that plan once adopted (the
+    not rule objects, which are slow to unpickle (None for plans evaluated in place,
+    which hold them); ``plan``: that plan once adopted (the
     candidate champion); ``payoff``/``success_rate``: over its episodes; ``successes``:
     per successful episode, the ids of the rules that won a control in it (crossover's
     clusters); ``offspring``: the modified plan as entries, an int indexing a rule of
     ``plan`` or a new ``Rule``; ``child``: that modified plan once made (``modified``).
     """
 
-    stats: np.ndarray
+    stats: np.ndarray | None
     payoff: float
     success_rate: float
     successes: list[tuple[int, ...]]
@@ -60,6 +61,7 @@ class Evaluated:
         rule object another plan already adopted is first replaced by a copy: statistics
         are learned per plan, and a pickled task gave each plan its own copies anyway.
         """
+        assert self.stats is not None, "evaluated in place: the plan holds its statistics"
         column = {c.name: k for k, c in enumerate(controls)}
         rules = plan.rules
         for k, (rule, row) in enumerate(zip(rules, self.stats.tolist(), strict=True)):
@@ -133,17 +135,21 @@ def _offspring(plan: Plan, modified: Plan) -> list[int | Rule]:
 def generation_task(task: tuple) -> list[Evaluated]:
     """One backend task: evaluate a few plans on their episodes, then modify each.
 
-    ``task`` is (domain, plans, seeds, learn settings, generation, label): ``label`` is
-    the population index of the first plan (it keys the operators' generators and names
-    a plan in an error). An error inside the world model becomes an ``EvaluationError``
-    naming the plan, the seed of the first episode that fails on its own, and the error.
+    ``task`` is (domain, plans, seeds, learn settings, generation, label[, in place]):
+    ``label`` is the population index of the first plan (it keys the operators'
+    generators and names a plan in an error); ``in place`` (default False) says the plans
+    are the caller's own, evaluated in its process: they hold their new statistics, so
+    none are sent back (``Evaluated.stats`` is None, ``Evaluated.plan`` the plan). An
+    error inside the world model becomes an ``EvaluationError`` naming the plan, the seed
+    of the first episode that fails on its own, and the error.
     """
     with few_collections():
         return _generation(*task)
 
 
 def _generation(domain: Domain, plans: list[Plan], seeds: np.ndarray,
-                settings: LearnSettings, generation: int, label: int) -> list[Evaluated]:
+                settings: LearnSettings, generation: int, label: int,
+                in_place: bool = False) -> list[Evaluated]:
     cps = cps_settings(settings)
     traces = run_episodes(domain, plans, seeds, cps, learn=True, record="successes",
                           label=label)
@@ -154,9 +160,10 @@ def _generation(domain: Domain, plans: list[Plan], seeds: np.ndarray,
         ctx = OpContext(domain=domain, generation=generation, settings=settings,
                         new_id=lambda it=provisional: next(it))
         modified = modify(plan, trace, rng, ctx)
-        out.append(Evaluated(stats_table(plan, domain.controls, trace), trace.fitness(),
+        stats = None if in_place else stats_table(plan, domain.controls, trace)
+        out.append(Evaluated(stats, trace.fitness(),
                              trace.success_rate(), fired_in_successes(plan, trace),
-                             _offspring(plan, modified)))
+                             _offspring(plan, modified), plan if in_place else None))
     return out
 
 
