@@ -815,3 +815,44 @@ def test_modify_draws_its_operators_as_generator_choice_would(rates, seed):
     for _ in range(30):
         assert bisect_right(cdf, a.random()) == int(b.choice(len(p), p=p))
     assert a.bit_generator.state == b.bit_generator.state
+
+
+def test_the_logged_full_matches_are_the_gathered_ones():
+    """An evaluation logs whether each control's winner matched every sensor
+    (``trace.full``); GENERALIZE's test reads that log, and it says what the gather over
+    the rules' value sets says (AUV, the paper's rules after a few generations)."""
+    from samuel import domains
+    from samuel.cps.evaluate import evaluate
+    from samuel.cps.rng import episode_seeds
+    from samuel.lang.parse import load_plan
+    from samuel.learn.loop import Learner, initial_population
+    from samuel.learn.operators import PlanFacts, _won_by_partial_match
+
+    d = domains.make("auv")
+    s = LearnSettings.for_domain(d, population=8, episodes=6, test_episodes=0, seed=5)
+    seed_plan = load_plan(d.initial_plan_path(), d, initial_mean=d.initial_mean())
+    learner = Learner(d, s, initial_population(d, s, seed_plan))
+    for _ in range(3):
+        learner.step()
+    plans = [p.copy() for p in learner.population]
+    # the paper's rules without the general one and one of the bearing rules: then some
+    # steps have no full match, and some a full match that does not name speed
+    plans.append(Plan([r.copy() for k, r in enumerate(seed_plan.rules)
+                       if r.conditions and k != 2]))
+    plans[-1].rules.append(Rule(conditions={"range": Range(0, 500)},
+                                actions={"speed": Members((10,))}))
+    seeds = np.stack([episode_seeds(5, 99, k, 12) for k in range(len(plans))])
+    traces = evaluate(d, plans, seeds, record=True)
+    partial_wins = 0
+    for plan, trace in zip(plans, traces, strict=True):
+        assert trace.full is not None and trace.full.shape == trace.winners.shape
+        ok = (trace.winners >= 0) & (trace.winners < len(plan))
+        n_t = ok.shape[1]
+        ok &= (np.arange(n_t)[None, :] < trace.steps[:, None])[:, :, None]  # decisions
+        matrix = PlanFacts(d, plan.rules).matrix
+        logged = _won_by_partial_match(matrix, trace, ok, d)
+        trace.full = None
+        gathered = _won_by_partial_match(matrix, trace, ok, d)
+        assert np.array_equal(logged, gathered)
+        partial_wins += int(gathered.sum())
+    assert partial_wins > 0  # the test sees both kinds of winner

@@ -66,6 +66,7 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     log_act = np.zeros(shape + (n_c,), dtype=np.int16)
     log_win = np.zeros(shape + (n_c,), dtype=np.int16)
     log_partial = np.zeros(shape, dtype=np.bool_)
+    log_full = np.zeros(shape + (n_c,), dtype=np.bool_)
     r_max = compiled.cond.shape[2]
     log_active = np.zeros((n_p, n_e, r_max, n_c) if record else (1, 1, 1, n_c), dtype=np.bool_)
     payoffs = np.zeros((n_p, n_e))
@@ -78,7 +79,7 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
         c.slot, c.offset, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched,
         c.active, c.fired, c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
         float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
-        log_act, log_win, log_partial, log_active, c.cbits, c.nbits)
+        log_act, log_win, log_partial, log_active, c.cbits, c.nbits, log_full)
     t2 = clock()
     learned = None
     if learn:
@@ -95,6 +96,7 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
         if record:
             tr.readings, tr.actions = log_read[p], log_act[p]
             tr.winners, tr.partial = log_win[p], log_partial[p]
+            tr.full = log_full[p]
             tr.active = log_active[p, :, : len(plans[p].rules)]
             if trim:
                 _trim(tr, domain)
@@ -112,4 +114,5 @@ def _trim(tr: Trace, domain: Domain) -> None:
     tr.actions = np.ascontiguousarray(tr.actions[:, :t])
     tr.winners = np.ascontiguousarray(tr.winners[:, :t])
     tr.partial = np.ascontiguousarray(tr.partial[:, :t])
+    tr.full = np.ascontiguousarray(tr.full[:, :t])
     tr.active = np.ascontiguousarray(tr.active)

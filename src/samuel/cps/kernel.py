@@ -37,12 +37,15 @@ def world_payoff(params, state, status):  # pragma: no cover - replaced per doma
 def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, slot, offset,
                  act, n_settings, mean, var, strength, matched, active, fired, n_rules,
                  bid_bias, psp_rate, strength_bias, learn, record, payoffs, status, steps,
-                 log_read, log_act, log_win, log_partial, log_active, cbits, nbits):
+                 log_read, log_act, log_win, log_partial, log_active, cbits, nbits,
+                 log_full):
     """Run ``rng_states.shape[1]`` episodes of each of ``rng_states.shape[0]`` plans.
 
     Outputs: payoffs/status/steps (plans, episodes); when ``record``, the step logs
     (plans, episodes, max_steps, ...) and the active rules of each episode
-    (plans, episodes, rules, controls) of ``samuel.cps.trace.Trace``. When ``learn``,
+    (plans, episodes, rules, controls) of ``samuel.cps.trace.Trace``; ``log_full`` is
+    its ``full``, read off the full-match bits ``decide`` leaves in ``words[0]``. When
+    ``learn``,
     strengths and counters are updated in place (profit sharing after every episode).
     """
     n_p = rng_states.shape[0]
@@ -79,7 +82,11 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
                         log_read[p, e, t, s] = readings[s]
                     for c in range(n_c):
                         log_act[p, e, t, c] = choice[c]
-                        log_win[p, e, t, c] = winners[c]
+                        w = winners[c]
+                        log_win[p, e, t, c] = w
+                        if w >= 0:
+                            bit = (words[0, w >> 6] >> np.uint64(w & 63)) & np.uint64(1)
+                            log_full[p, e, t, c] = bit != np.uint64(0)
                     log_partial[p, e, t] = part
                 t += 1
                 st = world_step(params, state, choice, rng)

@@ -23,8 +23,10 @@ class Trace:
     readings[e, t, s]: sensor s at decision t; actions[e, t, c]: setting chosen for
     control c; winners[e, t, c]: the strongest active rule for control c (-1 when no rule
     recommended it and the setting was drawn at random); partial[e, t]: no rule matched
-    fully at decision t; active[e, r, c]: rule r was active for control c at some step of
-    episode e (the rules that episode's payoff credited). ``readings`` etc. are None when
+    fully at decision t; full[e, t, c]: the winner for control c matched every sensor
+    (compiled domains; None otherwise); active[e, r, c]: rule r was active for control c
+    at some step of episode e (the rules that episode's payoff credited). ``readings``
+    etc. are None when
     evaluation ran without recording; the learning loop keeps them only as far as its
     longest successful episode (``evaluate(record="successes")``), since only successes
     feed the operators.
@@ -38,6 +40,7 @@ class Trace:
     winners: np.ndarray | None = None
     partial: np.ndarray | None = None
     active: np.ndarray | None = None
+    full: np.ndarray | None = None
     stats: np.ndarray | None = None  # float64 (rules, controls, STAT_FIELDS) after learning
 
     @property

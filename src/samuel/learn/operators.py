@@ -768,10 +768,14 @@ def _won_by_partial_match(matrix: np.ndarray, trace: Trace, ok: np.ndarray,
     """ok-shaped: the winning rule of (e, t, c) does not match step (e, t) fully.
 
     Per control, not per step: a rule can win a control by partial match (the fallback
-    of SPEC section 2) while another rule matches fully for another control. One gather
-    from the rules' value-set vectors (``matrix``, the plan's ``_rule_matrix``) tests
-    every candidate at once.
+    of SPEC section 2) while another rule matches fully for another control. The
+    evaluation's log says so (``trace.full``) when it has one; else one gather from the
+    rules' value-set vectors (``matrix``, the plan's ``_rule_matrix``) tests every
+    candidate at once.
     """
+    logged = trace.full
+    if logged is not None and logged.shape == ok.shape:
+        return ok & ~logged
     out = np.zeros_like(ok)
     e, t, c = np.nonzero(ok)
     if len(e) == 0:
