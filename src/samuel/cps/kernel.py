@@ -45,8 +45,8 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
     (plans, episodes, max_steps, ...) and the active rules of each episode
     (plans, episodes, rules, controls) of ``samuel.cps.trace.Trace``; ``log_full`` is
     its ``full``, read off the full-match bits ``decide`` leaves in ``words[0]``. When
-    ``learn``,
-    strengths and counters are updated in place (profit sharing after every episode).
+    ``learn``, strengths and counters are updated in place (profit sharing after every
+    episode).
     """
     n_p = rng_states.shape[0]
     n_e = rng_states.shape[1]

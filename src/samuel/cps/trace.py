@@ -26,10 +26,9 @@ class Trace:
     fully at decision t; full[e, t, c]: the winner for control c matched every sensor
     (compiled domains; None otherwise); active[e, r, c]: rule r was active for control c
     at some step of episode e (the rules that episode's payoff credited). ``readings``
-    etc. are None when
-    evaluation ran without recording; the learning loop keeps them only as far as its
-    longest successful episode (``evaluate(record="successes")``), since only successes
-    feed the operators.
+    etc. are None when evaluation ran without recording; the learning loop keeps them only
+    as far as its longest successful episode (``evaluate(record="successes")``), since
+    only successes feed the operators.
     """
 
     payoffs: np.ndarray

@@ -39,8 +39,8 @@ class Evaluated:
     ``stats``: the rules' statistics after the evaluation (``stats_table``), which the
     main process writes into its own copy of the plan (``adopt``): numbers travel back,
     not rule objects, which are slow to unpickle (None for plans evaluated in place,
-    which hold them); ``plan``: that plan once adopted (the
-    candidate champion); ``payoff``/``success_rate``: over its episodes; ``successes``:
+    which hold them); ``plan``: that plan once adopted, or the plan evaluated in place
+    (the candidate champion); ``payoff``/``success_rate``: over its episodes; ``successes``:
     per successful episode, the ids of the rules that won a control in it (crossover's
     clusters); ``offspring``: the modified plan as entries, an int indexing a rule of
     ``plan`` or a new ``Rule``; ``child``: that modified plan once made (``modified``).
