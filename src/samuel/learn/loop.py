@@ -185,9 +185,10 @@ class Learner:
             return [(0.0, 0.0)] * len(plans)
         seeds = episode_seeds(self.settings.seed, self.generation, key, episodes,
                               EXTRACT_STREAM)
-        own = self._pickles_tasks()  # else evaluated here: copies keep the run's plans
-        tasks = [(self.domain, plans[a:b] if own else [p.copy() for p in plans[a:b]],
-                  seeds, self.settings) for a, b in itertools.pairwise(self._bounds(plans))]
+        # the plans themselves, not copies, even when evaluated here: a frozen evaluation
+        # writes nothing back (copying 100 plans cost 80 to 160 ms an extraction)
+        tasks = [(self.domain, plans[a:b], seeds, self.settings)
+                 for a, b in itertools.pairwise(self._bounds(plans))]
         return [score for part in self._map(frozen_scores, tasks) for score in part]
 
     def extract(self, payoffs: np.ndarray) -> Plan:
