@@ -482,10 +482,8 @@ def _body_facts(domain, body: Body) -> tuple:
     held = body.ops
     if held is not None and held[0] is domain:
         return held
-    akey = _actions_key(domain, body.actions, body.akey)
-    ckey = _memo(("behaviour", domain, body.ckey), _conditions_key_of, domain,
-                 body.conditions, body.ckey)
-    held = body.ops = (domain, akey, (ckey, akey),
+    behaviour = _behaviour_key(domain, body.conditions, body.actions, body)
+    held = body.ops = (domain, behaviour[1], behaviour,
                        _rule_vector(domain, body.conditions, body.ckey))
     return held
 
