@@ -29,9 +29,10 @@ from numba import njit, uint64
 from numba.cpython.unsafe.numbers import trailing_zeros
 
 from samuel.cps import rng as _rng
+from samuel.cps.jit import JIT
 
 
-@njit(cache=True)
+@njit(**JIT)
 def select_setting(bids: np.ndarray, n: int, bid_bias: float, state: np.ndarray) -> int:
     """Choose a setting among those with a finite bid (at least one must have one)."""
     hi = -np.inf
@@ -74,7 +75,7 @@ def select_setting(bids: np.ndarray, n: int, bid_bias: float, state: np.ndarray)
     return last
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _scores(p, readings, cond, care, bits, slot, offset, n_r, score) -> int:
     """Match scores of plan ``p``'s rules; returns the highest."""
     n_s = readings.shape[0]
@@ -98,7 +99,7 @@ def _scores(p, readings, cond, care, bits, slot, offset, n_r, score) -> int:
     return best
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _full_matches(p, readings, cbits, care, bits, slot, offset, n_r, full) -> bool:
     """full[w]: bit r % 64 of word r // 64 set when rule r matches every sensor."""
     n_w = (n_r + 63) // 64
@@ -123,7 +124,7 @@ def _full_matches(p, readings, cbits, care, bits, slot, offset, n_r, full) -> bo
     return found
 
 
-@njit(cache=True)
+@njit(**JIT)
 def decide(p, readings, cond, care, bits, slot, offset, act, n_settings, strength, n_rules,
            bid_bias, state, score, bids, choice, winners, active_ep, matched, active,
            count, cbits, nbits, words) -> bool:
@@ -201,7 +202,7 @@ def decide(p, readings, cond, care, bits, slot, offset, act, n_settings, strengt
     return not any_full
 
 
-@njit(cache=True)
+@njit(**JIT)
 def credit(p, active_ep, n_r, payoff, mean, var, strength, fired, psp_rate, strength_bias):
     """Profit sharing at an episode's end, once per active (rule, control) (SPEC section 3).
 

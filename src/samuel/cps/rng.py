@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, uint64
 
+from samuel.cps.jit import JIT
+
 _M53 = 1.0 / 9007199254740992.0  # 2**-53
 
 
@@ -27,7 +29,7 @@ _MASK32 = 0xFFFFFFFF
 _POOL = 4
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _pool(words: np.ndarray) -> np.ndarray:
     """SeedSequence's entropy pool from the entropy as uint32 words (int64 array)."""
     pool = np.zeros(_POOL, dtype=np.int64)
@@ -57,7 +59,7 @@ def _pool(words: np.ndarray) -> np.ndarray:
     return pool
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _generate_u64(pool: np.ndarray, out: np.ndarray) -> None:
     """``generate_state(len(out), np.uint64)`` of the pool, into ``out``."""
     h = _INIT_B
@@ -89,7 +91,7 @@ def _words(entropy: list[int]) -> np.ndarray:
     return np.array(out, dtype=np.int64)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _states(seeds: np.ndarray, out: np.ndarray) -> None:
     words = np.zeros(2, dtype=np.int64)
     for i in range(seeds.shape[0]):
@@ -106,7 +108,7 @@ def episode_states(seeds: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _episode_seeds(prefix: np.ndarray, n_episodes: int, out: np.ndarray) -> None:
     n = prefix.shape[0]
     words = np.zeros(n + 2, dtype=np.int64)
@@ -142,7 +144,7 @@ def _rotl(x, k):
     return (x << uint64(k)) | (x >> uint64(64 - k))
 
 
-@njit(cache=True)
+@njit(**JIT)
 def next_u64(s: np.ndarray) -> np.uint64:
     """The next 64 random bits; advances the state ``s`` (uint64[4]) in place."""
     result = _rotl(s[1] * uint64(5), 7) * uint64(9)
@@ -156,19 +158,19 @@ def next_u64(s: np.ndarray) -> np.uint64:
     return result
 
 
-@njit(cache=True)
+@njit(**JIT)
 def uniform(s: np.ndarray) -> float:
     """A float in [0, 1)."""
     return float(next_u64(s) >> uint64(11)) * _M53
 
 
-@njit(cache=True)
+@njit(**JIT)
 def integer(s: np.ndarray, n: int) -> int:
     """An integer in [0, n) (n >= 1)."""
     return min(int(uniform(s) * n), n - 1)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def normal(s: np.ndarray) -> float:
     """A standard normal draw (Box-Muller)."""
     u1 = uniform(s)

@@ -213,6 +213,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from samuel.cps.jit import JIT
 from samuel.cps.rng import normal as _rand_normal
 from samuel.cps.rng import uniform as _rand_uniform
 from samuel.cps.trace import FAILURE, RUNNING, SUCCESS, TIMEOUT
@@ -282,7 +283,7 @@ CHOSEN: dict[str, float] = {
 # -- world model (numba) --------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_reset(params, state, rng):
     n = int(params[P_MINES])
     state[S_X] = 0.0
@@ -313,20 +314,20 @@ def world_reset(params, state, rng):
         state[S_MINES + 2 * i + 1] = y0 + _rand_uniform(rng) * depth
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _clockwise(heading, dx, dy):
     """Direction of (dx, dy) seen from ``heading``: degrees clockwise, in [-180, 180)."""
     rel = heading - math.degrees(math.atan2(dy, dx))
     return (rel + 180.0) % 360.0 - 180.0
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _wrap(dx, w):
     """``dx`` folded into [-w/2, w/2): the mine field repeats sideways every ``w``."""
     return (dx + 0.5 * w) % w - 0.5 * w
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _sonar_return(best, rng, rel, d, radius, ssd, miss, smax):
     """Enter a mine at direction ``rel`` (clockwise), distance ``d`` into the cells it covers."""
     half = 0.5 * N_CELLS * CELL_DEG
@@ -345,7 +346,7 @@ def _sonar_return(best, rng, rel, d, radius, ssd, miss, smax):
             best[c] = dn
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_sense(params, state, rng, readings):
     noise = params[P_NOISE]
     x = state[S_X]
@@ -416,7 +417,7 @@ def world_sense(params, state, rng, readings):
             readings[R_SONAR + c] = min(int(max(best[c], 0.0) / 10.0 + 0.5), SONAR_BINS - 1)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _first_contact(x0, y0, vx, vy, cx, cy, r):
     """Smallest t in [0, 1] with |(x0, y0) + t (vx, vy) - (cx, cy)| <= r, else 2.0."""
     fx = x0 - cx
@@ -435,7 +436,7 @@ def _first_contact(x0, y0, vx, vy, cx, cy, r):
     return t if t <= 1.0 else 2.0
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _drift(state, n, dist, rng):
     """Every mine moves ``dist`` in a fresh uniformly random direction."""
     for i in range(n):
@@ -444,7 +445,7 @@ def _drift(state, n, dist, rng):
         state[S_MINES + 2 * i + 1] += dist * math.sin(a)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_step(params, state, action, rng):
     turn = -30.0 + 5.0 * action[0]
     speed = 5.0 * action[1]
@@ -516,7 +517,7 @@ def world_step(params, state, action, rng):
     return status
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_payoff(params, state, status):
     if status == SUCCESS:
         return 1.0

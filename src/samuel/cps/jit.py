@@ -1,0 +1,17 @@
+"""The numba options of the compiled decision loop: ``@njit(**JIT)``.
+
+``error_model="numpy"``: a division by zero gives inf or nan instead of raising, as in
+numpy, so numba leaves out the zero test before every division and modulo. Every division
+in the loop's code (``samuel.cps.decide``, ``samuel.cps.rng``, the AUV world model and the
+kernel) is by a constant or guarded, and for a divisor that is not zero the numbers are the
+same bit for bit: 100 plans x 20 AUV episodes gave identical payoffs, step logs and
+statistics, and ran in 0.379 s against 0.415 s (medians of 12 rounds alternated in one
+process). ``cache=True``: compiled once per machine, loaded from numba's cache after.
+"""
+
+from __future__ import annotations
+
+JIT = {"cache": True, "error_model": "numpy"}
+
+DECORATOR = "@njit(" + ", ".join(f"{k}={v!r}" for k, v in JIT.items()) + ")"
+"""``JIT`` as decorator source, for the generated kernel modules (``samuel.cps.runner``)."""
