@@ -8,16 +8,19 @@ from samuel.cps import decide, rng
 from samuel.cps.jit import DECORATOR, JIT
 from samuel.cps.runner import episode_kernel
 from samuel.domains import auv as A
-from samuel.domains import make
+from samuel.domains import dogfight, evasion, make, reach, tracking
 
 
 def test_the_loop_is_compiled_with_the_shared_options():
-    """Kernel, CPS step, generator and AUV world model leave out numba's zero tests."""
+    """Kernel, CPS step, generator and world models leave out numba's zero tests."""
     assert JIT["error_model"] == "numpy" and "error_model='numpy'" in DECORATOR
     kernel = episode_kernel(A.AUVDomain.world_module)
     for fn in (kernel, decide.decide, decide.select_setting, decide.credit, rng.uniform,
                rng.normal, A.world_sense, A.world_step, A.world_payoff, A._sonar_return):
         assert fn.targetoptions.get("error_model") == "numpy", fn
+    for world in (dogfight, evasion, reach, tracking):
+        for name in ("world_reset", "world_sense", "world_step", "world_payoff"):
+            assert getattr(world, name).targetoptions.get("error_model") == "numpy", name
 
 
 def test_degenerate_places_give_legal_readings():

@@ -139,6 +139,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from samuel.cps.jit import JIT
 from samuel.cps.rng import integer as _rand_int
 from samuel.cps.rng import normal as _rand_normal
 from samuel.cps.rng import uniform as _rand_uniform
@@ -215,18 +216,18 @@ def binnings(cfg: dict[str, float]) -> tuple[A.Binning, ...]:
 # -- world model (numba) --------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _wrap(a):
     return (a + 180.0) % 360.0 - 180.0
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _compass(dx, dy):
     """Compass direction (deg, 0 = north, clockwise) of the vector (dx, dy)."""
     return math.degrees(math.atan2(dx, dy))
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _leaf(params, s, x):
     """Node index of the leaf whose bin holds x, for sensor s (see ``aircraft.Binning``)."""
     off = P_TABLES + int(params[P_BINS + s])
@@ -237,14 +238,14 @@ def _leaf(params, s, x):
     return int(params[off + n + k])
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _speed(params, turn):
     """The speed a turn rate allows: v_straight flying straight, v_hard at 180 deg/step."""
     f = min(abs(turn), 180.0) / 180.0
     return params[P_V_STRAIGHT] - f * (params[P_V_STRAIGHT] - params[P_V_HARD])
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _sense(params, state, me, other, rng, readings):
     """The six readings of the aircraft whose state starts at ``me`` (S_LX or S_AX)."""
     noise = params[P_NOISE]
@@ -267,7 +268,7 @@ def _sense(params, state, me, other, rng, readings):
     readings[R_SPEED] = _leaf(params, R_SPEED, speed)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _score(params, readings, r):
     """Conditions of adversary rule r that the readings satisfy."""
     n_r = int(params[P_ADV_RULES])
@@ -279,7 +280,7 @@ def _score(params, readings, r):
     return sc
 
 
-@njit(cache=True)
+@njit(**JIT)
 def adversary_choice(params, readings, rng):
     """The adversary's turn setting: one CPS decision (``samuel.cps.decide``, greedy).
 
@@ -324,7 +325,7 @@ def adversary_choice(params, readings, rng):
     return 0
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_reset(params, state, rng):
     state[S_LX] = 0.0
     state[S_LY] = 0.0
@@ -341,12 +342,12 @@ def world_reset(params, state, rng):
     state[S_ASHOT] = 0.0
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_sense(params, state, rng, readings):
     _sense(params, state, S_LX, S_AX, rng, readings)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _on_target(params, state, me, other):
     dx = state[other] - state[me]
     dy = state[other + 1] - state[me + 1]
@@ -355,7 +356,7 @@ def _on_target(params, state, me, other):
     return abs(_wrap(_compass(dx, dy) - state[me + 2])) <= params[P_GUN_CONE]
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_step(params, state, action, rng):
     adv = np.zeros(N_SENSORS, dtype=np.int64)
     _sense(params, state, S_AX, S_LX, rng, adv)
@@ -395,7 +396,7 @@ def world_step(params, state, action, rng):
     return RUNNING
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_payoff(params, state, status):
     if status == SUCCESS:
         return 1.0

@@ -141,6 +141,7 @@ import math
 import numpy as np
 from numba import njit
 
+from samuel.cps.jit import JIT
 from samuel.cps.rng import normal as _rand_normal
 from samuel.cps.rng import uniform as _rand_uniform
 from samuel.cps.trace import FAILURE, RUNNING, SUCCESS
@@ -207,18 +208,18 @@ BINNINGS = (
 # -- world model (numba) --------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _wrap(a):
     return (a + 180.0) % 360.0 - 180.0
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _compass(dx, dy):
     """Compass direction (deg, 0 = north, clockwise) of the vector (dx, dy)."""
     return math.degrees(math.atan2(dx, dy))
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _leaf(params, s, x):
     """Node index of the leaf whose bin holds x, for sensor s (see ``aircraft.Binning``)."""
     off = P_TABLES + int(params[P_BINS + s])
@@ -229,7 +230,7 @@ def _leaf(params, s, x):
     return int(params[off + n + k])
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_reset(params, state, rng):
     state[S_PX] = 0.0
     state[S_PY] = 0.0
@@ -246,7 +247,7 @@ def world_reset(params, state, rng):
     state[S_CLOSEST] = r
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_sense(params, state, rng, readings):
     noise = params[P_NOISE]
     dx = state[S_MX] - state[S_PX]
@@ -268,7 +269,7 @@ def world_sense(params, state, rng, readings):
     readings[R_SPEED] = _leaf(params, R_SPEED, speed)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _closest(rx, ry, wx, wy, dt):
     """Least |(rx, ry) + s (wx, wy)| over s in [0, dt]."""
     ww = wx * wx + wy * wy
@@ -280,7 +281,7 @@ def _closest(rx, ry, wx, wy, dt):
     return math.sqrt(ex * ex + ey * ey)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_step(params, state, action, rng):
     turn = -180.0 + 45.0 * action[0]
     if params[P_NOISE] > 0.0:
@@ -340,7 +341,7 @@ def world_step(params, state, action, rng):
     return status
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_payoff(params, state, status):
     if status == SUCCESS:
         return 1000.0

@@ -91,6 +91,7 @@ import math
 import numpy as np
 from numba import njit
 
+from samuel.cps.jit import JIT
 from samuel.cps.rng import integer as _rand_int
 from samuel.cps.rng import uniform as _rand_uniform
 from samuel.cps.trace import RUNNING, SUCCESS, TIMEOUT
@@ -144,7 +145,7 @@ def auto_steps(size: int) -> int:
 # -- world model (numba) --------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_reset(params, state, rng):
     size = int(params[P_SIZE])
     min_dist = int(params[P_MIN_DIST])
@@ -162,7 +163,7 @@ def world_reset(params, state, rng):
     state[S_TIME] = 0.0
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_sense(params, state, rng, readings):
     size = int(params[P_SIZE])
     ax = int(state[S_AX])
@@ -196,7 +197,7 @@ def world_sense(params, state, rng, readings):
     readings[R_TIME] = min(int(state[S_TIME]), int(params[P_STEPS]))
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_step(params, state, action, rng):
     size = int(params[P_SIZE])
     move = action[0]
@@ -223,7 +224,7 @@ def world_step(params, state, action, rng):
     return RUNNING
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_payoff(params, state, status):
     if status == SUCCESS:
         return 1.0
@@ -278,7 +279,7 @@ class ReachDomain(Domain):
 # -- calibration ----------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _random_walk(params, seeds, out_status, out_payoff):
     state = np.zeros(STATE_SIZE, dtype=np.float64)
     readings = np.zeros(5, dtype=np.int64)

@@ -130,6 +130,7 @@ import math
 import numpy as np
 from numba import njit
 
+from samuel.cps.jit import JIT
 from samuel.cps.rng import normal as _rand_normal
 from samuel.cps.rng import uniform as _rand_uniform
 from samuel.cps.trace import FAILURE, RUNNING, SUCCESS, TIMEOUT
@@ -209,18 +210,18 @@ def binnings(cfg: dict[str, float]) -> tuple[A.Binning, ...]:
 # -- world model (numba) --------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _wrap(a):
     return (a + 180.0) % 360.0 - 180.0
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _compass(dx, dy):
     """Compass direction (deg, 0 = north, clockwise) of the vector (dx, dy)."""
     return math.degrees(math.atan2(dx, dy))
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _leaf(params, s, x):
     """Node index of the leaf whose bin holds x, for sensor s (see ``aircraft.Binning``)."""
     off = P_TABLES + int(params[P_BINS + s])
@@ -231,14 +232,14 @@ def _leaf(params, s, x):
     return int(params[off + n + k])
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _range(state):
     dx = state[S_PX] - state[S_TX]
     dy = state[S_PY] - state[S_TY]
     return math.sqrt(dx * dx + dy * dy)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_reset(params, state, rng):
     state[S_TX] = 0.0
     state[S_TY] = 0.0
@@ -257,7 +258,7 @@ def world_reset(params, state, rng):
     state[S_CAPTURED] = 0.0
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_sense(params, state, rng, readings):
     noise = params[P_NOISE]
     dx = state[S_PX] - state[S_TX]
@@ -279,7 +280,7 @@ def world_sense(params, state, rng, readings):
     readings[R_SPEED] = _leaf(params, R_SPEED, speed)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_step(params, state, action, rng):
     noise = params[P_NOISE]
     k = action[0]
@@ -337,7 +338,7 @@ def world_step(params, state, action, rng):
     return RUNNING
 
 
-@njit(cache=True)
+@njit(**JIT)
 def world_payoff(params, state, status):
     if status == FAILURE or state[S_CAPTURED] > 0.0:
         return 0.0
