@@ -8,8 +8,8 @@ the numbers are the same bit for bit wherever the checks did not raise: 100 plan
 AUV episodes gave identical payoffs, step logs and statistics, and ran in 0.379 s against
 0.415 s (medians of 12 rounds alternated in one process).
 
-``nogil=True``: the loop touches no Python object, so it lets other threads of the process
-run meanwhile (a checkpoint being written: ``samuel.run.checkpoint.Checkpointer``).
+``nogil=True``: the loop touches no Python object, so it lets the process's other threads
+run meanwhile (the progress display's refresh, a caller's own threads).
 
 ``cache=True``: compiled once per machine, then loaded from numba's cache.
 """
