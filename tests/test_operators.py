@@ -773,6 +773,17 @@ def test_plan_facts_extended_equal_the_facts_of_the_longer_plan(plan, more):
     assert whole.strengths.tolist() == [r.strength() for r in whole.rules]
 
 
+@given(st.lists(st.floats(-2.0, 2.0, allow_nan=False), min_size=1, max_size=90),
+       st.integers(0, 3))
+@settings(max_examples=300, deadline=None)
+def test_median_is_numpys(values, repeat):
+    """MERGE's median of strengths (``_median``) equals numpy's, ties included."""
+    from samuel.learn.operators import _median
+
+    x = np.array(values * (repeat + 1))
+    assert _median(x) == float(np.median(x))
+
+
 @PROPERTY
 @given(plan=plans())
 def test_merge_pairs_are_the_strong_overlapping_pairs_of_equal_actions(plan):

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from samuel.learn.valuesets import overlaps, supersets, survivors
+from samuel.learn.valuesets import overlapping_pairs, overlaps, supersets, survivors
 
 
 @st.composite
@@ -35,6 +35,26 @@ def test_overlaps_and_supersets_are_their_definitions(case):
         want_ovl &= (f[:, a:b] @ f[:, a:b].T) > 0
     assert np.array_equal(supersets(m), want_sup)
     assert np.array_equal(overlaps(m, bounds), want_ovl)
+
+
+@given(rows(), st.integers(0, 2**32 - 1))
+@settings(max_examples=150, deadline=None)
+def test_overlapping_pairs_are_each_groups_upper_triangle(case, seed):
+    """Random groups of rows (some empty or of one row): the pairs of every group's
+    ``overlaps`` above the diagonal, group by group, in ``np.nonzero`` order."""
+    m, bounds = case
+    g = np.random.default_rng(seed)
+    groups = [np.sort(g.choice(len(m), int(g.integers(0, len(m) + 1)), replace=False))
+              for _ in range(int(g.integers(0, 4)))] if len(m) else []
+    want_first, want_second = [], []
+    for index in groups:
+        x, y = np.nonzero(np.triu(overlaps(m[index], bounds), 1))
+        want_first += index[x].tolist()
+        want_second += index[y].tolist()
+    rows = np.concatenate(groups).astype(np.int64) if groups else np.zeros(0, np.int64)
+    starts = np.concatenate([[0], np.cumsum([len(i) for i in groups])]).astype(np.int64)
+    first, second = overlapping_pairs(m, bounds, rows, starts)
+    assert first.tolist() == want_first and second.tolist() == want_second
 
 
 def _survivors_reference(order, young, unwanted, cover, keep):

@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from itertools import chain
 from typing import Any as _Any
 
 import numpy as np
@@ -51,7 +52,7 @@ from samuel.lang.sensors import (
     StructuredSensor,
 )
 from samuel.learn.settings import LearnSettings
-from samuel.learn.valuesets import overlaps, supersets, survivors
+from samuel.learn.valuesets import overlapping_pairs, overlaps, supersets, survivors
 
 __all__ = [
     "CREATIVE",
@@ -1058,30 +1059,36 @@ def _hull(sensor: Sensor, a: Condition, b: Condition) -> Condition | None:
     return _cyclic_range(sensor, start, start + length - 1)
 
 
+def _median(values: np.ndarray) -> float:
+    """``float(np.median(values))`` of finite floats, bit for bit (the middle one, or the
+    two middle ones' sum halved, as numpy's mean of two), without numpy's 170 us a call."""
+    s = sorted(values.tolist())
+    n = len(s)
+    return s[n // 2] if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2
+
+
 def _merge_pairs(facts: PlanFacts) -> tuple[list[int], list[int]]:
     """MERGE's qualifying pairs (i < j by plan index), grouped by actions in the order of
     each group's first strong rule, then row by row: the two rules of each pair."""
     if facts._pairs is not None:
         return facts._pairs
     strengths = facts.strengths
-    strong = np.flatnonzero(strengths >= float(np.median(strengths)))
+    strong = np.flatnonzero(strengths >= _median(strengths))
     groups: dict[tuple, list[int]] = {}
     akeys = facts.akeys
     for i in strong.tolist():
         groups.setdefault(akeys[i], []).append(i)
-    bounds = _segment_bounds(facts.domain)
-    firsts, seconds = [], []
-    for members in groups.values():
-        if len(members) < 2:
-            continue
-        index = np.array(members)
-        x, y = np.nonzero(np.triu(overlaps(facts.matrix[index], bounds), 1))
-        firsts.append(index[x])
-        seconds.append(index[y])
-    if not firsts:
+    members = [index for index in groups.values() if len(index) > 1]
+    if not members:
         facts._pairs = ([], [])
-    else:
-        facts._pairs = (np.concatenate(firsts).tolist(), np.concatenate(seconds).tolist())
+        return facts._pairs
+    rows = np.fromiter(chain.from_iterable(members), dtype=np.int64,
+                       count=sum(map(len, members)))
+    starts = np.zeros(len(members) + 1, dtype=np.int64)
+    np.cumsum([len(index) for index in members], out=starts[1:])
+    first, second = overlapping_pairs(facts.matrix, _segment_bounds(facts.domain), rows,
+                                      starts)
+    facts._pairs = (first.tolist(), second.tolist())
     return facts._pairs
 
 

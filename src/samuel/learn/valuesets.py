@@ -61,6 +61,53 @@ def overlaps(m: np.ndarray, bounds: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def overlapping_pairs(m: np.ndarray, bounds: np.ndarray, rows: np.ndarray,
+                      starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs of ``overlaps`` within groups, in one pass: group ``k`` is
+    ``rows[starts[k]:starts[k + 1]]`` (indices into ``m``); its pairs (a, b), a before b in
+    the group, come group by group, then by a, then by b (``np.nonzero`` of the upper
+    triangle of each group's ``overlaps``). MERGE asks this of every plan it modifies: a
+    group at a time it cost about 70 us a group, most of it numpy's per-call work."""
+    words = _packed(m)
+    n_w = words.shape[1]
+    n_g = bounds.shape[0] - 1
+    masks = np.zeros((n_g, n_w), dtype=np.uint64)
+    for g in range(n_g):
+        for v in range(bounds[g], bounds[g + 1]):
+            masks[g, v >> 6] |= uint64(1) << uint64(v & 63)
+    total = 0
+    for k in range(starts.shape[0] - 1):
+        size = starts[k + 1] - starts[k]
+        total += size * (size - 1) // 2
+    first = np.empty(total, dtype=np.int64)
+    second = np.empty(total, dtype=np.int64)
+    both = np.zeros(n_w, dtype=np.uint64)
+    found = 0
+    for k in range(starts.shape[0] - 1):
+        for a in range(starts[k], starts[k + 1]):
+            i = rows[a]
+            for b in range(a + 1, starts[k + 1]):
+                j = rows[b]
+                for w in range(n_w):
+                    both[w] = words[i, w] & words[j, w]
+                meet = True
+                for g in range(n_g):
+                    hit = False
+                    for w in range(n_w):
+                        if both[w] & masks[g, w]:
+                            hit = True
+                            break
+                    if not hit:
+                        meet = False
+                        break
+                if meet:
+                    first[found] = i
+                    second[found] = j
+                    found += 1
+    return first[:found], second[:found]
+
+
+@njit(cache=True)
 def supersets(m: np.ndarray) -> np.ndarray:
     """sup[j, i]: row j admits every value row i admits."""
     words = _packed(m)
