@@ -8,7 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from samuel.lang.format import format_plan
+from samuel.lang.format import format_plan, format_plans
 from samuel.lang.parse import PlanReader, parse_plan
 from samuel.lang.rule import ANY, ControlStats, Members, Pattern, Plan, Range, Rule
 from samuel.lang.sensors import (
@@ -146,6 +146,19 @@ def test_format_then_parse_is_identity(case):
     assert format_plan(back) == text
     assert parse_plan(text, domain) == plan
     assert parse_plan(format_plan(plan, domain), domain) == plan
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(plans(), st.lists(st.integers(0, 9), max_size=12))
+def test_format_plans_is_format_plan_of_each(case, picks):
+    """Plans that share rule objects (offspring of one parent), empty ones among them:
+    ``format_plans`` gives each its ``format_plan``, with a domain's layout and without."""
+    domain, plan = case
+    rules = plan.rules
+    plans = [Plan([rules[k % len(rules)] for k in picks[: i + 1]]) if rules else Plan([])
+             for i in range(len(picks))] + [Plan([]), plan]
+    for layout in (None, domain):
+        assert format_plans(plans, layout) == [format_plan(p, layout) for p in plans]
 
 
 @settings(max_examples=50, deadline=None)

@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from samuel.errors import RuleSyntaxError, SamuelError
-from samuel.lang.format import format_plan
+from samuel.lang.format import format_plan, format_plans
 from samuel.lang.parse import PlanReader
 from samuel.lang.rule import Plan
 from samuel.learn.loop import Learner
@@ -128,7 +128,7 @@ def learner_state(learner: Learner) -> dict[str, Any]:
         "history": [dict(r) for r in learner.history],
         "best_test": [float(v) for v in learner.best_test],
         "best_plan": None if learner.best_plan is None else format_plan(learner.best_plan),
-        "population": [format_plan(p) for p in learner.population],
+        "population": format_plans(learner.population),
     })
 
 
