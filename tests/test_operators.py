@@ -629,6 +629,69 @@ PROPERTY = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
 
 
+def _candidates_reference(plan, trace, facts, partial, low):
+    """``_find_candidates`` as a mask over (episode, step, control), then ``argwhere``."""
+    from samuel.learn.operators import _strength_table, _won_by_partial_match
+
+    winners = np.asarray(trace.winners)
+    n_e, n_t, _ = winners.shape
+    ok = (winners >= 0) & (winners < len(plan))
+    ok &= (np.asarray(trace.status)[:n_e] == SUCCESS)[:, None, None]
+    ok &= (np.arange(n_t)[None, :] < np.asarray(trace.steps)[:n_e, None])[:, :, None]
+    if partial and ok.any():
+        ok &= _won_by_partial_match(facts.matrix, trace, ok, DOM)
+    if low and ok.any():
+        table = _strength_table(plan, DOM.controls)
+        strength = table[np.clip(winners, 0, max(len(plan) - 1, 0)),
+                         np.arange(winners.shape[2])[None, None, :]]
+        ok &= strength < np.asarray(trace.payoffs, dtype=float)[:n_e, None, None]
+    return np.argwhere(ok)
+
+
+@PROPERTY
+@given(plan=plans(), seed=st.integers(0, 2**32 - 1), logged=st.booleans(),
+       small=st.booleans())
+def test_candidates_are_the_mask_they_stand_for(plan, seed, logged, small):
+    """The compiled scan (``tracescan.candidate_rows``) gives the rows of the candidate
+    mask, for every kind, with and without the kernel's full-match log."""
+    from samuel.learn.operators import PlanFacts, _find_candidates
+
+    trace = random_trace(plan, seed)
+    g = np.random.default_rng(seed + 1)
+    if logged:
+        trace.full = g.random(np.shape(trace.winners)) < 0.5
+    if small:
+        trace.winners = np.asarray(trace.winners, dtype=np.int16)
+    for partial in (False, True):
+        for low in (False, True):
+            facts = PlanFacts(DOM, plan.rules)
+            got = _find_candidates(plan, trace, facts, partial=partial, low=low)
+            want = _candidates_reference(plan, trace, facts, partial, low)
+            assert got.shape == want.shape and np.array_equal(got, want), (partial, low)
+
+
+def test_candidates_read_the_evaluations_strengths_as_the_rules():
+    """SPECIALIZE's low-strength candidates from the evaluation's statistics (a winner
+    names the control it won) equal those from the rules' own strengths."""
+    from samuel import domains
+    from samuel.cps.evaluate import evaluate
+    from samuel.cps.rng import episode_seeds
+    from samuel.lang.parse import load_plan
+    from samuel.learn.operators import PlanFacts, _find_candidates
+
+    auv = domains.make("auv")
+    plan = load_plan(auv.initial_plan_path(), auv, initial_mean=auv.initial_mean())
+    seeds = np.stack([episode_seeds(7, 0, 0, 40)])
+    trace = evaluate(auv, [plan], seeds, learn=True, record="successes")[0]
+    assert trace.stats is not None and len(trace.successes) > 0
+    bare = copy.copy(trace)
+    bare.stats = None
+    facts = PlanFacts(auv, plan.rules)
+    got = _find_candidates(plan, trace, facts, partial=False, low=True)
+    want = _find_candidates(plan, bare, facts, partial=False, low=True)
+    assert len(want) > 0 and np.array_equal(got, want)
+
+
 @pytest.mark.parametrize("name", sorted(CREATIVE))
 @PROPERTY
 @given(plan=plans(), seed=st.integers(0, 2**32 - 1), generation=st.integers(0, 20))

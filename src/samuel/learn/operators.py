@@ -52,6 +52,7 @@ from samuel.lang.sensors import (
     StructuredSensor,
 )
 from samuel.learn.settings import LearnSettings
+from samuel.learn.tracescan import candidate_rows
 from samuel.learn.valuesets import overlapping_pairs, overlaps, supersets, survivors
 
 __all__ = [
@@ -841,10 +842,34 @@ def _find_candidates(plan: Plan, trace: Trace, facts: PlanFacts, *, partial: boo
         return np.zeros((0, 3), dtype=np.int64)
     winners = np.asarray(trace.winners)
     n_e, n_t, _ = winners.shape
+    logged = trace.full
+    if partial and (logged is None or logged.shape != winners.shape):
+        return _find_candidates_gathered(plan, trace, facts, low=low)
+    success = np.asarray(trace.status)[:n_e] == SUCCESS
+    table = np.zeros((1, 1))
+    if low:
+        # a rule wins only a control it names (SPEC section 2), so the evaluation's own
+        # strengths, which the rules were given, serve (0 where a rule names no control)
+        held = trace.stats
+        table = np.ascontiguousarray(held[:, :, 2]) if held is not None and \
+            held.shape[:2] == (len(plan), len(domain.controls)) else \
+            _strength_table(plan, domain.controls)
+    return candidate_rows(winners, success, np.asarray(trace.steps)[:n_e], len(plan),
+                          logged if partial else np.zeros((1, 1, 1), dtype=bool), partial,
+                          table, np.asarray(trace.payoffs, dtype=float)[:n_e], low)
+
+
+def _find_candidates_gathered(plan: Plan, trace: Trace, facts: PlanFacts, *,
+                              low: bool) -> np.ndarray:
+    """``_find_candidates`` of partial wins for a trace without the kernel's full-match
+    log: the rules' value sets are gathered instead (``_won_by_partial_match``)."""
+    domain = facts.domain
+    winners = np.asarray(trace.winners)
+    n_e, n_t, _ = winners.shape
     ok = (winners >= 0) & (winners < len(plan))
     ok &= (np.asarray(trace.status)[:n_e] == SUCCESS)[:, None, None]
     ok &= (np.arange(n_t)[None, :] < np.asarray(trace.steps)[:n_e, None])[:, :, None]
-    if partial and ok.any():
+    if ok.any():
         ok &= _won_by_partial_match(facts.matrix, trace, ok, domain)
     if low and ok.any():
         table = _strength_table(plan, domain.controls)
