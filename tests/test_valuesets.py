@@ -6,7 +6,13 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from samuel.learn.valuesets import overlapping_pairs, overlaps, supersets, survivors
+from samuel.learn.valuesets import (
+    delete_survivors,
+    overlapping_pairs,
+    overlaps,
+    supersets,
+    survivors,
+)
 
 
 @st.composite
@@ -82,3 +88,27 @@ def test_survivors_is_deletes_pass(n, seed, keep):
     np.fill_diagonal(cover, False)
     assert np.array_equal(survivors(order, young, unwanted, cover, keep),
                           _survivors_reference(order, young, unwanted, cover, keep))
+
+
+@given(rows(), st.integers(0, 2**32 - 1), st.integers(0, 70))
+@settings(max_examples=150, deadline=None)
+def test_delete_survivors_is_survivors_of_deletes_cover(case, seed, keep):
+    """The pass that tests the cover as it goes keeps the rules ``survivors`` keeps with
+    DELETE's whole cover matrix: same actions, at least as strong, a superset, not itself
+    (ties of strength and repeated rows included)."""
+    m, _ = case
+    n = len(m)
+    if n == 0:
+        return
+    g = np.random.default_rng(seed)
+    group = g.integers(0, 3, n)
+    strength = np.round(g.random(n), 1)  # ties
+    young = g.random(n) < 0.2
+    unwanted = g.random(n) < 0.3
+    order = np.argsort(strength, kind="stable")
+    cover = supersets(m) & (group[:, None] == group[None, :])
+    cover &= strength[:, None] >= strength[None, :]
+    np.fill_diagonal(cover, False)
+    want = survivors(order, young, unwanted, cover, keep)
+    got = delete_survivors(m, group, strength, order, young, unwanted, keep)
+    assert np.array_equal(got, want)

@@ -53,7 +53,12 @@ from samuel.lang.sensors import (
 )
 from samuel.learn.settings import LearnSettings
 from samuel.learn.tracescan import candidate_rows
-from samuel.learn.valuesets import overlapping_pairs, overlaps, supersets, survivors
+from samuel.learn.valuesets import (
+    delete_survivors,
+    overlapping_pairs,
+    overlaps,
+    supersets,
+)
 
 __all__ = [
     "CREATIVE",
@@ -1195,13 +1200,11 @@ def delete(plan: Plan, ctx: OpContext, trace: Trace | None = None) -> Plan:
     ids = {k: g for g, k in enumerate(dict.fromkeys(akeys))}
     group = np.array([ids[k] for k in akeys])
     strength = facts.strengths
-    # cover[j, i]: j could subsume i (same actions, at least as strong, superset)
-    cover = supersets(facts.matrix) & (group[:, None] == group[None, :])
-    cover &= strength[:, None] >= strength[None, :]
-    np.fill_diagonal(cover, False)
     young = np.array([ctx.generation - r.born < s.min_age for r in rules])
-    alive = survivors(np.argsort(strength, kind="stable"), young,
-                      idle | (strength < threshold), cover, max(s.delete_trigger, 1))
+    # j subsumes i: same actions, at least as strong, a superset (tested as needed)
+    alive = delete_survivors(facts.matrix, group, strength,
+                             np.argsort(strength, kind="stable"), young,
+                             idle | (strength < threshold), max(s.delete_trigger, 1))
     return Plan([r for r, keep in zip(rules, alive.tolist(), strict=True) if keep])
 
 

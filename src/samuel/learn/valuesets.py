@@ -146,3 +146,41 @@ def survivors(order: np.ndarray, young: np.ndarray, unwanted: np.ndarray, cover:
             alive[i] = False
             count -= 1
     return alive
+
+
+@njit(cache=True)
+def delete_survivors(m: np.ndarray, group: np.ndarray, strength: np.ndarray,
+                     order: np.ndarray, young: np.ndarray, unwanted: np.ndarray,
+                     keep: int) -> np.ndarray:
+    """``survivors`` with DELETE's cover tested as it goes: rule j covers rule i when
+    j is not i, in the same action ``group``, at least as strong, and its row admits every
+    value row i admits. The same flags as ``survivors`` given the whole cover matrix, for
+    the few pairs the pass asks about (the matrix and ``supersets`` were half of DELETE's
+    time)."""
+    words = _packed(m)
+    n, n_w = words.shape
+    alive = np.ones(n, dtype=np.bool_)
+    count = n
+    for i in order:
+        if count <= keep:
+            break
+        if young[i]:
+            continue
+        gone = unwanted[i]
+        if not gone:
+            for j in range(n):
+                if j == i or not alive[j] or group[j] != group[i] or \
+                        not strength[j] >= strength[i]:
+                    continue
+                within = True
+                for w in range(n_w):
+                    if words[i, w] & ~words[j, w]:
+                        within = False
+                        break
+                if within:
+                    gone = True
+                    break
+        if gone:
+            alive[i] = False
+            count -= 1
+    return alive
