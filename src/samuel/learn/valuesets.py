@@ -30,31 +30,53 @@ def _packed(m: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def _segment_masks(bounds: np.ndarray, n_w: int) -> np.ndarray:
+    """The values of each segment ``bounds[g]:bounds[g + 1]``, packed as ``_packed``."""
+    n_g = bounds.shape[0] - 1
+    masks = np.zeros((n_g, n_w), dtype=np.uint64)
+    for g in range(n_g):
+        for v in range(bounds[g], bounds[g + 1]):
+            masks[g, v >> 6] |= uint64(1) << uint64(v & 63)
+    return masks
+
+
+@njit(cache=True)
+def _meet(words: np.ndarray, i: int, j: int, masks: np.ndarray, both: np.ndarray) -> bool:
+    """Rows i and j share a value in every segment (``both`` is scratch)."""
+    n_w = words.shape[1]
+    for w in range(n_w):
+        both[w] = words[i, w] & words[j, w]
+    for g in range(masks.shape[0]):
+        hit = False
+        for w in range(n_w):
+            if both[w] & masks[g, w]:
+                hit = True
+                break
+        if not hit:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _within(words: np.ndarray, i: int, j: int) -> bool:
+    """Row j admits every value row i admits."""
+    for w in range(words.shape[1]):
+        if words[i, w] & ~words[j, w]:
+            return False
+    return True
+
+
+@njit(cache=True)
 def overlaps(m: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     """ovl[i, j]: in every segment ``bounds[g]:bounds[g + 1]`` rows i and j share a value."""
     words = _packed(m)
     n, n_w = words.shape
-    n_g = bounds.shape[0] - 1
-    masks = np.zeros((n_g, n_w), dtype=np.uint64)  # the values of each segment, packed
-    for g in range(n_g):
-        for v in range(bounds[g], bounds[g + 1]):
-            masks[g, v >> 6] |= uint64(1) << uint64(v & 63)
+    masks = _segment_masks(bounds, n_w)
     both = np.zeros(n_w, dtype=np.uint64)
     ovl = np.zeros((n, n), dtype=np.bool_)
     for i in range(n):
         for j in range(i, n):
-            for w in range(n_w):
-                both[w] = words[i, w] & words[j, w]
-            meet = True
-            for g in range(n_g):
-                hit = False
-                for w in range(n_w):
-                    if both[w] & masks[g, w]:
-                        hit = True
-                        break
-                if not hit:
-                    meet = False
-                    break
+            meet = _meet(words, i, j, masks, both)
             ovl[i, j] = meet
             ovl[j, i] = meet
     return ovl
@@ -70,11 +92,7 @@ def overlapping_pairs(m: np.ndarray, bounds: np.ndarray, rows: np.ndarray,
     group at a time it cost about 70 us a group, most of it numpy's per-call work."""
     words = _packed(m)
     n_w = words.shape[1]
-    n_g = bounds.shape[0] - 1
-    masks = np.zeros((n_g, n_w), dtype=np.uint64)
-    for g in range(n_g):
-        for v in range(bounds[g], bounds[g + 1]):
-            masks[g, v >> 6] |= uint64(1) << uint64(v & 63)
+    masks = _segment_masks(bounds, n_w)
     total = 0
     for k in range(starts.shape[0] - 1):
         size = starts[k + 1] - starts[k]
@@ -85,24 +103,10 @@ def overlapping_pairs(m: np.ndarray, bounds: np.ndarray, rows: np.ndarray,
     found = 0
     for k in range(starts.shape[0] - 1):
         for a in range(starts[k], starts[k + 1]):
-            i = rows[a]
             for b in range(a + 1, starts[k + 1]):
-                j = rows[b]
-                for w in range(n_w):
-                    both[w] = words[i, w] & words[j, w]
-                meet = True
-                for g in range(n_g):
-                    hit = False
-                    for w in range(n_w):
-                        if both[w] & masks[g, w]:
-                            hit = True
-                            break
-                    if not hit:
-                        meet = False
-                        break
-                if meet:
-                    first[found] = i
-                    second[found] = j
+                if _meet(words, rows[a], rows[b], masks, both):
+                    first[found] = rows[a]
+                    second[found] = rows[b]
                     found += 1
     return first[:found], second[:found]
 
@@ -111,14 +115,11 @@ def overlapping_pairs(m: np.ndarray, bounds: np.ndarray, rows: np.ndarray,
 def supersets(m: np.ndarray) -> np.ndarray:
     """sup[j, i]: row j admits every value row i admits."""
     words = _packed(m)
-    n, n_w = words.shape
+    n = words.shape[0]
     sup = np.ones((n, n), dtype=np.bool_)
     for j in range(n):
         for i in range(n):
-            for w in range(n_w):
-                if words[i, w] & ~words[j, w]:
-                    sup[j, i] = False
-                    break
+            sup[j, i] = _within(words, i, j)
     return sup
 
 
@@ -158,7 +159,7 @@ def delete_survivors(m: np.ndarray, group: np.ndarray, strength: np.ndarray,
     the few pairs the pass asks about (the matrix and ``supersets`` were half of DELETE's
     time)."""
     words = _packed(m)
-    n, n_w = words.shape
+    n = words.shape[0]
     alive = np.ones(n, dtype=np.bool_)
     count = n
     for i in order:
@@ -172,12 +173,7 @@ def delete_survivors(m: np.ndarray, group: np.ndarray, strength: np.ndarray,
                 if j == i or not alive[j] or group[j] != group[i] or \
                         not strength[j] >= strength[i]:
                     continue
-                within = True
-                for w in range(n_w):
-                    if words[i, w] & ~words[j, w]:
-                        within = False
-                        break
-                if within:
+                if _within(words, i, j):
                     gone = True
                     break
         if gone:
