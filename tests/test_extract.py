@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from samuel import domains
 from samuel.domains.auv import REFERENCE_PLAN
 from samuel.lang.format import format_plan
 from samuel.lang.parse import parse_plan
 from samuel.lang.rule import Plan, general_rule
-from samuel.learn.loop import Learner, initial_population
+from samuel.learn.loop import Learner, extraction_rounds, initial_population
 from samuel.learn.settings import LearnSettings
 from samuel.run.checkpoint import learner_from_state, learner_state
 
@@ -69,3 +71,67 @@ def test_a_checkpoint_from_before_extraction_resumes_without_it() -> None:
     assert back.settings.extract_screen == 0
     assert back.settings.extract_candidates == LearnSettings().extract_candidates
     assert LearnSettings().extract_screen > 0  # new runs validate the extracted plan
+
+
+def test_the_rounds_of_the_default_extraction() -> None:
+    s = LearnSettings()
+    assert extraction_rounds(s.extract_pool, s) == [(40, 20), (13, 50), (5, 125), (2, 312)]
+    two = s.replace(extract_pool=0, extract_candidates=5, extract_rounds=1)
+    assert extraction_rounds(100, two) == [(100, 20), (5, 50)]
+    assert extraction_rounds(3, s) == [(3, 20), (3, 50), (1, 125)]
+
+
+def _two_rounds(learner: Learner, payoffs: np.ndarray) -> Plan:
+    """The extraction samuel had before rounds: every plan, then the best few."""
+    s = learner.settings
+    order = [int(i) for i in np.argsort(-payoffs, kind="stable")]
+    first = learner._frozen_scores([learner.population[i] for i in order],
+                                   s.extract_screen, 0)
+    rank = sorted(range(len(order)), key=lambda j: (-first[j][0], -first[j][1], j))
+    top = rank[: s.extract_candidates]
+    if len(top) == 1:
+        return learner.population[order[top[0]]]
+    second = learner._frozen_scores([learner.population[order[j]] for j in top],
+                                    s.extract_episodes, 1)
+    n1, n2 = s.extract_screen, s.extract_episodes
+    pooled = [((first[j][0] * n1 + second[k][0] * n2) / (n1 + n2),
+               (first[j][1] * n1 + second[k][1] * n2) / (n1 + n2))
+              for k, j in enumerate(top)]
+    return learner.population[order[top[max(range(len(top)), key=lambda k: (pooled[k], -k))]]]
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.integers(1, 4), st.integers(0, 6), st.integers(0, 2**32 - 1))
+def test_one_round_after_the_screen_is_the_old_extraction(candidates: int, episodes: int,
+                                                          seed: int) -> None:
+    """A checkpoint from before the rounds resumes with ``extract_pool`` 0 and
+    ``extract_rounds`` 1: the plan it extracts is the one the old code extracted."""
+    learner = _reach(extract_pool=0, extract_rounds=1, extract_screen=4,
+                     extract_candidates=candidates, extract_episodes=episodes)
+    learner.run(3)
+    payoffs = np.random.default_rng(seed).integers(0, 3, len(learner.population)) / 2.0
+    assert format_plan(learner.extract(payoffs)) == format_plan(_two_rounds(learner, payoffs))
+
+
+def test_a_plan_outside_the_pool_is_not_extracted() -> None:
+    dom = domains.make("auv")
+    walk = Plan([general_rule([c.name for c in dom.controls])])
+    reference = parse_plan(REFERENCE_PLAN, dom)
+    s = LearnSettings(population=4, extract_screen=10, extract_candidates=3,
+                      extract_episodes=10, seed=3)
+    payoffs = np.array([0.9, 0.8, 0.1, 0.7])
+    plans = [walk, walk.copy(), reference, walk.copy()]
+    assert format_plan(Learner(dom, s.replace(extract_pool=3), plans).extract(payoffs)) == \
+        format_plan(walk)
+    assert format_plan(Learner(dom, s.replace(extract_pool=4), plans).extract(payoffs)) == \
+        format_plan(reference)
+
+
+def test_a_checkpoint_from_before_the_rounds_resumes_with_two() -> None:
+    learner = _reach()
+    learner.step()
+    state = learner_state(learner)
+    del state["settings"]["extract_pool"], state["settings"]["extract_rounds"]
+    back = learner_from_state(state)
+    assert (back.settings.extract_pool, back.settings.extract_rounds) == (0, 1)
+    assert learner_from_state(learner_state(learner)).settings == learner.settings

@@ -194,32 +194,45 @@ class Learner:
     def extract(self, payoffs: np.ndarray) -> Plan:
         """The generation's best plan, to be tested (SPEC section 3, extraction): a copy.
 
-        With ``extract_screen`` 0, the plan with the best training payoff. Else every plan
-        plays ``extract_screen`` episodes with frozen strengths (the same for all), the
-        ``extract_candidates`` best of them (ties: training payoff) play
-        ``extract_episodes`` more, and the best success rate over both (then payoff)
-        wins. Training payoffs come from 20 noisy episodes during which strengths still
-        move: the best of 100 such is mostly the luckiest, at times worse than the
-        population's mean (docs/learning.md). The episodes are the extraction stream's,
-        never a test's; the run's learning does not change.
+        With ``extract_screen`` 0, the plan with the best training payoff. Else the
+        ``extract_pool`` plans with the best training payoffs race over rounds of frozen
+        episodes (``extraction_rounds``), each round's plans all on the same episodes,
+        the best of each round going on to the next; the plan with the best success rate
+        over all its episodes (then payoff) wins. Training payoffs come from 20 noisy
+        episodes during which strengths still move: the best of 100 such is mostly the
+        luckiest, at times worse than the population's mean (docs/learning.md). The
+        episodes are the extraction stream's, never a test's; the learning does not
+        change.
         """
         s = self.settings
         order = [int(i) for i in np.argsort(-payoffs, kind="stable")]
         if s.extract_screen <= 0 or len(order) < 2:
             return self.population[order[0]].copy()
-        first = self._frozen_scores([self.population[i] for i in order], s.extract_screen, 0)
-        rank = sorted(range(len(order)), key=lambda j: (-first[j][0], -first[j][1], j))
-        top = rank[: s.extract_candidates]  # at least 1 (the settings' bounds)
-        if len(top) == 1:
-            return self.population[order[top[0]]].copy()
-        second = self._frozen_scores([self.population[order[j]] for j in top],
-                                     s.extract_episodes, 1)
-        n1, n2 = s.extract_screen, s.extract_episodes
-        pooled = [((first[j][0] * n1 + second[k][0] * n2) / (n1 + n2),
-                   (first[j][1] * n1 + second[k][1] * n2) / (n1 + n2))
-                  for k, j in enumerate(top)]
-        best = max(range(len(top)), key=lambda k: (pooled[k], -k))
-        return self.population[order[top[best]]].copy()
+        if s.extract_pool > 0:
+            order = order[: max(s.extract_pool, 2)]
+        rounds = extraction_rounds(len(order), s)
+        alive = list(range(len(order)))  # positions in ``order``, best first
+        sums: dict[int, list[float]] = {}  # position: [successes, payoff sum, episodes]
+        means: dict[int, tuple[float, float]] = {}
+        for key, (keep, episodes) in enumerate(rounds):
+            if key > 0:
+                alive = sorted(alive, key=lambda j: (-means[j][0], -means[j][1], j))[:keep]
+                if len(alive) == 1:
+                    return self.population[order[alive[0]]].copy()
+            scores = self._frozen_scores([self.population[order[j]] for j in alive],
+                                         episodes, key)
+            for j, (rate, pay) in zip(alive, scores, strict=True):
+                if j not in sums:  # the first round: its figures as they are
+                    sums[j] = [rate * episodes, pay * episodes, episodes]
+                    means[j] = (rate, pay)
+                    continue
+                acc = sums[j]
+                acc[0] += rate * episodes
+                acc[1] += pay * episodes
+                acc[2] += episodes
+                means[j] = (acc[0] / acc[2], acc[1] / acc[2]) if acc[2] else (0.0, 0.0)
+        best = max(range(len(alive)), key=lambda k: (means[alive[k]], -k))
+        return self.population[order[alive[best]]].copy()
 
     def test_plan(self, plan: Plan, episodes: int, stream: int = TEST_STREAM,
                   key: int | None = None) -> Trace:
@@ -352,3 +365,31 @@ def balanced_bounds(costs: list[float], pieces: int, taper: float = 1.0) -> list
         i = int(np.searchsorted(total, total[-1] * ends[k - 1])) + 1
         cuts.append(min(max(i, cuts[-1] + 1), n - (pieces - k)))
     return cuts + [n]
+
+
+_ROUND_KEEP = 3
+"""Each extraction round after the second keeps 1/_ROUND_KEEP of its plans (rounded up)."""
+_ROUND_GROWTH = 2.5
+"""... and plays this many times the episodes of the round before."""
+
+
+def extraction_rounds(plans: int, s: LearnSettings) -> list[tuple[int, int]]:
+    """(plans, episodes each) of every extraction round (``Learner.extract``): all
+    ``plans`` on ``extract_screen`` episodes, the ``extract_candidates`` best on
+    ``extract_episodes``, then a third as many on 2.5 times as many, down to one plan.
+
+    Successive rejection: most episodes go to the plans still in the race, whose
+    differences are smallest. Measured on the populations of 15 runs at generation 50
+    (docs/learning.md), it picks plans about 2 points better than two rounds of all the
+    plans, for a fifth more episodes.
+    """
+    out = [(plans, s.extract_screen)]
+    keep, episodes = min(s.extract_candidates, plans), s.extract_episodes
+    out.append((keep, episodes))
+    for _ in range(s.extract_rounds - 1):
+        if keep <= 1:
+            break
+        keep = -(-keep // _ROUND_KEEP)
+        episodes = int(episodes * _ROUND_GROWTH)
+        out.append((keep, episodes))
+    return out

@@ -38,6 +38,8 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "extract_screen": (0, 1000000),
     "extract_candidates": (1, 100000),
     "extract_episodes": (0, 1000000),
+    "extract_pool": (0, 100000),
+    "extract_rounds": (1, 20),
     "bid_bias": (0.0, math.inf),
     "psp_rate": (0.0, 1.0),
     "strength_bias": (0.0, 100.0),
@@ -63,12 +65,17 @@ class LearnSettings:
     ``delete_strength`` is a fraction of the domain's payoff range: a rule whose strength
     lies below ``lo + delete_strength * (hi - lo)`` is weak.
 
-    ``extract_screen``, ``extract_candidates``, ``extract_episodes`` (SPEC says "the
-    current best plan"): how the plan tested every ``test_interval`` generations is
-    chosen (``Learner.extract``): every plan plays ``extract_screen`` episodes with frozen
-    strengths, the ``extract_candidates`` best play ``extract_episodes`` more, and the
-    best over both is tested. ``extract_screen`` 0: the plan with the best training
-    payoff, as before (a checkpoint without these keys resumes that way).
+    ``extract_pool``, ``extract_screen``, ``extract_candidates``, ``extract_episodes``,
+    ``extract_rounds`` (SPEC says "the current best plan"): how the plan tested every
+    ``test_interval`` generations is chosen (``Learner.extract``), by rounds of episodes
+    with frozen strengths. The ``extract_pool`` plans with the best training payoffs (0:
+    every plan) play ``extract_screen`` episodes; the ``extract_candidates`` best play
+    ``extract_episodes`` more; each of the ``extract_rounds`` - 1 further rounds keeps the
+    best third of the plans (rounded up) and plays 2.5 times the episodes of the round
+    before; the best over all its episodes is tested. ``extract_screen`` 0: the plan with
+    the best training payoff (a checkpoint without these keys resumes that way; one
+    without ``extract_pool`` and ``extract_rounds`` resumes with 0 and 1, the two rounds
+    of every plan that samuel had until 2026-12-17).
 
     ``share_common_rules`` (SPEC is silent; on): crossover gives a rule both parents carry
     to both children (``samuel.learn.crossover``).
@@ -97,9 +104,11 @@ class LearnSettings:
     baseline_sd: float = 1.0
     test_interval: int = 10
     test_episodes: int = 100
+    extract_pool: int = 40
     extract_screen: int = 20
-    extract_candidates: int = 5
+    extract_candidates: int = 13
     extract_episodes: int = 50
+    extract_rounds: int = 3
     bid_bias: float = math.inf
     psp_rate: float = 0.01
     strength_bias: float = 0.1

@@ -166,6 +166,8 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
         domain = domains.make(state["domain"], **state["options"])
         raw = dict(state["settings"])
         raw.setdefault("extract_screen", 0)  # written before the extraction was validated
+        raw.setdefault("extract_pool", 0)  # written before extraction took rounds
+        raw.setdefault("extract_rounds", 1)
         if "bid_bias" in raw:
             raw["bid_bias"] = _num(raw["bid_bias"], "settings.bid_bias")
         settings = LearnSettings.from_dict(raw)
