@@ -85,3 +85,14 @@ def test_table1_champion_weighs_both_tests_of_a_run() -> None:
     results = [run(0, 0.9, 0.6), run(1, 0.85, 0.8), run(2, 0.7, 0.7)]
     assert table1.champion(results)["run"] == 1
     assert table1.champion([run(0, 0.8, 0.8), run(1, 0.8, 0.8)])["run"] == 0
+
+
+def test_table1_champion_weighs_the_validation_that_chose_a_runs_plan() -> None:
+    """A best test of 0.9 whose plan made 0.7 over its 500 test and validation episodes
+    loses to 0.8 over 500, though its 25-mine test is the better (0.8 against 0.75)."""
+    def run(k, best, score, fresh):
+        return {"run": k, "best_test": [best, 0.5], "best_score": [score, 0.5],
+                "scored_episodes": 500, "test_episodes": 100,
+                "tests": {"learned": {"25 mines": fresh}}}
+
+    assert table1.champion([run(0, 0.9, 0.7, 0.8), run(1, 0.8, 0.8, 0.75)])["run"] == 1

@@ -11,7 +11,7 @@ from samuel.domains.auv import REFERENCE_PLAN
 from samuel.lang.format import format_plan
 from samuel.lang.parse import parse_plan
 from samuel.lang.rule import Plan, general_rule
-from samuel.learn.loop import Learner, extraction_rounds, initial_population
+from samuel.learn.loop import VALIDATE_STREAM, Learner, extraction_rounds, initial_population
 from samuel.learn.settings import LearnSettings
 from samuel.run.checkpoint import learner_from_state, learner_state
 
@@ -135,3 +135,43 @@ def test_a_checkpoint_from_before_the_rounds_resumes_with_two() -> None:
     back = learner_from_state(state)
     assert (back.settings.extract_pool, back.settings.extract_rounds) == (0, 1)
     assert learner_from_state(learner_state(learner)).settings == learner.settings
+
+
+def test_validation_pools_the_test_with_episodes_of_its_own() -> None:
+    learner = _reach(validate_episodes=30)
+    learner.run(2)
+    plan = learner.population[0]
+    val = learner.test_plan(plan, 30, stream=VALIDATE_STREAM)
+    n = learner.settings.test_episodes
+    assert learner._validated(plan, (0.5, 0.25)) == \
+        ((0.5 * n + val.success_rate() * 30) / (n + 30), (0.25 * n + val.fitness() * 30) / (n + 30))
+    assert _reach(validate_episodes=0)._validated(plan, (0.5, 0.25)) == (0.5, 0.25)
+
+
+def test_the_best_plan_is_the_best_validated_one_and_learning_is_unchanged() -> None:
+    runs = {}
+    for v in (0, 40):
+        scores = []
+        learner = _reach(validate_episodes=v)
+        validated = learner._validated
+        learner._validated = lambda plan, test, f=validated, out=scores: out.append(
+            (f(plan, test), test)) or out[-1][0]
+        learner.run()
+        runs[v] = learner
+        assert learner.best_score == max(s for s, _ in scores)
+        assert learner.best_test == max(scores, key=lambda x: x[0])[1]
+    test_keys = {"test_success", "test_payoff"}
+    assert [{k: x for k, x in r.items() if k not in test_keys} for r in runs[0].history] == \
+        [{k: x for k, x in r.items() if k not in test_keys} for r in runs[40].history]
+    assert runs[0].best_score == runs[0].best_test
+
+
+def test_a_checkpoint_from_before_validation_keeps_its_tests() -> None:
+    learner = _reach(validate_episodes=20)
+    learner.run(3)
+    state = learner_state(learner)
+    assert list(learner.best_score) == state["best_score"]
+    del state["settings"]["validate_episodes"], state["best_score"]
+    back = learner_from_state(state)
+    assert back.settings.validate_episodes == 0 and back.best_score == back.best_test
+    assert learner_from_state(learner_state(learner)).best_score == learner.best_score

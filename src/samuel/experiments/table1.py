@@ -102,17 +102,24 @@ def run_one(task: tuple[Protocol, int, bool]) -> dict[str, Any]:
     curve = [(r["generation"], r["test_success"]) for r in learner.history
              if "test_success" in r]
     return {"run": run, "seed": seed, "curve": curve, "best_plan": best,
-            "best_test": list(learner.best_test), "tests": tests,
+            "best_test": list(learner.best_test), "best_score": list(learner.best_score),
+            "scored_episodes": settings.test_episodes + settings.validate_episodes,
+            "test_episodes": protocol.test_episodes,
+            "tests": tests,
             "train_seconds": time.perf_counter() - start}
 
 
 def champion(results: list[dict[str, Any]]) -> dict[str, Any]:
-    """The run whose best plan is the experiment's: the best success over the 200
-    episodes of its best test and its 25-mine test. The best test alone is the best of
-    a run's 11 tests and so flatters the luckiest plan (the Table 1 of 9935f62 picked a
-    plan that tested 91 % and then made 77 % on fresh episodes)."""
-    return max(results, key=lambda r: (r["best_test"][0] + r["tests"]["learned"]["25 mines"],
-                                       r["best_test"][1], -r["run"]))
+    """The run whose best plan is the experiment's: the best success over the episodes
+    that chose the run's best plan (its test and validation, ``best_score``) and its
+    25-mine test together. The best test alone is the best of a run's 11 tests and so
+    flatters the luckiest plan (the Table 1 of 9935f62 picked a plan that tested 91 % and
+    then made 77 % on fresh episodes)."""
+    def evidence(r: dict[str, Any]) -> tuple[float, float, int]:
+        score = r.get("best_score", r["best_test"])
+        n, m = r.get("scored_episodes", 1), r.get("test_episodes", 1)  # 1, 1: old results
+        return (score[0] * n + r["tests"]["learned"]["25 mines"] * m, score[1], -r["run"])
+    return max(results, key=evidence)
 
 
 def _stats(values: list[float]) -> dict[str, Any]:
@@ -139,7 +146,7 @@ def summarize(protocol: Protocol, results: list[dict[str, Any]], wall: float,
         "table": table,
         "curve": {"generations": gens, "runs": curves,
                   "mean": list(np.mean(curves, axis=0)), "sd": list(np.std(curves, axis=0))},
-        "runs": [{k: r[k] for k in ("run", "seed", "best_test", "train_seconds")}
+        "runs": [{k: r[k] for k in ("run", "seed", "best_test", "best_score", "train_seconds")}
                  for r in results],
         "wall_seconds": wall,
     }

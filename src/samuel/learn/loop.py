@@ -47,6 +47,8 @@ TRAIN_STREAM, TEST_STREAM = 0, 1
 _GA_STREAM = 2
 EXTRACT_STREAM = 6
 """Episodes that choose the extracted plan (``Learner.extract``); never a test's."""
+VALIDATE_STREAM = 7
+"""Episodes that choose the run's best plan among the tested ones (``Learner._validated``)."""
 _TASKS_PER_WORKER = 4
 """Tasks per worker for a compiled domain: balance against per-task overhead."""
 _TAPER = 3.0
@@ -82,7 +84,9 @@ class Learner:
 
     ``history`` has one record per generation: generation, best_payoff, mean_payoff,
     success_rate (of training episodes), baseline, mean_rules, and on test generations
-    test_success and test_payoff.
+    test_success and test_payoff. ``best_plan`` is the tested plan with the best
+    ``best_score``: (success rate, payoff) over its test and its ``validate_episodes``
+    validation episodes together; ``best_test`` is that plan's test.
     """
 
     domain: Domain
@@ -96,12 +100,15 @@ class Learner:
     history: list[dict[str, Any]] = field(default_factory=list)
     best_plan: Plan | None = None
     best_test: tuple[float, float] = (-1.0, -np.inf)
+    best_score: tuple[float, float] | None = None
     _torn: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.next_id = max(self.next_id, 1 + max((p.max_id() for p in self.population),
                                                  default=0))
         self.population = _own_rules(list(self.population))
+        if self.best_score is None:  # a run from before validation: its test alone
+            self.best_score = self.best_test
 
     # --- steps -------------------------------------------------------------------------
     def _map(self, fn, tasks):
@@ -242,6 +249,20 @@ class Learner:
         task = (self.domain, plan.copy(), seeds, self.settings)
         return self._map(frozen_task, [task])[0]
 
+    def _validated(self, plan: Plan, test: tuple[float, float]) -> tuple[float, float]:
+        """(success rate, payoff) of a tested plan over its test and ``validate_episodes``
+        more frozen episodes of the validation stream, which only choose the run's best
+        plan. The best of 11 tests of 100 episodes is mostly the luckiest of similar
+        plans: in Table 1's runs the plans so chosen then made 7 points less on fresh
+        episodes (docs/learning.md)."""
+        s = self.settings
+        if s.validate_episodes <= 0:
+            return test
+        val = self.test_plan(plan, s.validate_episodes, stream=VALIDATE_STREAM)
+        n1, n2 = s.test_episodes, s.validate_episodes
+        return ((test[0] * n1 + val.success_rate() * n2) / (n1 + n2),
+                (test[1] * n1 + val.fitness() * n2) / (n1 + n2))
+
     def step(self) -> dict[str, Any]:
         """Run one generation; returns its history record.
 
@@ -276,8 +297,9 @@ class Learner:
             record["test_success"] = test.success_rate()
             record["test_payoff"] = test.fitness()
             score = (record["test_success"], record["test_payoff"])
-            if score > self.best_test:
-                self.best_test, self.best_plan = score, champion
+            pooled = self._validated(champion, score)
+            if pooled > self.best_score:
+                self.best_score, self.best_test, self.best_plan = pooled, score, champion
         elif self.best_plan is None:
             self.best_plan = self.population[int(payoffs.argmax())].copy()
         self.history.append(record)

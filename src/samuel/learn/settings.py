@@ -40,6 +40,7 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "extract_episodes": (0, 1000000),
     "extract_pool": (0, 100000),
     "extract_rounds": (1, 20),
+    "validate_episodes": (0, 1000000),
     "bid_bias": (0.0, math.inf),
     "psp_rate": (0.0, 1.0),
     "strength_bias": (0.0, 100.0),
@@ -77,6 +78,11 @@ class LearnSettings:
     without ``extract_pool`` and ``extract_rounds`` resumes with 0 and 1, the two rounds
     of every plan that samuel had until 2026-12-17).
 
+    ``validate_episodes`` (SPEC keeps "the best plan of the whole run"; which is best is
+    left open): every tested plan also plays this many frozen episodes of its own, and
+    the run's best plan is the one with the best success over its test and these
+    together. 0: its test alone (a checkpoint without the key resumes that way).
+
     ``share_common_rules`` (SPEC is silent; on): crossover gives a rule both parents carry
     to both children (``samuel.learn.crossover``).
     """
@@ -109,6 +115,7 @@ class LearnSettings:
     extract_candidates: int = 13
     extract_episodes: int = 50
     extract_rounds: int = 3
+    validate_episodes: int = 400
     bid_bias: float = math.inf
     psp_rate: float = 0.01
     strength_bias: float = 0.1

@@ -2,7 +2,9 @@
 
 A ``Learner`` holds no generator state (every random draw is keyed by seed, generation and
 purpose), so its state is: population (with statistics), generation, baseline, next_id,
-history, best plan and best_test, plus the settings and the domain (name and options).
+history, best plan, best_test and best_score (optional: a checkpoint without it is from
+before validation, whose best_score was best_test), plus the settings and the domain
+(name and options).
 ``Checkpointer`` is an observer that saves it at the end of every generation, atomically
 (temporary file, fsync, ``os.replace``), so a killed run leaves the last complete state.
 
@@ -13,7 +15,7 @@ Format (``FORMAT``, ``VERSION``): a JSON object ::
      "settings": {... LearnSettings.to_dict() ...},
      "generation": 7, "baseline": 0.31, "next_id": 42,
      "history": [{"generation": 0, "best_payoff": ..., ...}, ...],
-     "best_test": [0.8, 0.71], "best_plan": "RULE 3 born 2 ...",
+     "best_test": [0.8, 0.71], "best_score": [0.77, 0.7], "best_plan": "RULE 3 ...",
      "population": ["RULE 1 born 0\\nIF\\nTHEN move is ANY\\nSTATS ...\\n", ...]}
 
 Plans are plan-file text (``format_plan`` without a domain, so each rule keeps its own order
@@ -127,6 +129,7 @@ def learner_state(learner: Learner) -> dict[str, Any]:
         "next_id": learner.next_id,
         "history": [dict(r) for r in learner.history],
         "best_test": [float(v) for v in learner.best_test],
+        "best_score": [float(v) for v in (learner.best_score or learner.best_test)],
         "best_plan": None if learner.best_plan is None else format_plan(learner.best_plan),
         "population": format_plans(learner.population),
     })
@@ -168,6 +171,7 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
         raw.setdefault("extract_screen", 0)  # written before the extraction was validated
         raw.setdefault("extract_pool", 0)  # written before extraction took rounds
         raw.setdefault("extract_rounds", 1)
+        raw.setdefault("validate_episodes", 0)  # written before validation
         if "bid_bias" in raw:
             raw["bid_bias"] = _num(raw["bid_bias"], "settings.bid_bias")
         settings = LearnSettings.from_dict(raw)
@@ -180,6 +184,10 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
         if not isinstance(best_test, list) or len(best_test) != 2:
             raise ValueError("best_test must be a pair of numbers")
         best_test = (_num(best_test[0], "best_test"), _num(best_test[1], "best_test"))
+        best_score = state.get("best_score", list(best_test))
+        if not isinstance(best_score, list) or len(best_score) != 2:
+            raise ValueError("best_score must be a pair of numbers")
+        best_score = (_num(best_score[0], "best_score"), _num(best_score[1], "best_score"))
         population = state["population"]
         if not isinstance(population, list) or not population:
             raise ValueError("population must be a non-empty list of plans")
@@ -191,7 +199,7 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
                        generation=_int(state["generation"], "generation"),
                        baseline=_num(state["baseline"], "baseline"),
                        next_id=_int(state["next_id"], "next_id"), history=history,
-                       best_plan=best_plan, best_test=best_test)
+                       best_plan=best_plan, best_test=best_test, best_score=best_score)
     except (ValueError, TypeError, AttributeError, SamuelError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise CheckpointError(f"{where} is damaged: {msg}") from None
