@@ -237,7 +237,7 @@ class Learner:
                 acc[0] += rate * episodes
                 acc[1] += pay * episodes
                 acc[2] += episodes
-                means[j] = (acc[0] / acc[2], acc[1] / acc[2]) if acc[2] else (0.0, 0.0)
+                means[j] = (acc[0] / acc[2], acc[1] / acc[2])  # acc[2] >= the screen's
         best = max(range(len(alive)), key=lambda k: (means[alive[k]], -k))
         return self.population[order[alive[best]]].copy()
 
