@@ -401,7 +401,7 @@ def extraction_rounds(plans: int, s: LearnSettings) -> list[tuple[int, int]]:
     ``extract_episodes``, then a third as many on 2.5 times as many, down to one plan.
 
     Successive rejection: most episodes go to the plans still in the race, whose
-    differences are smallest. Measured on the populations of 15 runs at generation 50
+    differences are smallest. Measured on the populations of 17 runs at generation 50
     (docs/learning.md), it picks plans about 2 points better than two rounds of all the
     plans, for a fifth more episodes.
     """
