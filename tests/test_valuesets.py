@@ -11,7 +11,6 @@ from samuel.learn.valuesets import (
     overlapping_pairs,
     overlaps,
     supersets,
-    survivors,
 )
 
 
@@ -77,23 +76,10 @@ def _survivors_reference(order, young, unwanted, cover, keep):
     return alive
 
 
-@given(st.integers(1, 60), st.integers(0, 2**32 - 1), st.integers(0, 60))
-@settings(max_examples=150, deadline=None)
-def test_survivors_is_deletes_pass(n, seed, keep):
-    g = np.random.default_rng(seed)
-    order = g.permutation(n).astype(np.int64)
-    young = g.random(n) < 0.2
-    unwanted = g.random(n) < 0.3
-    cover = g.random((n, n)) < 0.05
-    np.fill_diagonal(cover, False)
-    assert np.array_equal(survivors(order, young, unwanted, cover, keep),
-                          _survivors_reference(order, young, unwanted, cover, keep))
-
-
 @given(rows(), st.integers(0, 2**32 - 1), st.integers(0, 70))
 @settings(max_examples=150, deadline=None)
 def test_delete_survivors_is_survivors_of_deletes_cover(case, seed, keep):
-    """The pass that tests the cover as it goes keeps the rules ``survivors`` keeps with
+    """The pass that tests the cover as it goes keeps the rules the plain pass keeps with
     DELETE's whole cover matrix: same actions, at least as strong, a superset, not itself
     (ties of strength and repeated rows included)."""
     m, _ = case
@@ -109,6 +95,6 @@ def test_delete_survivors_is_survivors_of_deletes_cover(case, seed, keep):
     cover = supersets(m) & (group[:, None] == group[None, :])
     cover &= strength[:, None] >= strength[None, :]
     np.fill_diagonal(cover, False)
-    want = survivors(order, young, unwanted, cover, keep)
+    want = _survivors_reference(order, young, unwanted, cover, keep)
     got = delete_survivors(m, group, strength, order, young, unwanted, keep)
     assert np.array_equal(got, want)

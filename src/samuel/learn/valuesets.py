@@ -7,8 +7,8 @@ subsumption). Rows are packed 64 values a word first, so a pair costs a few word
 operations. Against the float32 matrix products that did the same (random AUV-shaped
 rows, 12 segments): the overlap 108 against 351 us for 40 rules and
 the same 590 us for 100; subsumption 22 against 47 us for 40 rules
-and 224 against 448 us for 100. ``survivors`` is DELETE's pass over its candidates,
-which tests subsumption against the rules still alive at each step.
+and 224 against 448 us for 100. ``delete_survivors`` is DELETE's pass over its
+candidates, which tests subsumption against the rules still alive at each step.
 """
 
 from __future__ import annotations
@@ -124,40 +124,15 @@ def supersets(m: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def survivors(order: np.ndarray, young: np.ndarray, unwanted: np.ndarray, cover: np.ndarray,
-              keep: int) -> np.ndarray:
-    """DELETE's pass: rules in ``order`` go while more than ``keep`` are alive, skipping
-    the ``young``; a rule goes if ``unwanted`` or if a rule still alive covers it
-    (``cover[j, i]``). Returns the alive flags."""
-    n = order.shape[0]
-    alive = np.ones(n, dtype=np.bool_)
-    count = n
-    for i in order:
-        if count <= keep:
-            break
-        if young[i]:
-            continue
-        gone = unwanted[i]
-        if not gone:
-            for j in range(n):
-                if cover[j, i] and alive[j]:
-                    gone = True
-                    break
-        if gone:
-            alive[i] = False
-            count -= 1
-    return alive
-
-
-@njit(cache=True)
 def delete_survivors(m: np.ndarray, group: np.ndarray, strength: np.ndarray,
                      order: np.ndarray, young: np.ndarray, unwanted: np.ndarray,
                      keep: int) -> np.ndarray:
-    """``survivors`` with DELETE's cover tested as it goes: rule j covers rule i when
-    j is not i, in the same action ``group``, at least as strong, and its row admits every
-    value row i admits. The same flags as ``survivors`` given the whole cover matrix, for
-    the few pairs the pass asks about (the matrix and ``supersets`` were half of DELETE's
-    time)."""
+    """DELETE's pass: rules in ``order`` go while more than ``keep`` are alive, skipping
+    the ``young``; a rule goes if ``unwanted`` or if a rule still alive covers it. Rule j
+    covers rule i when j is not i, in the same action ``group``, at least as strong, and
+    its row admits every value row i admits; tested as the pass goes, for the few pairs it
+    asks about (a whole cover matrix from ``supersets`` was half of DELETE's time).
+    Returns the alive flags."""
     words = _packed(m)
     n = words.shape[0]
     alive = np.ones(n, dtype=np.bool_)
