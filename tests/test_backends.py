@@ -341,6 +341,66 @@ def test_imap_gives_the_results_of_map_in_order() -> None:
         backend.close()
 
 
+class _Watch:
+    """An observer noting, each generation, whether the next one was already submitted."""
+
+    def __init__(self, replace_at: int | None = None) -> None:
+        self.submitted: list[bool] = []
+        self.replace_at = replace_at
+
+    def on_generation(self, learner, record) -> None:
+        self.submitted.append(learner._prefetched is not None)
+        if record["generation"] == self.replace_at:  # the plans in another order
+            learner.population = learner.population[::-1]
+
+
+def _watched_run(backend, watch: _Watch) -> tuple[list[str], list[dict]]:
+    d = domains.make("reach")
+    s = LearnSettings(**SETTINGS)
+    learner = Learner(d, s, initial_population(d, s), backend=backend, observers=[watch])
+    best = learner.run()
+    assert learner._prefetched is None
+    return [format_plan(best)] + [format_plan(p) for p in learner.population], learner.history
+
+
+def test_a_pooled_run_submits_each_generation_before_its_observers_run(serial_result):
+    """``run`` hands the next generation to the workers before the observers (the
+    checkpoint) run; the results are the serial run's, and an observer that gives the
+    learner a new population gets that population evaluated, not the one submitted."""
+    backend = PoolBackend(2)
+    try:
+        watch = _Watch()
+        assert _watched_run(backend, watch) == serial_result
+        assert watch.submitted == [True] * SETTINGS["generations"] + [False]
+        replaced, here = _Watch(replace_at=1), _Watch(replace_at=1)
+        reordered = _watched_run(None, here)
+        assert reordered != serial_result  # plans are keyed by their place
+        assert _watched_run(backend, replaced) == reordered
+        assert here.submitted == [False] * (SETTINGS["generations"] + 1)  # in place
+    finally:
+        backend.close()
+
+
+def _sleep_then_square(value: int) -> int:
+    time.sleep(0.2)
+    return value * value
+
+
+def test_closing_imap_cancels_the_tasks_not_started() -> None:
+    backend = PoolBackend(2)
+    try:
+        it = backend.imap(_sleep_then_square, range(40))
+        futures = list(it.futures.values())  # 8 chunks of 5
+        it.close()  # never iterated: a prefetched generation that was not wanted
+        # only what the pool had already passed to its workers (2 + 1 chunks) still runs
+        assert sum(f.cancelled() for f in futures) >= len(futures) - 3
+        assert backend.map(_square_or_die, [(3, None)]) == [9]
+        with pytest.raises(StopIteration):
+            next(it)
+    finally:
+        backend.close()
+
+
 def test_a_backend_with_only_map_gives_the_same_run(serial_result) -> None:
     class MapOnly:
         workers = 2

@@ -1,5 +1,7 @@
 """The benchmark's figures come out as documented (values are measured, not asserted)."""
 
+import statistics
+
 from samuel import domains
 from samuel.cps.evaluate import evaluate
 from samuel.cps.rng import episode_seeds
@@ -12,6 +14,11 @@ def test_paired_speedup_times_the_same_generation_both_ways():
     assert len(r["runs"]) == len(r["seconds_1"]) == len(r["seconds_2"]) == 2
     assert r["median"] > 0
     assert min(r["seconds_1"] + r["seconds_2"]) >= 0
+    # the serial generation ran here; the pool's did its evaluations in the workers
+    assert len(r["cpu_1"]) == len(r["cpu_2_main"]) == len(r["cpu_2_workers"]) == 2
+    assert min(r["cpu_1"]) > 0 and min(r["cpu_2_workers"]) > 0
+    cpu = zip(r["cpu_1"], r["cpu_2_main"], r["cpu_2_workers"], strict=True)
+    assert r["cpu_bound"] == statistics.median(2 * a / (b + c) for a, b, c in cpu)
 
 
 def test_decision_rate_counts_steps():

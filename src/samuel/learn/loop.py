@@ -102,6 +102,7 @@ class Learner:
     best_test: tuple[float, float] = (-1.0, -np.inf)
     best_score: tuple[float, float] | None = None
     _torn: bool = field(default=False, init=False, repr=False, compare=False)
+    _prefetched: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.next_id = max(self.next_id, 1 + max((p.max_id() for p in self.population),
@@ -143,24 +144,21 @@ class Learner:
         the workers, taking them in order, finish together. The split never changes the
         results.
         """
-        s = self.settings
         in_place = not self._pickles_tasks()
-        if in_place:  # evaluated here: each plan its own rules
-            _own_rules(self.population)
-        bounds = self._bounds(self.population)
-        tasks = []
-        for a, b in itertools.pairwise(bounds):
-            part = self.population[a:b]
-            seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
-                                            TRAIN_STREAM) for k in range(len(part))])
-            tasks.append((self.domain, part, seeds, s, self.generation, a, in_place))
+        prefetched, self._prefetched = self._prefetched, None
+        if prefetched is not None and prefetched[0] == self._prefetch_key():
+            chunks = prefetched[1]
+        else:
+            if prefetched is not None:  # the learner changed since: evaluate it afresh
+                prefetched[1].close()
+            chunks = self._submit_generation(in_place)
         # each plan adopts its statistics when tasks are pickled (copying a rule object
         # another plan adopted: crossover leaves some shared) and makes its modified plan
         # (new rules numbered in plan order) as its task comes back, while the workers
         # run the last tasks: the main process's share of a generation caps their gain
         results: list[Evaluated] = []
         seen: set[int] | None = None if in_place else set()
-        for chunk in self._imap(generation_task, tasks):
+        for chunk in chunks:
             for e in chunk:
                 self._torn = True  # until the generation is done (``_step``)
                 plan = self.population[len(results)]
@@ -174,6 +172,44 @@ class Learner:
             raise SamuelError(f"the evaluation gave {len(results)} results for "
                               f"{len(self.population)} plans")
         return results
+
+    def _submit_generation(self, in_place: bool) -> Iterator[Any]:
+        """The generation's tasks handed to the backend; their results as they come."""
+        s = self.settings
+        if in_place:  # evaluated here: each plan its own rules
+            _own_rules(self.population)
+        tasks = []
+        for a, b in itertools.pairwise(self._bounds(self.population)):
+            part = self.population[a:b]
+            seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
+                                            TRAIN_STREAM) for k in range(len(part))])
+            tasks.append((self.domain, part, seeds, s, self.generation, a, in_place))
+        return self._imap(generation_task, tasks)
+
+    def _prefetch_key(self) -> tuple:
+        """What a generation submitted ahead was made from (``run``): it is used only if
+        none of these changed before the generation ran."""
+        return (self.generation, self.settings, self.backend, self.domain,
+                tuple(map(id, self.population)))
+
+    def _prefetch(self) -> None:
+        """Submit the next generation now, before the observers run (``run``), when the
+        tasks travel pickled: the workers start on it while this process writes the
+        checkpoint and the log (0.1 to 0.3 s a generation)."""
+        if self._prefetched is None and self._pickles_tasks() and \
+                hasattr(self.backend, "imap"):
+            self._prefetched = (self._prefetch_key(), self._submit_generation(False))
+
+    def discard_prefetch(self) -> None:
+        """Cancel a generation submitted ahead and not run (the run stopped early)."""
+        prefetched, self._prefetched = self._prefetched, None
+        if prefetched is not None:
+            prefetched[1].close()
+
+    def __getstate__(self) -> dict[str, Any]:  # pickles and copies leave the prefetch
+        state = dict(self.__dict__)
+        state["_prefetched"] = None
+        return state
 
     def _bounds(self, plans: list[Plan]) -> list[int]:
         """Cut points of the backend tasks for ``plans`` (see ``evaluate_population``)."""
@@ -263,9 +299,12 @@ class Learner:
         return ((test[0] * n1 + val.success_rate() * n2) / (n1 + n2),
                 (test[1] * n1 + val.fitness() * n2) / (n1 + n2))
 
-    def step(self) -> dict[str, Any]:
+    def step(self, prefetch: bool = False) -> dict[str, Any]:
         """Run one generation; returns its history record.
 
+        ``prefetch``: submit the next generation's evaluation before the observers run
+        (``run`` does, but for the last generation); the next ``step`` uses it if the
+        learner is unchanged, and ``discard_prefetch`` cancels it. Results are the same.
         A generation that failed once its plans began to take this generation's
         statistics (a later task, the champion's test, an interrupt) leaves a learner
         that cannot go on: load its last checkpoint.
@@ -274,9 +313,9 @@ class Learner:
             raise SamuelError("a generation failed part-way through its evaluation; "
                               "resume the run from its last checkpoint")
         with few_collections():
-            return self._step()
+            return self._step(prefetch)
 
-    def _step(self) -> dict[str, Any]:
+    def _step(self, prefetch: bool = False) -> dict[str, Any]:
         s = self.settings
         results = self.evaluate_population()
         payoffs = np.array([e.payoff for e in results])
@@ -308,6 +347,8 @@ class Learner:
         self._reproduce(results, fit)
         self.generation += 1
         self._torn = False
+        if prefetch:
+            self._prefetch()
         for obs in self.observers:
             hook = getattr(obs, "on_generation", None)
             if hook:
@@ -346,8 +387,11 @@ class Learner:
     def run(self, generations: int | None = None) -> Plan:
         """Run until generation ``generations`` (default: the settings') has been tested."""
         end = self.settings.generations if generations is None else generations
-        while self.generation <= end:
-            self.step()
+        try:
+            while self.generation <= end:
+                self.step(prefetch=self.generation < end)
+        finally:
+            self.discard_prefetch()  # an observer stopped the run, or it failed
         assert self.best_plan is not None
         return self.best_plan
 

@@ -1,6 +1,8 @@
 """Evaluation backends behind one interface: ``map(function, tasks) -> results in order``,
 and ``imap``, the same results as an iterator that gives each as soon as it and those
-before it are done.
+before it are done. A pool's or Dask's ``imap`` submits every task before it returns (the
+learner submits a generation and then runs its observers while the workers start) and
+its iterator's ``close`` cancels the tasks not yet started.
 
 - ``SerialBackend``: every task in this process.
 - ``PoolBackend``: a process pool (the default, every core), chunked, its workers kept for
@@ -125,44 +127,39 @@ class PoolBackend:
     def imap(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
         """The results in order, each as soon as it and those before it are done: the
         caller works on the first ones while the workers run the last. Every task is
-        pickled before the first result is given, so the caller may then change what
-        the later tasks hold (the learner adopts statistics into shared rules)."""
+        pickled and submitted by the time this returns (not when the first result is
+        asked for), so the workers start at once and the caller may then change what
+        the tasks hold (the learner adopts statistics into shared rules, and submits a
+        generation before its observers run: ``Learner.run``). Closing the iterator
+        early cancels the tasks not yet started."""
         tasks = list(tasks)
         chunks = _chunks(tasks, _chunk_size(len(tasks), self.workers))
-        results: list[list[Any] | None] = [None] * len(chunks)
         blobs: list[bytes | None] = [None] * len(chunks)
-        given = 0  # chunks handed to the caller
-        breaks = 0
-        while given < len(chunks):
-            pending = [i for i, r in enumerate(results) if r is None]
-            pool = self._executor()
-            futures: dict[int, Future] = {}
-            try:
-                for i in pending:
-                    # pickled here as it is submitted (the workers start on the first
-                    # while the rest are pickled), not by the pool's feeder thread while
-                    # a worker waits for it: 0.40 s against 0.44 s a generation, paired
-                    if blobs[i] is None:
-                        blobs[i] = pickle.dumps(chunks[i], pickle.HIGHEST_PROTOCOL)
-                    futures[i] = pool.submit(_run_pickled, fn, blobs[i])
-                for i in pending:
-                    results[i] = futures[i].result()
-                    while given < len(chunks) and results[given] is not None:
-                        blobs[given] = None
-                        yield from results[given]  # type: ignore[misc]
-                        given += 1
-            except BrokenProcessPool:
-                # keep what finished, rebuild the pool, run the rest again
-                for i, f in futures.items():
-                    if results[i] is None and f.done() and not f.cancelled() \
-                            and f.exception() is None:
-                        results[i] = f.result()
-                self._discard()
-                breaks += 1
-                self.restarts += 1
-                if breaks > MAX_RESTARTS:
-                    raise SamuelError(f"evaluation workers died {breaks} times in one "
-                                      "generation; giving up") from None
+        try:
+            futures: dict[int, Future] | None = self._launch(fn, chunks, blobs,
+                                                             range(len(chunks)))
+        except BrokenProcessPool:  # a worker died between calls: the results rerun all
+            self._discard()
+            futures = None
+        return self._results(fn, chunks, blobs, futures)
+
+    def _launch(self, fn: Callable[[Any], Any], chunks: list[list[Any]],
+                blobs: list[bytes | None], indices: Iterable[int]) -> dict[int, Future]:
+        pool = self._executor()
+        futures: dict[int, Future] = {}
+        for i in indices:
+            # pickled here as it is submitted (the workers start on the first while the
+            # rest are pickled), not by the pool's feeder thread while a worker waits
+            # for it: 0.40 s against 0.44 s a generation, paired
+            if blobs[i] is None:
+                blobs[i] = pickle.dumps(chunks[i], pickle.HIGHEST_PROTOCOL)
+            futures[i] = pool.submit(_run_pickled, fn, blobs[i])
+        return futures
+
+    def _results(self, fn: Callable[[Any], Any], chunks: list[list[Any]],
+                 blobs: list[bytes | None],
+                 futures: dict[int, Future] | None) -> Iterator[Any]:
+        return _Results(self, fn, chunks, blobs, futures)
 
     def _discard(self) -> None:
         if self._pool is not None:
@@ -173,6 +170,66 @@ class PoolBackend:
         if self._pool is not None:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
+
+
+class _Results:
+    """``PoolBackend.imap``'s results: an iterator over the submitted chunks' results, in
+    order, that reruns the unfinished chunks when the pool breaks. ``close`` (also when
+    it was never iterated) cancels the chunks not yet started."""
+
+    def __init__(self, backend: PoolBackend, fn: Callable[[Any], Any],
+                 chunks: list[list[Any]], blobs: list[bytes | None],
+                 futures: dict[int, Future] | None) -> None:
+        self._backend, self._fn, self._chunks, self._blobs = backend, fn, chunks, blobs
+        self.futures = futures
+        self._gen = self._run()
+
+    def __iter__(self) -> Iterator[Any]:
+        return self
+
+    def __next__(self) -> Any:
+        return next(self._gen)
+
+    def close(self) -> None:
+        self._gen.close()
+        for f in (self.futures or {}).values():
+            f.cancel()
+        self.futures = None
+
+    def _run(self) -> Iterator[Any]:
+        backend, chunks, blobs = self._backend, self._chunks, self._blobs
+        results: list[list[Any] | None] = [None] * len(chunks)
+        given = 0  # chunks handed to the caller
+        breaks = 0
+        try:
+            while given < len(chunks):
+                try:
+                    if self.futures is None:
+                        self.futures = backend._launch(self._fn, chunks, blobs, [
+                            i for i, r in enumerate(results) if r is None])
+                    futures = self.futures
+                    for i in sorted(futures):
+                        results[i] = futures[i].result()
+                        while given < len(chunks) and results[given] is not None:
+                            blobs[given] = None
+                            yield from results[given]  # type: ignore[misc]
+                            given += 1
+                except BrokenProcessPool:
+                    # keep what finished, rebuild the pool, run the rest again
+                    for i, f in (self.futures or {}).items():
+                        if results[i] is None and f.done() and not f.cancelled() \
+                                and f.exception() is None:
+                            results[i] = f.result()
+                    backend._discard()
+                    breaks += 1
+                    backend.restarts += 1
+                    if breaks > MAX_RESTARTS:
+                        raise SamuelError(f"evaluation workers died {breaks} times in one "
+                                          "generation; giving up") from None
+                self.futures = None
+        finally:  # closed early (a stale prefetch, an error): free the workers
+            for f in (self.futures or {}).values():
+                f.cancel()
 
 
 class DaskBackend:
@@ -213,18 +270,35 @@ class DaskBackend:
     def imap(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
         tasks = list(tasks)
         n = max(1, len(self.client.scheduler_info().get("workers", {})) or self.workers)
-        # pickled here, all before the first result is given: the caller may change
-        # what later tasks hold once it has a result (``PoolBackend.imap``)
+        # pickled and submitted here, by the time this returns: the caller may then
+        # change what the tasks hold (``PoolBackend.imap``)
         blobs = [pickle.dumps(c, pickle.HIGHEST_PROTOCOL)
                  for c in _chunks(tasks, _chunk_size(len(tasks), n))]
         futures = self.client.map(_run_pickled, [fn] * len(blobs), blobs, pure=False)
-        for f in futures:
-            yield from f.result()
+        return _DaskResults(self.client, futures)
 
     def close(self) -> None:
         self.client.close()
         if self._cluster is not None:
             self._cluster.close()
+
+
+class _DaskResults:
+    """``DaskBackend.imap``'s results, in order; ``close`` cancels the unfinished tasks."""
+
+    def __init__(self, client: Any, futures: list[Any]) -> None:
+        self._client, self._futures = client, futures
+        self._gen = (item for f in futures for item in f.result())
+
+    def __iter__(self) -> Iterator[Any]:
+        return self
+
+    def __next__(self) -> Any:
+        return next(self._gen)
+
+    def close(self) -> None:
+        self._gen.close()
+        self._client.cancel([f for f in self._futures if not f.done()])
 
 
 def make_backend(workers: int | None = None, scheduler: str | None = None):

@@ -24,6 +24,7 @@ Figures (keys of ``--json``; README "Benchmarks" documents them):
 from __future__ import annotations
 
 import gc
+import math
 import os
 import resource
 import statistics
@@ -34,6 +35,7 @@ import time
 from typing import Any
 
 import numpy as np
+import psutil
 
 from samuel import domains
 from samuel.cps.evaluate import evaluate
@@ -152,6 +154,13 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
                    episodes: int = 20, warmup: int = 20) -> dict[str, Any]:
     """Time of a generation with 1 worker over its time with 2, on the same population.
 
+    Beside the times, the CPU seconds each way: ``cpu_1`` (the serial generation),
+    ``cpu_2_main`` and ``cpu_2_workers`` (the pool's generation: this process, its two
+    workers), and ``cpu_bound``, the median of 2 x ``cpu_1`` / (main + workers): the
+    speed-up two fully used cores would give for the CPU the pool spends (pickling plans
+    both ways, writing statistics back, the workers' share of a generation run as eight
+    tasks instead of one), which the measured ratio can approach but not pass.
+
     After ``warmup`` generations, each round copies the learner twice and runs the same
     next generation serially and on a pool of 2, back to back, so the machine's drift hits
     both alike; the result is the median of the rounds' ratios (both copies end with the
@@ -177,22 +186,41 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
         warm = copy.deepcopy(learner, dict(shared))
         warm.backend = pool
         warm.step()  # start the workers, load their kernels
-        serial, parallel = [], []
+        workers = [psutil.Process(pid) for pid in pool.worker_pids()]
+        serial, parallel, cpu = [], [], []
         for _ in range(rounds):
             one, two = copy.deepcopy(learner, dict(shared)), copy.deepcopy(learner, dict(shared))
             two.backend = pool
             for run, times in ((one, serial), (two, parallel)):
                 gc.collect()  # the copies' garbage is the bench's, not the run's
+                spent = _cpu_seconds(workers)
                 t = time.perf_counter()
                 run.step()
                 times.append(time.perf_counter() - t)
+                cpu.append([b - a for a, b in zip(spent, _cpu_seconds(workers), strict=True)])
             learner.step()
     finally:
         pool.close()
     ratios = [a / b for a, b in zip(serial, parallel, strict=True)]
+    one_cpu = [c[0] for c in cpu[0::2]]
+    main_cpu, workers_cpu = [c[0] for c in cpu[1::2]], [c[1] for c in cpu[1::2]]
     return {"median": statistics.median(ratios), "runs": [round(r, 3) for r in ratios],
             "seconds_1": [round(x, 3) for x in serial],
-            "seconds_2": [round(x, 3) for x in parallel]}
+            "seconds_2": [round(x, 3) for x in parallel],
+            "cpu_1": one_cpu, "cpu_2_main": main_cpu, "cpu_2_workers": workers_cpu,
+            "cpu_bound": statistics.median(
+                2.0 * a / (b + c) for a, b, c in zip(one_cpu, main_cpu, workers_cpu,
+                                                     strict=True))}
+
+
+def _cpu_seconds(workers: list) -> tuple[float, float]:
+    """CPU seconds (user + system) used so far by this process and by ``workers``."""
+    own = time.process_time()
+    try:
+        theirs = sum(sum(p.cpu_times()[:2]) for p in workers)
+    except psutil.Error:  # a worker gone: no figure rather than a wrong one
+        theirs = math.nan
+    return own, theirs
 
 
 def _fresh_process(code: str, env: dict[str, str]) -> float:
@@ -293,6 +321,12 @@ def format_bench(result: dict[str, Any]) -> str:
                      f"{r['median']:.3f} generations/s (population 100 x 20 episodes, "
                      f"{r['mean_rules']:.0f} rules a plan)")
     lines.append(f"speed-up of 2 workers over 1: {result['speedup_2_workers']:.2f}")
+    r = result["speedup_rounds"]
+    if r.get("cpu_bound") is not None:
+        lines.append(f"  CPU seconds a generation: serial {statistics.median(r['cpu_1']):.2f}; "
+                     f"on the pool {statistics.median(r['cpu_2_main']):.2f} here and "
+                     f"{statistics.median(r['cpu_2_workers']):.2f} in the workers: two "
+                     f"full cores would give {r['cpu_bound']:.2f}")
     c = result["compile_seconds"]
     lines.append(f"start-up with compile: cold {c['cold']:.1f} s, warm cache {c['warm']:.1f} s")
     if result["eval_seconds"] is not None:
