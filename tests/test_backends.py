@@ -342,11 +342,13 @@ def test_imap_gives_the_results_of_map_in_order() -> None:
 
 
 class _Watch:
-    """An observer noting, each generation, whether the next one was already submitted."""
+    """An observer noting, each generation, whether the next one was already submitted;
+    ``read_only`` says what it promises (at ``replace_at`` it breaks the promise)."""
 
-    def __init__(self, replace_at: int | None = None) -> None:
+    def __init__(self, replace_at: int | None = None, read_only: bool = True) -> None:
         self.submitted: list[bool] = []
         self.replace_at = replace_at
+        self.read_only = read_only
 
     def on_generation(self, learner, record) -> None:
         self.submitted.append(learner._prefetched is not None)
@@ -364,21 +366,45 @@ def _watched_run(backend, watch: _Watch) -> tuple[list[str], list[dict]]:
 
 
 def test_a_pooled_run_submits_each_generation_before_its_observers_run(serial_result):
-    """``run`` hands the next generation to the workers before the observers (the
-    checkpoint) run; the results are the serial run's, and an observer that gives the
-    learner a new population gets that population evaluated, not the one submitted."""
+    """With read-only observers, ``run`` hands the next generation to the workers
+    before the observers (the checkpoint) run; the results are the serial run's. An
+    observer that does not say it is read-only gets no prefetch, and one that changes
+    the population anyway gets that population evaluated, not the one submitted."""
     backend = PoolBackend(2)
+    none = [False] * (SETTINGS["generations"] + 1)
     try:
         watch = _Watch()
         assert _watched_run(backend, watch) == serial_result
         assert watch.submitted == [True] * SETTINGS["generations"] + [False]
-        replaced, here = _Watch(replace_at=1), _Watch(replace_at=1)
+        here = _Watch(replace_at=1)
         reordered = _watched_run(None, here)
         assert reordered != serial_result  # plans are keyed by their place
-        assert _watched_run(backend, replaced) == reordered
-        assert here.submitted == [False] * (SETTINGS["generations"] + 1)  # in place
+        assert here.submitted == none  # evaluated in place: nothing to submit ahead
+        for promise, submitted in ((False, none), (True, watch.submitted)):
+            changer = _Watch(replace_at=1, read_only=promise)
+            assert _watched_run(backend, changer) == reordered
+            assert changer.submitted == submitted
     finally:
         backend.close()
+
+
+def test_a_training_run_with_its_files_submits_ahead(tmp_path: Path) -> None:
+    """The log, checkpoint and progress observers of ``samuel train`` are read-only, so
+    the workers get each generation while the files of the one before are written."""
+    from samuel.run.progress import make_progress
+    from samuel.run.train import train
+
+    d = domains.make("reach")
+    backend = PoolBackend(2)
+    watch = _Watch()
+    try:
+        with make_progress(True) as progress:
+            train(d, LearnSettings(**SETTINGS), out=tmp_path, backend=backend,
+                  observers=(progress, watch))
+    finally:
+        backend.close()
+    assert watch.submitted == [True] * SETTINGS["generations"] + [False]
+    assert (tmp_path / "checkpoint.json").exists() and (tmp_path / "log.csv").exists()
 
 
 def _sleep_then_square(value: int) -> int:

@@ -62,7 +62,14 @@ __all__ = ["Learner", "Observer", "initial_population"]
 
 
 class Observer(Protocol):
-    """Hooks on the loop: each is optional; ``record`` is a plain dict (see ``Learner``)."""
+    """Hooks on the loop: each is optional; ``record`` is a plain dict (see ``Learner``).
+
+    An observer with ``read_only = True`` promises not to change the learner or its plans:
+    when every observer does, ``run`` hands the next generation to the workers before the
+    observers run (``Learner._prefetch``), so they work while the checkpoint is written.
+    """
+
+    read_only: bool
 
     def on_generation(self, learner: Learner, record: dict[str, Any]) -> None: ...
 
@@ -188,16 +195,19 @@ class Learner:
 
     def _prefetch_key(self) -> tuple:
         """What a generation submitted ahead was made from (``run``): it is used only if
-        none of these changed before the generation ran."""
+        none of these changed before the generation ran (a safeguard: observers that
+        allow a prefetch promise to change nothing, ``Observer``)."""
         return (self.generation, self.settings, self.backend, self.domain,
                 tuple(map(id, self.population)))
 
     def _prefetch(self) -> None:
         """Submit the next generation now, before the observers run (``run``), when the
-        tasks travel pickled: the workers start on it while this process writes the
-        checkpoint and the log (0.1 to 0.3 s a generation)."""
+        tasks travel pickled and every observer is ``read_only``: the workers start on it
+        while this process writes the checkpoint and the log (0.1 to 0.3 s a
+        generation)."""
         if self._prefetched is None and self._pickles_tasks() and \
-                hasattr(self.backend, "imap"):
+                hasattr(self.backend, "imap") and \
+                all(getattr(obs, "read_only", False) for obs in self.observers):
             self._prefetched = (self._prefetch_key(), self._submit_generation(False))
 
     def discard_prefetch(self) -> None:

@@ -231,6 +231,8 @@ class Checkpointer:
     """Observer: save the learner's state to ``path`` after every ``every``-th generation
     and after the last one."""
 
+    read_only = True  # writes a file, changes nothing (``samuel.learn.loop.Observer``)
+
     def __init__(self, path: str | PathLike[str], every: int = 1) -> None:
         self.path = Path(path)
         self.every = max(int(every), 1)

@@ -26,6 +26,8 @@ def _clock(seconds: float) -> str:
 
 
 class _Display:
+    read_only = True  # reads the record only (``samuel.learn.loop.Observer``)
+
     def __enter__(self):
         return self
 

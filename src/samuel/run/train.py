@@ -33,6 +33,8 @@ LOG_FIELDS = ("generation", "best_payoff", "mean_payoff", "success_rate", "basel
 class RunWriter:
     """Writes ``log.csv`` row by row and ``best.plan`` when the best plan changes."""
 
+    read_only = True  # writes files, changes nothing (``samuel.learn.loop.Observer``)
+
     def __init__(self, out: Path, history: list[dict[str, Any]] | None = None) -> None:
         """Start ``log.csv``; with ``history`` (a resumed run), rewrite it from the records
         so far, so the log matches the checkpoint whatever was appended after it."""
