@@ -388,6 +388,35 @@ def test_a_pooled_run_submits_each_generation_before_its_observers_run(serial_re
         backend.close()
 
 
+class _FailsOnce:
+    """Copies tasks like a pool; its second ``imap`` (the first one submitted ahead)
+    fails, as pickling a plan or a broken cluster could."""
+
+    workers = 2
+    pickles_tasks = True
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def map(self, fn, tasks):
+        import pickle
+
+        return [fn(pickle.loads(pickle.dumps(t))) for t in tasks]
+
+    def imap(self, fn, tasks):
+        self.calls += 1
+        if self.calls == 2:
+            raise RuntimeError("cannot submit now")
+        return iter(self.map(fn, tasks))
+
+
+def test_a_generation_that_cannot_be_submitted_ahead_is_submitted_in_its_turn(
+        serial_result) -> None:
+    backend, watch = _FailsOnce(), _Watch()
+    assert _watched_run(backend, watch) == serial_result
+    assert watch.submitted == [False] + [True] * (SETTINGS["generations"] - 1) + [False]
+
+
 def test_a_training_run_with_its_files_submits_ahead(tmp_path: Path) -> None:
     """The log, checkpoint and progress observers of ``samuel train`` are read-only, so
     the workers get each generation while the files of the one before are written."""

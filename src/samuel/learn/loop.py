@@ -69,8 +69,6 @@ class Observer(Protocol):
     observers run (``Learner._prefetch``), so they work while the checkpoint is written.
     """
 
-    read_only: bool
-
     def on_generation(self, learner: Learner, record: dict[str, Any]) -> None: ...
 
 
@@ -208,7 +206,10 @@ class Learner:
         if self._prefetched is None and self._pickles_tasks() and \
                 hasattr(self.backend, "imap") and \
                 all(getattr(obs, "read_only", False) for obs in self.observers):
-            self._prefetched = (self._prefetch_key(), self._submit_generation(False))
+            try:
+                self._prefetched = (self._prefetch_key(), self._submit_generation(False))
+            except Exception:  # noqa: BLE001 - the next step submits again and reports it,
+                self._prefetched = None  # after this generation's observers (checkpoint)
 
     def discard_prefetch(self) -> None:
         """Cancel a generation submitted ahead and not run (the run stopped early)."""
