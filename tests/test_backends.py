@@ -388,20 +388,14 @@ def test_a_pooled_run_submits_each_generation_before_its_observers_run(serial_re
         backend.close()
 
 
-class _FailsOnce:
-    """Copies tasks like a pool; its second ``imap`` (the first one submitted ahead)
-    fails, as pickling a plan or a broken cluster could."""
+class _FailsOnce(_CopyingBackend):
+    """Copies tasks like a pool, and says so; its second ``imap`` (the first one
+    submitted ahead) fails, as pickling a plan or a broken cluster could."""
 
-    workers = 2
     pickles_tasks = True
 
     def __init__(self) -> None:
         self.calls = 0
-
-    def map(self, fn, tasks):
-        import pickle
-
-        return [fn(pickle.loads(pickle.dumps(t))) for t in tasks]
 
     def imap(self, fn, tasks):
         self.calls += 1

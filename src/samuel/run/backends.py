@@ -23,7 +23,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -141,7 +141,7 @@ class PoolBackend:
         except BrokenProcessPool:  # a worker died between calls: the results rerun all
             self._discard()
             futures = None
-        return self._results(fn, chunks, blobs, futures)
+        return _Results(self, fn, chunks, blobs, futures)
 
     def _launch(self, fn: Callable[[Any], Any], chunks: list[list[Any]],
                 blobs: list[bytes | None], indices: Iterable[int]) -> dict[int, Future]:
@@ -156,11 +156,6 @@ class PoolBackend:
             futures[i] = pool.submit(_run_pickled, fn, blobs[i])
         return futures
 
-    def _results(self, fn: Callable[[Any], Any], chunks: list[list[Any]],
-                 blobs: list[bytes | None],
-                 futures: dict[int, Future] | None) -> Iterator[Any]:
-        return _Results(self, fn, chunks, blobs, futures)
-
     def _discard(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
@@ -172,17 +167,11 @@ class PoolBackend:
             self._pool = None
 
 
-class _Results:
-    """``PoolBackend.imap``'s results: an iterator over the submitted chunks' results, in
-    order, that reruns the unfinished chunks when the pool breaks. ``close`` (also when
-    it was never iterated) cancels the chunks not yet started."""
+class _Submitted:
+    """Results of tasks already submitted, as an iterator over ``self._gen``; ``close``
+    (also when it was never iterated) cancels the tasks not yet started (``_cancel``)."""
 
-    def __init__(self, backend: PoolBackend, fn: Callable[[Any], Any],
-                 chunks: list[list[Any]], blobs: list[bytes | None],
-                 futures: dict[int, Future] | None) -> None:
-        self._backend, self._fn, self._chunks, self._blobs = backend, fn, chunks, blobs
-        self.futures = futures
-        self._gen = self._run()
+    _gen: Generator[Any, None, None]
 
     def __iter__(self) -> Iterator[Any]:
         return self
@@ -192,6 +181,24 @@ class _Results:
 
     def close(self) -> None:
         self._gen.close()
+        self._cancel()
+
+    def _cancel(self) -> None:
+        raise NotImplementedError
+
+
+class _Results(_Submitted):
+    """``PoolBackend.imap``'s results, in order; the unfinished chunks run again when the
+    pool breaks."""
+
+    def __init__(self, backend: PoolBackend, fn: Callable[[Any], Any],
+                 chunks: list[list[Any]], blobs: list[bytes | None],
+                 futures: dict[int, Future] | None) -> None:
+        self._backend, self._fn, self._chunks, self._blobs = backend, fn, chunks, blobs
+        self.futures = futures
+        self._gen = self._run()
+
+    def _cancel(self) -> None:
         for f in (self.futures or {}).values():
             f.cancel()
         self.futures = None
@@ -228,8 +235,7 @@ class _Results:
                                           "generation; giving up") from None
                 self.futures = None
         finally:  # closed early (a stale prefetch, an error): free the workers
-            for f in (self.futures or {}).values():
-                f.cancel()
+            self._cancel()
 
 
 class DaskBackend:
@@ -283,21 +289,14 @@ class DaskBackend:
             self._cluster.close()
 
 
-class _DaskResults:
-    """``DaskBackend.imap``'s results, in order; ``close`` cancels the unfinished tasks."""
+class _DaskResults(_Submitted):
+    """``DaskBackend.imap``'s results, in order."""
 
     def __init__(self, client: Any, futures: list[Any]) -> None:
         self._client, self._futures = client, futures
         self._gen = (item for f in futures for item in f.result())
 
-    def __iter__(self) -> Iterator[Any]:
-        return self
-
-    def __next__(self) -> Any:
-        return next(self._gen)
-
-    def close(self) -> None:
-        self._gen.close()
+    def _cancel(self) -> None:
         self._client.cancel([f for f in self._futures if not f.done()])
 
 
