@@ -2,7 +2,8 @@
 
 The whole loop: sensing (with the domain's noise), matching, bids, selection, trace
 recording, world step and profit-sharing credit, as the learning module runs it. Plans of
-random legal rules, sizes 32 and 128. ``samuel bench`` reports this and more.
+random legal rules, sizes 32 and 128, beside the bare loop of ``samuel.run.bareloop``.
+``samuel bench`` reports this and more.
 Usage: ``python bench/bench_decisions.py [--domain auv] [--repeats 5] [--json]``.
 """
 
@@ -12,6 +13,7 @@ import argparse
 import json
 
 from samuel import domains
+from samuel.run.bareloop import bare_rate
 from samuel.run.bench import decision_rate
 
 
@@ -22,13 +24,17 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     domain = domains.make(args.domain)
+    bare = bare_rate(repeats=args.repeats)
     results = {n: decision_rate(domain, n, repeats=args.repeats) for n in (32, 128)}
     if args.json:
-        print(json.dumps({"domain": args.domain, "decision_steps_per_second": results}))
+        print(json.dumps({"domain": args.domain, "bare_loop": bare,
+                          "decision_steps_per_second": results}))
     else:
+        print(f"bare compiled loop: {bare['median']:,.0f} decision steps/s")
         for n, r in results.items():
             print(f"{args.domain}: {n:>3} rules  {r['median']:,.0f} decision steps/s "
-                  f"(median of {args.repeats})")
+                  f"(median of {args.repeats}; {r['median'] / bare['median']:.0%} of the bare "
+                  f"loop's)")
 
 
 if __name__ == "__main__":

@@ -43,3 +43,15 @@ def test_machine_gauge_times_the_loop_alone_and_two_at_once():
     g = machine_gauge(20_000)
     assert g["loops"] == 20_000 and g["alone"] > 0 and len(g["two_at_once"]) == 2
     assert g["two_cores"] == 2.0 * g["alone"] / max(g["two_at_once"])
+
+
+def test_bare_loop_runs_whole_episodes_and_repeats_itself():
+    from samuel.run.bareloop import _VALUES, _episodes, bare_rate
+
+    steps = _episodes(50, 64, 3, _VALUES)
+    assert steps == _episodes(50, 64, 3, _VALUES)  # seeded: the same plan and fields
+    assert 50 <= steps <= 50 * 80  # every episode takes a step and ends by the time limit
+    assert steps != _episodes(50, 64, 4, _VALUES)
+    r = bare_rate(episodes=20, repeats=2)
+    assert r["median"] > 0 and len(r["runs"]) == 2 and r["rules"] == 64
+    assert 1 <= r["mean_episode_steps"] <= 80

@@ -6,6 +6,10 @@ Figures (keys of ``--json``; README "Benchmarks" documents them):
   core (sensing with noise, matching, bids, selection, trace, world step, credit) for
   plans of 32 and 128 random legal rules, compiling the plans included; with
   ``kernel_median`` (the compiled loop alone) and ``setup_share`` beside it;
+- ``bare_loop``: steps/s of a bare numba loop with nothing of samuel in it, the issue's
+  yardstick (``samuel.run.bareloop``), timed just before the decision loop so both meet
+  the machine at the same hour; each decision-loop entry gives ``of_bare_loop``, its
+  median over the bare loop's;
 - ``generations_per_second``: {workers: median generations/s} of the learning loop at
   population 100 x 20 episodes, timed after 20 untimed generations (the plans' size then:
   ``mean_rules``); ``speedup_2_workers``: the median over rounds of (1 worker time / 2
@@ -42,6 +46,7 @@ from samuel.cps.evaluate import evaluate
 from samuel.cps.rng import episode_seeds
 from samuel.lang.rule import Members, Pattern, Plan, Range, Rule, general_rule
 from samuel.lang.sensors import CyclicSensor, LinearSensor, PatternSensor, StructuredSensor
+from samuel.run.bareloop import bare_rate
 
 
 def random_condition(sensor, rng: np.random.Generator):
@@ -289,8 +294,11 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
     out: dict[str, Any] = {"domain": domain_name, "options": domain.options,
                            "cpu_count": os.cpu_count(),
                            "machine": machine_gauge(1_000_000 if quick else 3_000_000)}
+    out["bare_loop"] = bare_rate(episodes=500 if quick else 2000, repeats=repeats)
     out["decision_steps_per_second"] = {
         str(n): decision_rate(domain, n, repeats=repeats) for n in (32, 128)}
+    for r in out["decision_steps_per_second"].values():
+        r["of_bare_loop"] = r["median"] / out["bare_loop"]["median"]
     gens, warmup = (2, 3) if quick else (4, 20)
     rates = {str(w): generation_rate(domain_name, w, generations=gens, warmup=warmup)
              for w in (1, 2)}
@@ -309,9 +317,15 @@ def format_bench(result: dict[str, Any]) -> str:
     lines = [f"domain {result['domain']} {result['options']}",
              f"machine: {g['loops']:,} Python additions in {g['alone']:.2f} s alone; two "
              f"at once give {g['two_cores']:.2f} cores' worth"]
+    b = result.get("bare_loop")
+    if b is not None:
+        lines.append(f"bare compiled loop ({b['rules']} rules on 13 sensors, 7 sonar cells among "
+                     f"25 mines; no samuel): {b['median']:,.0f} steps/s on one core")
     for n, r in result["decision_steps_per_second"].items():
         line = (f"decision loop, {n:>3} rules: {r['median']:>12,.0f} steps/s on one core "
                 f"(episodes average {r['mean_episode_steps']:.0f} steps")
+        if r.get("of_bare_loop") is not None:
+            line += f"; {r['of_bare_loop']:.0%} of the bare loop's"
         if r.get("kernel_median") is not None:
             line += (f"; the compiled loop alone {r['kernel_median']:,.0f}, compiling the "
                      f"plans and writing back {r['setup_share']:.0%} of the time")
