@@ -10,13 +10,15 @@ from samuel.run.bench import decision_rate, paired_speedup
 
 
 def test_paired_speedup_times_the_same_generation_both_ways():
-    r = paired_speedup("reach", rounds=2, population=10, episodes=2, warmup=1)
+    r = paired_speedup("reach", rounds=2, population=20, episodes=5, warmup=1)
     assert len(r["runs"]) == len(r["seconds_1"]) == len(r["seconds_2"]) == 2
     assert r["median"] > 0
     assert min(r["seconds_1"] + r["seconds_2"]) >= 0
     # the serial generation ran here; the pool's did its evaluations in the workers
     assert len(r["cpu_1"]) == len(r["cpu_2_main"]) == len(r["cpu_2_workers"]) == 2
-    assert min(r["cpu_1"]) > 0 and min(r["cpu_2_workers"]) > 0
+    # the workers' CPU clock ticks every 10 ms: a round may read 0, not both rounds
+    assert min(r["cpu_1"]) > 0 and min(r["cpu_2_workers"]) >= 0
+    assert sum(r["cpu_2_workers"]) > 0
     cpu = zip(r["cpu_1"], r["cpu_2_main"], r["cpu_2_workers"], strict=True)
     assert r["cpu_bound"] == statistics.median(2 * a / (b + c) for a, b, c in cpu)
 
