@@ -50,6 +50,7 @@ def test_machine_gauge_times_the_loop_alone_and_two_at_once():
 def test_bare_loop_runs_whole_episodes_and_repeats_itself():
     from samuel.run.bareloop import _VALUES, _episodes, bare_rate
 
+    assert len(_VALUES) == 13  # the 13 sensors
     steps = _episodes(50, 64, 3, _VALUES)
     assert steps == _episodes(50, 64, 3, _VALUES)  # seeded: the same plan and fields
     assert 50 <= steps <= 50 * 80  # every episode takes a step and ends by the time limit

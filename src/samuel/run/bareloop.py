@@ -19,11 +19,11 @@ from __future__ import annotations
 import math
 import statistics
 import time
+from typing import Any
 
 import numpy as np
 from numba import njit
 
-N_SENSORS = 13
 N_MINES = 25
 _VALUES = np.array([22] * 7 + [16, 12, 9, 13, 81, 12], dtype=np.int64)
 """Values per sensor: 7 sonar cells (0..200 step 10, and none), range, bearing, speed,
@@ -110,7 +110,7 @@ def _episodes(n_episodes: int, n_rules: int, seed: int, values: np.ndarray) -> i
 
 
 def bare_rate(n_rules: int = 64, episodes: int = 2000, repeats: int = 5,
-              seed: int = 1) -> dict[str, float | list[int]]:
+              seed: int = 1) -> dict[str, Any]:
     """Median decision steps per second of the bare loop (compiled first, untimed)."""
     _episodes(2, n_rules, seed, _VALUES)
     rates, steps = [], 0
