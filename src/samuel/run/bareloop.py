@@ -25,9 +25,17 @@ import numpy as np
 from numba import njit
 
 N_MINES = 25
+FIELD_W = 145.0
+"""Width of the mine field's tile, which repeats sideways (samuel's AUV: ``field_w``)."""
 _VALUES = np.array([22] * 7 + [16, 12, 9, 13, 81, 12], dtype=np.int64)
 """Values per sensor: 7 sonar cells (0..200 step 10, and none), range, bearing, speed,
 last turn, time, heading."""
+
+
+@njit(cache=True, inline="always")
+def _across(dx: float) -> float:
+    """``dx`` folded into [-FIELD_W/2, FIELD_W/2): the nearest copy of a mine sideways."""
+    return (dx + 0.5 * FIELD_W) % FIELD_W - 0.5 * FIELD_W
 
 
 @njit(cache=True)
@@ -53,7 +61,7 @@ def _episodes(n_episodes: int, n_rules: int, seed: int, values: np.ndarray) -> i
     steps = 0
     for _ in range(n_episodes):
         for i in range(N_MINES):
-            mines[i, 0] = (np.random.random() - 0.5) * 145.0
+            mines[i, 0] = (np.random.random() - 0.5) * FIELD_W
             mines[i, 1] = 100.0 + np.random.random() * 1300.0
         gx = (np.random.random() - 0.5) * 130.0
         gy = 1430.0 + np.random.random() * 60.0
@@ -62,7 +70,7 @@ def _episodes(n_episodes: int, n_rules: int, seed: int, values: np.ndarray) -> i
             for c in range(7):
                 reading[c] = 21
             for i in range(N_MINES):
-                dx = (mines[i, 0] - x + 72.5) % 145.0 - 72.5  # the field repeats sideways
+                dx = _across(mines[i, 0] - x)
                 dy = mines[i, 1] - y
                 d = math.sqrt(dx * dx + dy * dy)
                 if d <= 200.0:
@@ -101,7 +109,7 @@ def _episodes(n_episodes: int, n_rules: int, seed: int, values: np.ndarray) -> i
                 break
             hit = False
             for i in range(N_MINES):
-                dx = (mines[i, 0] - x + 72.5) % 145.0 - 72.5
+                dx = _across(mines[i, 0] - x)
                 if dx * dx + (mines[i, 1] - y) ** 2 <= 100.0:
                     hit = True
             if hit:
@@ -111,7 +119,8 @@ def _episodes(n_episodes: int, n_rules: int, seed: int, values: np.ndarray) -> i
 
 def bare_rate(n_rules: int = 64, episodes: int = 2000, repeats: int = 5,
               seed: int = 1) -> dict[str, Any]:
-    """Median decision steps per second of the bare loop (compiled first, untimed)."""
+    """Median decision steps per second of the bare loop (compiled first, untimed);
+    ``mean_episode_steps`` is the last repeat's."""
     _episodes(2, n_rules, seed, _VALUES)
     rates, steps = [], 0
     for k in range(repeats):
