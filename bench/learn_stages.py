@@ -23,7 +23,6 @@ import numpy as np
 
 from samuel.cps.rng import episode_seeds
 from samuel.lang.rule import Plan
-from samuel.learn.crossover import crossover
 from samuel.learn.loop import _GA_STREAM, TRAIN_STREAM, Learner
 from samuel.learn.operators import CREATIVE, OpContext
 from samuel.learn.selection import fitness, sus, update_baseline
@@ -46,24 +45,17 @@ def generation_stages(lr: Learner, episodes: int) -> dict[str, float]:
     payoffs = np.array([e.payoff for e in results])
     trained = _scores(lr, lr.population, episodes)
     modified = _scores(lr, [e.child for e in results], episodes)
-    baseline = update_baseline(lr.baseline, payoffs, s.baseline_rate, s.baseline_sd)
-    rng = np.random.default_rng([s.seed, _GA_STREAM, lr.generation])
-    parents = sus(fitness(payoffs, baseline), s.population, rng)
-    rng.shuffle(parents)
-    children = []
-    for k in range(0, len(parents), 2):
-        i, j = int(parents[k]), int(parents[k + 1])
-        a, b = results[i].child, results[j].child
-        if i != j and rng.random() < s.crossover_rate:
-            children += crossover(a, results[i].successes, b, results[j].successes, rng,
-                                  s.clustering, s.share_common_rules)
-        else:
-            children += [a.copy(), b.copy()]
+    lr.baseline = update_baseline(lr.baseline, payoffs, s.baseline_rate, s.baseline_sd)
+    fit = fitness(payoffs, lr.baseline)
+    # the parents the loop's own generator draws, to score them; then the loop breeds
+    parents = sus(fit, s.population, np.random.default_rng([s.seed, _GA_STREAM,
+                                                            lr.generation]))
+    lr._reproduce(results, fit)
     out = {"generation": lr.generation, "bred": bred.mean(), "trained": trained.mean(),
            "modified": modified.mean(), "parents": modified[parents].mean(),
-           "children": _scores(lr, children, episodes).mean(),
+           "children": _scores(lr, lr.population, episodes).mean(),
            "fitness_vs_frozen": float(np.corrcoef(payoffs, trained)[0, 1])}
-    lr.population, lr.baseline, lr.generation = children, baseline, lr.generation + 1
+    lr.generation += 1
     lr._torn = False
     return out
 
