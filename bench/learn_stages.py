@@ -6,8 +6,8 @@ stage: the population as bred, after its training episodes (profit sharing), wit
 operators' new rules, the parents selection draws, the children of crossover. First, on
 the checkpoint's population, each creative operator on its own: one new rule per plan
 (two draws), the change against the plan before it, and SPECIALIZE's new rules (four
-draws) by how many sensors the rule they copy names. The loop's own generators are used where it has
-them, so the figures follow from the checkpoint.
+draws) by how many sensors the rule they copy names. Training, selection and crossover
+are the loop's own (its seeds and generators), so the figures follow from the checkpoint.
 Usage: ``python bench/learn_stages.py CHECKPOINT [--episodes 100] [--generations 3]``,
 e.g. on ``runs/auv-s69/checkpoint.json`` from ``samuel train auv --seed 69 --workers 1
 --out runs/auv-s69``.
