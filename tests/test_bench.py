@@ -21,6 +21,10 @@ def test_paired_speedup_times_the_same_generation_both_ways():
     assert sum(r["cpu_2_workers"]) > 0
     cpu = zip(r["cpu_1"], r["cpu_2_main"], r["cpu_2_workers"], strict=True)
     assert r["cpu_bound"] == statistics.median(2 * a / (b + c) for a, b, c in cpu)
+    # and on threads, paired with the same serial rounds
+    assert len(r["runs_threads"]) == len(r["seconds_threads"]) == len(r["cpu_threads"]) == 2
+    assert abs(r["threads_median"] - statistics.median(r["runs_threads"])) <= 1e-3
+    assert min(r["cpu_threads"]) > 0
 
 
 def test_decision_rate_counts_steps():

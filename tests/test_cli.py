@@ -6,6 +6,7 @@ import csv
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -141,6 +142,33 @@ def test_train_does_not_depend_on_workers(trained, tmp_path):
     assert main(["train", "reach", *TRAIN, "--out", str(pooled), "--workers", "2"]) == 0
     assert (pooled / "best.plan").read_text() == (trained / "best.plan").read_text()
     assert (pooled / "log.csv").read_text() == (trained / "log.csv").read_text()
+
+
+def test_train_on_threads_gives_the_same_run_and_resumes_on_them(trained, tmp_path):
+    threaded = tmp_path / "threaded"
+    assert main(["train", "reach", *TRAIN, "--out", str(threaded), "--workers", "2",
+                 "--backend", "threads"]) == 0
+    assert (threaded / "best.plan").read_text() == (trained / "best.plan").read_text()
+    assert (threaded / "log.csv").read_text() == (trained / "log.csv").read_text()
+    assert 'backend = "threads"' in (threaded / "config.toml").read_text()
+    serial = tmp_path / "serial"
+    shutil.copytree(threaded, serial)
+    # resumed as it was started (threads, from config.toml) and serially: the same run
+    assert main(["train", "--resume", str(threaded), "--generations", "4", "--quiet"]) == 0
+    assert main(["train", "--resume", str(serial), "--generations", "4", "--quiet",
+                 "--workers", "1"]) == 0
+    assert (threaded / "log.csv").read_text() == (serial / "log.csv").read_text()
+    assert (threaded / "best.plan").read_text() == (serial / "best.plan").read_text()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--backend", "thread"], ["--backend", "invalid choice: 'thread'"]),
+    (["--backend", "threads", "--scheduler", "local"], ["threads", "--scheduler"]),
+])
+def test_bad_backend_is_a_usage_error(capsys, tmp_path, argv, words):
+    code, _, err = run(capsys, "train", "reach", *TRAIN, "--out", str(tmp_path / "x"), *argv)
+    line = assert_usage_error(code, err, lines=None)
+    assert all(w in line for w in words), line
 
 
 def test_eval_json(capsys, trained):

@@ -125,6 +125,8 @@ def test_a_domains_learn_defaults_apply_unless_given():
     ("seed = 3\n[learn]\nseed = 4", ["seed", "twice"]),
     ("workers = 0", ["workers", "range"]),
     ("workers = true", ["workers", "integer"]),
+    ('backend = "thread"', ["backend", "'thread'", "'threads'"]),
+    ("backend = 2", ["backend", "string"]),
     ("adaptive = 1", ["adaptive", "true or false"]),
     ("domain = 5", ["domain", "string"]),
     ('domain = "raech"', ["'raech'", "did you mean 'reach'"]),
@@ -182,7 +184,8 @@ def test_dump_reads_back_equal(tmp_path):
     cfg = RunConfig(domain="reach", options={"size": 11, "steps": 0, "noise": 0.25},
                     learn=LearnSettings(seed=7, bid_bias=math.inf, psp_rate=1e-05,
                                         clustering=False, baseline_sd=3.0),
-                    workers=3, scheduler="local", init_rules='odd "name"\\x.plan',
+                    workers=3, scheduler="local", backend="threads",
+                    init_rules='odd "name"\\x.plan',
                     adaptive=True, out="runs/x", quiet=True)
     path = write_config(tmp_path, cfg)
     assert path == tmp_path / "config.toml"

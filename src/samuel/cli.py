@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from samuel.errors import EvaluationError, SamuelError
-from samuel.run.backends import one_blas_thread
+from samuel.run.backends import BACKENDS, one_blas_thread
 
 EXIT_USAGE = 2
 
@@ -84,6 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--scheduler", metavar="ADDRESS",
                    help="evaluate on Dask: tcp://HOST:PORT of a running scheduler, or "
                         "'local' for a LocalCluster of --workers processes")
+    t.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="with more than one worker: a 'pool' of processes (the default) or "
+                        "'threads' of this process, faster for one run of a compiled "
+                        "domain (README)")
     t.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
                    help="a domain option, e.g. --set mines=50")
     t.add_argument("--sensors", metavar="FILE",
@@ -179,7 +183,7 @@ def _train_config(args: argparse.Namespace):
              if getattr(args, k) is not None}
     return resolve(read_config(args.config) if args.config else None, domain=args.domain,
                    options=_options(args.options), learn=learn, workers=args.workers,
-                   scheduler=args.scheduler, init_rules=args.init_rules,
+                   scheduler=args.scheduler, backend=args.backend, init_rules=args.init_rules,
                    adaptive=True if args.adaptive else None, out=args.out,
                    quiet=True if args.quiet else None)
 
@@ -212,7 +216,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     folder = domain.name.replace(":", "-").replace("/", "-")
     out = Path(cfg.out) if cfg.out else Path("runs") / f"{folder}-s{cfg.learn.seed}"
     write_config(out, replace(cfg, out=str(out)))
-    backend = make_backend(cfg.workers, cfg.scheduler)
+    backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)
     try:
         with make_progress(cfg.quiet) as progress:
             learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,))
@@ -235,14 +239,16 @@ def _resume(args: argparse.Namespace) -> int:
         ("--out", args.out), ("--set", args.options)) if value]
     if given:
         raise SamuelError(f"--resume continues a run as it was set up, so it takes only "
-                          f"--generations, --workers, --scheduler and --quiet, not "
-                          f"{', '.join(given)}")
+                          f"--generations, --workers, --scheduler, --backend and --quiet, "
+                          f"not {', '.join(given)}")
     out = Path(args.resume)
     saved = out / "config.toml"
-    workers = args.workers
-    if workers is None and saved.exists():  # as the run was started
-        workers = read_config(saved).run.get("workers")
-    backend = make_backend(workers, args.scheduler)
+    workers, kind = args.workers, args.backend
+    if saved.exists():  # as the run was started, unless said otherwise
+        run = read_config(saved).run
+        workers = run.get("workers") if workers is None else workers
+        kind = run.get("backend") if kind is None else kind
+    backend = make_backend(workers, args.scheduler, kind)
     try:
         with make_progress(args.quiet) as progress:
             learner = resume(out, args.generations, backend, (progress,))

@@ -18,6 +18,7 @@ from samuel.cps.compile import STAT_FIELDS, compile_plans, write_back
 from samuel.cps.rng import episode_states
 from samuel.cps.runner import episode_kernel
 from samuel.cps.trace import SUCCESS, Trace
+from samuel.cps.turns import compiled_section
 from samuel.domains.base import Domain
 from samuel.lang.rule import Plan
 
@@ -75,11 +76,13 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     run = episode_kernel(domain.world_module)
     c = compiled
     t1 = clock()
-    run(domain.params(), domain.state_size, domain.max_steps, states, c.cond, c.care, c.bits,
-        c.slot, c.offset, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched,
-        c.active, c.fired, c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
-        float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
-        log_act, log_win, log_partial, log_active, c.cbits, c.nbits, log_full)
+    params = domain.params()
+    with compiled_section():
+        run(params, domain.state_size, domain.max_steps, states, c.cond, c.care, c.bits,
+            c.slot, c.offset, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched,
+            c.active, c.fired, c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
+            float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
+            log_act, log_win, log_partial, log_active, c.cbits, c.nbits, log_full)
     t2 = clock()
     learned = None
     if learn:

@@ -10,6 +10,13 @@ its iterator's ``close`` cancels the tasks not yet started.
   they are submitted and workers keep few garbage collections. A worker that dies
   (killed, out of memory) breaks the pool: the pool is rebuilt and the unfinished chunks
   run again.
+- ``ThreadBackend``: threads of this process, on the caller's own plans (nothing is
+  pickled or written back): the tasks take turns at Python and run the compiled episode
+  loop, which releases the GIL, side by side (``samuel.cps.turns``). One run's generation
+  on two cores gains more than on the pool, which pickles plans both ways (README,
+  Benchmarks: ``speedup_2_threads``); a Python-stepped domain (Gymnasium) gains nothing,
+  and whole runs side by side (``samuel reproduce``) gain more on the pool, whose
+  processes run their Python at once too.
 - ``DaskBackend``: a Dask distributed cluster, for when one machine is not enough: a
   running scheduler (``tcp://HOST:PORT``) or a ``LocalCluster`` (``local``). Dask itself
   reruns the tasks of a worker that dies.
@@ -24,10 +31,11 @@ import multiprocessing
 import os
 import pickle
 from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+from samuel.cps.turns import python_turn
 from samuel.errors import SamuelError
 from samuel.learn.allocation import raise_threshold
 
@@ -238,6 +246,57 @@ class _Results(_Submitted):
             self._cancel()
 
 
+def _in_turn(fn: Callable[[Any], Any], task: Any) -> Any:
+    with python_turn():
+        return fn(task)
+
+
+class ThreadBackend:
+    """Tasks in a pool of threads of this process, kept for the whole run, on the
+    caller's own objects: a task's plans are evaluated in place, as in ``SerialBackend``.
+    A thread cannot die alone, so there is nothing to rerun; an error in a task is
+    raised when its result is asked for, after the tasks already running have ended."""
+
+    name = "threads"
+    pickles_tasks = False
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = workers or os.cpu_count() or 1
+        self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="samuel-task")
+
+    def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> list[Any]:
+        return list(self.imap(fn, tasks))
+
+    def imap(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
+        """Every task submitted by the time this returns; results in order."""
+        return _ThreadResults([self._pool.submit(_in_turn, fn, t) for t in tasks])
+
+    def close(self) -> None:
+        self._pool.shutdown(cancel_futures=True)
+
+
+class _ThreadResults(_Submitted):
+    """``ThreadBackend.imap``'s results, in order. Closing (an error, a run stopped)
+    cancels the tasks not started and waits for the running ones: none is left changing
+    the caller's plans after it."""
+
+    def __init__(self, futures: list[Future]) -> None:
+        self._futures = futures
+        self._gen = self._run()
+
+    def _run(self) -> Iterator[Any]:
+        try:
+            for f in self._futures:
+                yield f.result()
+        finally:  # a task failed, or the caller stopped early
+            self._cancel()
+
+    def _cancel(self) -> None:
+        for f in self._futures:
+            f.cancel()
+        wait(self._futures)
+
+
 class DaskBackend:
     """Tasks on a Dask distributed cluster, in chunks, results gathered in order.
 
@@ -300,13 +359,25 @@ class _DaskResults(_Submitted):
         self._client.cancel([f for f in self._futures if not f.done()])
 
 
-def make_backend(workers: int | None = None, scheduler: str | None = None):
-    """The backend for ``--workers`` / ``--scheduler``.
+BACKENDS = ("pool", "threads")
+"""What ``--backend`` chooses among for more than one worker (the pool: the default)."""
+
+
+def make_backend(workers: int | None = None, scheduler: str | None = None,
+                 backend: str | None = None):
+    """The backend for ``--workers`` / ``--scheduler`` / ``--backend``.
 
     A scheduler selects Dask; otherwise one worker means serial, more (or ``None``: every
-    core) a process pool.
+    core) a process pool, or threads with ``backend="threads"``.
     """
+    if backend is not None and backend not in BACKENDS:
+        raise SamuelError(f"unknown backend {backend!r}: choose one of {', '.join(BACKENDS)}")
     if scheduler:
+        if backend == "threads":
+            raise SamuelError("--backend threads runs in this process: it takes no "
+                              "--scheduler")
         return DaskBackend(scheduler, workers)
     n = workers if workers is not None else (os.cpu_count() or 1)
-    return SerialBackend() if n <= 1 else PoolBackend(n)
+    if n <= 1:
+        return SerialBackend()
+    return ThreadBackend(n) if backend == "threads" else PoolBackend(n)

@@ -13,7 +13,9 @@ Figures (keys of ``--json``; README "Benchmarks" documents them):
 - ``generations_per_second``: {workers: median generations/s} of the learning loop at
   population 100 x 20 episodes, timed after 20 untimed generations (the plans' size then:
   ``mean_rules``); ``speedup_2_workers``: the median over rounds of (1 worker time / 2
-  workers time) for the same generation run both ways back to back (``speedup_rounds``);
+  workers time) for the same generation run both ways back to back, on the pool of
+  processes (the default backend), and ``speedup_2_threads``, the same on 2 threads
+  (``speedup_rounds``);
 - ``peak_memory_mb``: peak resident memory of this process and of its worker processes;
 - ``compile_seconds``: {cold, warm}: a fresh process evaluating one plan, with empty
   numba caches and then with the caches it left;
@@ -157,62 +159,74 @@ def generation_rate(domain_name: str, workers: int, generations: int = 4,
 
 def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
                    episodes: int = 20, warmup: int = 20) -> dict[str, Any]:
-    """Time of a generation with 1 worker over its time with 2, on the same population.
+    """Time of a generation with 1 worker over its time with 2, on the same population:
+    on the pool of processes (the default backend, ``median``) and on threads
+    (``threads_median``).
 
     Beside the times, the CPU seconds each way: ``cpu_1`` (the serial generation),
     ``cpu_2_main`` and ``cpu_2_workers`` (the pool's generation: this process, its two
-    workers), and ``cpu_bound``, the median of 2 x ``cpu_1`` / (main + workers): the
-    speed-up two fully used cores would give for the CPU the pool spends (pickling plans
-    both ways, writing statistics back, the workers' share of a generation run as eight
-    tasks instead of one), which the measured ratio can approach but not pass.
+    workers), ``cpu_threads`` (the threaded generation, all of this process's threads),
+    and ``cpu_bound``, the median of 2 x ``cpu_1`` / (main + workers): the speed-up two
+    fully used cores would give for the CPU the pool spends (pickling plans both ways,
+    writing statistics back, the workers' share of a generation run as eight tasks
+    instead of one), which the measured ratio can approach but not pass.
 
-    After ``warmup`` generations, each round copies the learner twice and runs the same
-    next generation serially and on a pool of 2, back to back, so the machine's drift hits
-    both alike; the result is the median of the rounds' ratios (both copies end with the
-    same population: results never depend on the backend). The copies share the domain,
-    as a run has one: a copied domain would make the serial copy rebuild this process's
-    per-rule memos (keyed by the domain) every round, while the workers keep theirs.
-    Each timed generation starts after a full collection. The bench's own work (its
-    other parts, the deep copies) leaves this process a heap a run does not have; the
-    full collection it set off when a timed generation ended (0.3 to 0.4 s) fell in one
-    round of most runs and made its ratio about 1.0, or doubled it (a 40-generation
-    ``samuel train`` has one full collection, of 0.02 to 0.04 s).
+    After ``warmup`` generations, each round copies the learner three times and runs the
+    same next generation serially, on a pool of 2 and on 2 threads, back to back, so the
+    machine's drift hits all alike; the results are the medians of the rounds' ratios (the
+    copies end with the same population: results never depend on the backend). The copies
+    share the domain, as a run has one: a copied domain would make the serial copy rebuild
+    this process's per-rule memos (keyed by the domain) every round, while the workers
+    keep theirs. Each timed generation starts after a full collection. The bench's own
+    work (its other parts, the deep copies) leaves this process a heap a run does not
+    have; the full collection it set off when a timed generation ended (0.3 to 0.4 s)
+    fell in one round of most runs and made its ratio about 1.0, or doubled it (a
+    40-generation ``samuel train`` has one full collection, of 0.02 to 0.04 s).
     """
     import copy
 
-    from samuel.run.backends import make_backend
+    from samuel.run.backends import PoolBackend, ThreadBackend
 
     learner = _seeded_learner(domain_name, population, episodes, warmup + 2 * rounds + 4)
     for _ in range(warmup):
         learner.step()
-    pool = make_backend(2)
+    pool, threads = PoolBackend(2), ThreadBackend(2)
     try:
         shared = {id(learner.domain): learner.domain}
         warm = copy.deepcopy(learner, dict(shared))
         warm.backend = pool
         warm.step()  # start the workers, load their kernels
         workers = [psutil.Process(pid) for pid in pool.worker_pids()]
-        serial, parallel, cpu = [], [], []
+        times: dict[str, list[float]] = {"serial": [], "pool": [], "threads": []}
+        cpu: dict[str, list[tuple[float, float]]] = {k: [] for k in times}
         for _ in range(rounds):
-            one, two = copy.deepcopy(learner, dict(shared)), copy.deepcopy(learner, dict(shared))
-            two.backend = pool
-            for run, times in ((one, serial), (two, parallel)):
+            for kind, backend in (("serial", None), ("pool", pool), ("threads", threads)):
+                run = copy.deepcopy(learner, dict(shared))
+                run.backend = backend
                 gc.collect()  # the copies' garbage is the bench's, not the run's
                 spent = _cpu_seconds(workers)
                 t = time.perf_counter()
                 run.step()
-                times.append(time.perf_counter() - t)
-                cpu.append([b - a for a, b in zip(spent, _cpu_seconds(workers), strict=True)])
+                times[kind].append(time.perf_counter() - t)
+                cpu[kind].append(tuple(b - a for a, b in zip(spent, _cpu_seconds(workers),
+                                                             strict=True)))
             learner.step()
     finally:
         pool.close()
-    ratios = [a / b for a, b in zip(serial, parallel, strict=True)]
-    one_cpu = [c[0] for c in cpu[0::2]]
-    main_cpu, workers_cpu = [c[0] for c in cpu[1::2]], [c[1] for c in cpu[1::2]]
+        threads.close()
+    serial = times["serial"]
+    ratios = [a / b for a, b in zip(serial, times["pool"], strict=True)]
+    by_threads = [a / b for a, b in zip(serial, times["threads"], strict=True)]
+    one_cpu = [c[0] for c in cpu["serial"]]
+    main_cpu, workers_cpu = [c[0] for c in cpu["pool"]], [c[1] for c in cpu["pool"]]
     return {"median": statistics.median(ratios), "runs": [round(r, 3) for r in ratios],
             "seconds_1": [round(x, 3) for x in serial],
-            "seconds_2": [round(x, 3) for x in parallel],
+            "seconds_2": [round(x, 3) for x in times["pool"]],
+            "threads_median": statistics.median(by_threads),
+            "runs_threads": [round(r, 3) for r in by_threads],
+            "seconds_threads": [round(x, 3) for x in times["threads"]],
             "cpu_1": one_cpu, "cpu_2_main": main_cpu, "cpu_2_workers": workers_cpu,
+            "cpu_threads": [c[0] for c in cpu["threads"]],
             "cpu_bound": statistics.median(
                 2.0 * a / (b + c) for a, b, c in zip(one_cpu, main_cpu, workers_cpu,
                                                      strict=True))}
@@ -305,6 +319,7 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
     out["generations_per_second"] = rates
     paired = paired_speedup(domain_name, rounds=2 if quick else 12, warmup=warmup)
     out["speedup_2_workers"] = paired["median"]
+    out["speedup_2_threads"] = paired["threads_median"]
     out["speedup_rounds"] = paired
     out["compile_seconds"] = compile_times(domain_name)
     out["eval_seconds"] = eval_seconds(domain_name)
@@ -334,7 +349,9 @@ def format_bench(result: dict[str, Any]) -> str:
         lines.append(f"learning loop, {w} worker{'s' if w != '1' else ''}: "
                      f"{r['median']:.3f} generations/s (population 100 x 20 episodes, "
                      f"{r['mean_rules']:.0f} rules a plan)")
-    lines.append(f"speed-up of 2 workers over 1: {result['speedup_2_workers']:.2f}")
+    lines.append(f"speed-up of 2 workers over 1: {result['speedup_2_workers']:.2f} on the "
+                 f"pool of processes (the default), {result['speedup_2_threads']:.2f} on "
+                 f"threads (--backend threads)")
     r = result["speedup_rounds"]
     if r.get("cpu_bound") is not None:
         lines.append(f"  CPU seconds a generation: serial {statistics.median(r['cpu_1']):.2f}; "

@@ -10,6 +10,7 @@ Layout (every key optional; command-line flags override the file)::
     episodes = 20             # --episodes
     workers = 4               # --workers (default: every core)
     scheduler = "local"       # --scheduler (Dask)
+    backend = "threads"       # --backend: "pool" (the default) or "threads"
     init_rules = "my.plan"    # --init-rules (a path, relative to the current folder)
     adaptive = false          # --adaptive
     out = "runs/reach-s3"     # --out
@@ -46,7 +47,8 @@ FLAG_SETTINGS = ("seed", "generations", "population", "episodes")
 """Learning settings that have a command-line flag, written at the top level."""
 
 _RUN_KEYS: dict[str, type] = {"domain": str, "workers": int, "scheduler": str,
-                              "init_rules": str, "adaptive": bool, "out": str, "quiet": bool}
+                              "backend": str, "init_rules": str, "adaptive": bool,
+                              "out": str, "quiet": bool}
 _TABLES = ("options", "learn")
 _LEARN_NAMES = tuple(f.name for f in fields(LearnSettings))
 
@@ -60,6 +62,7 @@ class RunConfig:
     learn: LearnSettings = field(default_factory=LearnSettings)
     workers: int | None = None
     scheduler: str | None = None
+    backend: str | None = None
     init_rules: str | None = None
     adaptive: bool = False
     out: str | None = None
@@ -93,6 +96,12 @@ def _check_run_key(where: str, key: str, value: Any) -> None:
         raise ConfigError(f"{where}: workers={value} is out of range (at least 1)")
     if want is str and not value.strip():
         raise ConfigError(f"{where}: {key} must not be empty")
+    if key == "backend":
+        from samuel.run.backends import BACKENDS
+
+        if value not in BACKENDS:
+            raise ConfigError(f"{where}: backend={value!r} is not one of "
+                              f"{', '.join(map(repr, BACKENDS))}")
 
 
 def _top_level_hint(key: str, domain: str | None) -> str:
@@ -183,8 +192,8 @@ def resolve(file: ConfigFile | None, *, domain: str | None = None,
             **run: Any) -> RunConfig:
     """Merge a config file with command-line values (given ones win) into a ``RunConfig``.
 
-    ``run`` takes the other top-level keys (workers, scheduler, init_rules, adaptive, out,
-    quiet); a value of None means "not given on the command line".
+    ``run`` takes the other top-level keys (workers, scheduler, backend, init_rules,
+    adaptive, out, quiet); a value of None means "not given on the command line".
     """
     file = file or ConfigFile("<none>")
     for key in run:
@@ -262,6 +271,8 @@ def dump_config(cfg: RunConfig) -> str:
         top["workers"] = cfg.workers
     if cfg.scheduler is not None:
         top["scheduler"] = cfg.scheduler
+    if cfg.backend is not None:
+        top["backend"] = cfg.backend
     if cfg.init_rules is not None:
         top["init_rules"] = cfg.init_rules
     top["adaptive"] = cfg.adaptive

@@ -1,0 +1,139 @@
+"""The thread backend: tasks take turns at Python, run the compiled loop side by side, and
+give the serial run, bit for bit."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+from samuel import domains
+from samuel.cps.turns import TURN, compiled_section, python_turn
+from samuel.errors import EvaluationError, SamuelError
+from samuel.lang.format import format_plan
+from samuel.learn.loop import Learner, initial_population
+from samuel.learn.settings import LearnSettings
+from samuel.run.backends import (
+    PoolBackend,
+    SerialBackend,
+    ThreadBackend,
+    make_backend,
+)
+
+SETTINGS = dict(population=12, episodes=5, generations=4, test_interval=2, test_episodes=20,
+                seed=11)
+
+
+def _run(domain: str, backend) -> tuple[list[str], list[dict]]:
+    d = domains.make(domain)
+    s = LearnSettings(**SETTINGS)
+    learner = Learner(d, s, initial_population(d, s), backend=backend)
+    best = learner.run()
+    return [format_plan(best)] + [format_plan(p) for p in learner.population], learner.history
+
+
+@pytest.mark.parametrize("domain", ["reach", "auv"])
+@pytest.mark.parametrize("workers", [1, 2, 3])
+def test_threads_give_the_serial_run(domain: str, workers: int) -> None:
+    backend = ThreadBackend(workers)
+    try:
+        assert _run(domain, backend) == _run(domain, SerialBackend())
+    finally:
+        backend.close()
+
+
+def test_a_task_holds_the_turn_except_in_compiled_code() -> None:
+    """While a task holds the turn no other task gets it; inside ``compiled_section``
+    another task does, and the first takes it back on leaving."""
+    inside = threading.Event()
+    other_ran = threading.Event()
+    got: list[bool] = []
+
+    def first() -> None:
+        with python_turn():
+            got.append(TURN.acquire(timeout=0.2))  # never: this thread holds it
+            with compiled_section():
+                inside.set()
+                other_ran.wait(5)
+            got.append(TURN.locked())  # held again, by this thread
+
+    def second() -> None:
+        inside.wait(5)
+        with python_turn():
+            other_ran.set()
+
+    threads = [threading.Thread(target=first), threading.Thread(target=second)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    assert other_ran.is_set() and got == [False, True]
+    assert not TURN.locked()
+
+
+def test_compiled_section_outside_a_turn_does_nothing() -> None:
+    with compiled_section():
+        assert not TURN.locked()
+    assert not TURN.locked()
+
+
+def test_an_error_in_a_threaded_task_names_plan_and_seed(monkeypatch) -> None:
+    import samuel.learn.worker as worker
+    from samuel.cps.rng import episode_seeds
+
+    s = LearnSettings(**SETTINGS)
+    bad = int(episode_seeds(s.seed, 0, 9, s.episodes)[1])
+    real = worker.evaluate
+
+    def failing(domain, plans, seeds, **kw):
+        if bad in {int(x) for x in seeds.ravel()}:
+            raise ZeroDivisionError("boom")
+        return real(domain, plans, seeds, **kw)
+
+    monkeypatch.setattr(worker, "evaluate", failing)
+    d = domains.make("reach")
+    backend = ThreadBackend(2)
+    try:
+        learner = Learner(d, s, initial_population(d, s), backend=backend)
+        with pytest.raises(EvaluationError) as info:
+            learner.step()
+        assert str(info.value) == f"plan 9, episode seed {bad}: ZeroDivisionError: boom"
+        assert not TURN.locked()
+        with pytest.raises(SamuelError, match="failed part-way"):
+            learner.step()
+    finally:
+        backend.close()
+
+
+def _sleep_then_square(value: int) -> int:
+    time.sleep(0.05)
+    return value * value
+
+
+def test_closing_thread_results_cancels_the_rest_and_waits_for_the_running() -> None:
+    backend = ThreadBackend(2)
+    try:
+        it = backend.imap(_sleep_then_square, range(20))
+        assert next(it) == 0
+        it.close()
+        futures = it._futures
+        assert all(f.done() for f in futures)  # none still running after close
+        assert sum(f.cancelled() for f in futures) >= 15
+        assert backend.map(_sleep_then_square, [3, 4]) == [9, 16]
+    finally:
+        backend.close()
+
+
+def test_make_backend_chooses_by_name() -> None:
+    for workers, name, kind in ((1, "threads", SerialBackend), (2, "threads", ThreadBackend),
+                                (2, "pool", PoolBackend), (2, None, PoolBackend)):
+        backend = make_backend(workers, backend=name)
+        try:
+            assert type(backend) is kind
+        finally:
+            backend.close()
+    with pytest.raises(SamuelError, match="unknown backend 'thread'"):
+        make_backend(2, backend="thread")
+    with pytest.raises(SamuelError, match="takes no --scheduler"):
+        make_backend(2, "local", "threads")
