@@ -137,3 +137,86 @@ def test_make_backend_chooses_by_name() -> None:
         make_backend(2, backend="thread")
     with pytest.raises(SamuelError, match="takes no --scheduler"):
         make_backend(2, "local", "threads")
+
+
+class _Watch:
+    """A read-only observer noting whether the next generation was submitted ahead; it
+    may test the best plan through the learner's backend, or stop the run."""
+
+    read_only = True
+
+    def __init__(self, test: bool = False, stop_at: int | None = None) -> None:
+        self.submitted: list[bool] = []
+        self.seen: list[list[str]] = []
+        self.test, self.stop_at = test, stop_at
+
+    def on_generation(self, learner, record) -> None:
+        self.submitted.append(learner._prefetched is not None)
+        time.sleep(0.1)  # a slow disk: the tasks submitted ahead get the time to run
+        self.seen.append([format_plan(p) for p in learner.population])
+        if self.test:  # the threads wait at the gate: this runs in the caller's thread
+            record["watch"] = learner.test_plan(learner.population[0], 7).fitness()
+        if record["generation"] == self.stop_at:
+            raise KeyboardInterrupt
+
+
+def _watched(backend, watch: _Watch) -> Learner:
+    d = domains.make("reach")
+    s = LearnSettings(**SETTINGS)
+    return Learner(d, s, initial_population(d, s), backend=backend, observers=[watch])
+
+
+def _state(learner: Learner) -> tuple[list[str], list[dict]]:
+    return [format_plan(p) for p in learner.population], learner.history
+
+
+def test_threads_run_the_next_generation_while_the_observers_read_the_plans() -> None:
+    """The observers of a threaded run see the plans as the serial run's do (nothing is
+    written into them until the generation is asked for), and an observer may evaluate
+    through the backend meanwhile."""
+    backend = ThreadBackend(2)
+    try:
+        for test in (False, True):
+            here, watch = _Watch(test), _Watch(test)
+            serial, threaded = _watched(None, here), _watched(backend, watch)
+            serial.run()
+            threaded.run()
+            assert watch.submitted == [True] * SETTINGS["generations"] + [False]
+            assert watch.seen == here.seen  # the plans as they were, statistics and all
+            assert _state(threaded) == _state(serial)
+    finally:
+        backend.close()
+
+
+def test_a_run_stopped_in_its_observers_discards_the_generation_ahead_unwritten() -> None:
+    backend = ThreadBackend(2)
+    try:
+        serial, threaded = _watched(None, _Watch(stop_at=1)), _watched(backend, _Watch(stop_at=1))
+        for learner in (serial, threaded):
+            with pytest.raises(KeyboardInterrupt):
+                learner.run()
+        assert threaded._prefetched is None and not TURN.locked()
+        assert _state(threaded) == _state(serial)  # the discarded tasks wrote nothing
+        for learner in (serial, threaded):
+            learner.observers = []
+            learner.run()
+        assert _state(threaded) == _state(serial)
+    finally:
+        backend.close()
+
+
+def test_a_threaded_training_run_writes_the_serial_runs_files(tmp_path) -> None:
+    from samuel.run.progress import make_progress
+    from samuel.run.train import train
+
+    outs = {}
+    for name, backend in (("serial", SerialBackend()), ("threads", ThreadBackend(2))):
+        outs[name] = tmp_path / name
+        try:
+            with make_progress(True) as progress:
+                train(domains.make("reach"), LearnSettings(**SETTINGS), out=outs[name],
+                      backend=backend, observers=(progress,))
+        finally:
+            backend.close()
+    for f in ("checkpoint.json", "log.csv", "best.plan"):
+        assert (outs["threads"] / f).read_bytes() == (outs["serial"] / f).read_bytes()

@@ -9,7 +9,7 @@ strengths are frozen, as for tests of an extracted plan.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +35,8 @@ class CPSSettings:
 def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
              settings: CPSSettings = CPSSettings(), learn: bool = True,
              record: bool | str = True,
-             timings: dict[str, float] | None = None) -> list[Trace]:
+             timings: dict[str, float] | None = None,
+             hold: Callable[[], None] | None = None) -> list[Trace]:
     """Run ``seeds.shape[1]`` episodes of each plan; ``seeds`` is uint64 (plans, episodes).
 
     ``record``: True keeps every episode's step log; ``"successes"`` keeps it only as far
@@ -53,6 +54,10 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
         raise ValueError("one row of episode seeds per plan")
     if getattr(domain, "episode_loop", "compiled") == "python":  # e.g. Gymnasium domains
         from samuel.cps.pyloop import evaluate_python
+
+        if hold is not None:  # its episodes step in Python: nothing runs meanwhile
+            with compiled_section():
+                hold()
 
         return evaluate_python(domain, plans, seeds, settings=settings, learn=learn,
                                record=record)
@@ -83,6 +88,8 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
             c.active, c.fired, c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
             float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
             log_act, log_win, log_partial, log_active, c.cbits, c.nbits, log_full)
+        if hold is not None:
+            hold()
     t2 = clock()
     learned = None
     if learn:

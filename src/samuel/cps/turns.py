@@ -13,8 +13,11 @@ in one thread; Python runs one thread at a time anyway.
 from __future__ import annotations
 
 import threading
+import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
+
+from samuel.errors import SamuelError
 
 TURN = threading.Lock()
 _state = threading.local()
@@ -46,3 +49,48 @@ def compiled_section() -> Iterator[None]:
     finally:
         TURN.acquire()
         _state.held = True
+
+
+_CLOSED: weakref.WeakSet = weakref.WeakSet()
+
+
+def gates_closed() -> bool:
+    """Whether some tasks may be waiting at a closed ``WriteGate``, holding their threads:
+    the thread backend then runs new tasks in the caller's thread (an observer that tests
+    a plan while the next generation waits for it)."""
+    return len(_CLOSED) > 0
+
+
+class Discarded(SamuelError):
+    """A generation submitted ahead was not wanted: its tasks stop before writing."""
+
+
+class WriteGate:
+    """Holds the statistics' write-back of tasks submitted ahead (``Learner._prefetch``)
+    until ``open``: their compiled loops run while the observers of the generation
+    before read the plans, which stay as they are until then. ``discard`` makes the
+    waiting tasks raise ``Discarded`` instead: the plans are never touched."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+        self.discarded = False
+
+    def submitted(self) -> None:
+        """Its tasks are submitted: until it opens, new tasks run in the caller's thread
+        (``gates_closed``)."""
+        if not self._event.is_set():
+            _CLOSED.add(self)
+
+    def open(self) -> None:
+        self._event.set()
+        _CLOSED.discard(self)
+
+    def discard(self) -> None:
+        self.discarded = True
+        self.open()
+
+    def wait(self) -> None:
+        """Called by a task between its compiled loop and its write-back, turn given away."""
+        self._event.wait()
+        if self.discarded:
+            raise Discarded("a generation submitted ahead was discarded")

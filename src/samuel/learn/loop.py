@@ -28,6 +28,7 @@ import numpy as np
 
 from samuel.cps.rng import episode_seeds
 from samuel.cps.trace import Trace
+from samuel.cps.turns import WriteGate
 from samuel.domains.base import Domain
 from samuel.errors import SamuelError
 from samuel.lang.rule import Plan, general_rule
@@ -66,7 +67,9 @@ class Observer(Protocol):
 
     An observer with ``read_only = True`` promises not to change the learner or its plans:
     when every observer does, ``run`` hands the next generation to the workers before the
-    observers run (``Learner._prefetch``), so they work while the checkpoint is written.
+    observers run (``Learner._prefetch``), so they work while the checkpoint is written
+    (on threads, the plans themselves: their statistics stay as they are until the
+    observers are done).
     """
 
     def on_generation(self, learner: Learner, record: dict[str, Any]) -> None: ...
@@ -152,10 +155,12 @@ class Learner:
         in_place = not self._pickles_tasks()
         prefetched, self._prefetched = self._prefetched, None
         if prefetched is not None and prefetched[0] == self._prefetch_key():
-            chunks = prefetched[1]
+            chunks, gate = prefetched[1], prefetched[2]
+            if gate is not None:  # on the plans themselves: they may take statistics now
+                gate.open()
         else:
             if prefetched is not None:  # the learner changed since: evaluate it afresh
-                prefetched[1].close()
+                _discard(prefetched)
             chunks = self._submit_generation(in_place)
         # each plan adopts its statistics when tasks are pickled (copying a rule object
         # another plan adopted: crossover leaves some shared) and makes its modified plan
@@ -178,8 +183,10 @@ class Learner:
                               f"{len(self.population)} plans")
         return results
 
-    def _submit_generation(self, in_place: bool) -> Iterator[Any]:
-        """The generation's tasks handed to the backend; their results as they come."""
+    def _submit_generation(self, in_place: bool, gate: WriteGate | None = None
+                           ) -> Iterator[Any]:
+        """The generation's tasks handed to the backend; their results as they come
+        (``gate``: their write-back held, ``_prefetch``)."""
         s = self.settings
         if in_place:  # evaluated here: each plan its own rules
             _own_rules(self.population)
@@ -188,7 +195,8 @@ class Learner:
             part = self.population[a:b]
             seeds = np.stack([episode_seeds(s.seed, self.generation, a + k, s.episodes,
                                             TRAIN_STREAM) for k in range(len(part))])
-            tasks.append((self.domain, part, seeds, s, self.generation, a, in_place))
+            task = (self.domain, part, seeds, s, self.generation, a, in_place)
+            tasks.append(task if gate is None else (*task, gate))
         return self._imap(generation_task, tasks)
 
     def _prefetch_key(self) -> tuple:
@@ -199,23 +207,37 @@ class Learner:
                 tuple(map(id, self.population)))
 
     def _prefetch(self) -> None:
-        """Submit the next generation now, before the observers run (``run``), when the
-        tasks travel pickled and every observer is ``read_only``: the workers start on it
-        while this process writes the checkpoint and the log (0.1 to 0.3 s a
-        generation)."""
-        if self._prefetched is None and self._pickles_tasks() and \
-                hasattr(self.backend, "imap") and \
-                all(getattr(obs, "read_only", False) for obs in self.observers):
-            try:
-                self._prefetched = (self._prefetch_key(), self._submit_generation(False))
-            except Exception:  # noqa: BLE001 - the next step submits again and reports it,
-                self._prefetched = None  # after this generation's observers (checkpoint)
+        """Submit the next generation now, before the observers run (``run``), when every
+        observer is ``read_only`` and the backend has ``imap``: the workers start on it
+        while this process writes the checkpoint and the log (0.1 to 0.3 s a generation).
+
+        Tasks that travel pickled work on copies. Tasks that run here on the plans
+        themselves, beside this thread (a backend with ``runs_beside = True``: threads),
+        get a ``WriteGate``: their compiled loops run while the observers read the plans,
+        and nothing is written into a plan until the generation is asked for
+        (``evaluate_population`` opens the gate; ``discard_prefetch`` discards it).
+        """
+        if self._prefetched is not None or not hasattr(self.backend, "imap") or \
+                not all(getattr(obs, "read_only", False) for obs in self.observers):
+            return
+        pickled = self._pickles_tasks()
+        if not pickled and not getattr(self.backend, "runs_beside", False):
+            return
+        gate = None if pickled else WriteGate()
+        try:
+            self._prefetched = (self._prefetch_key(),
+                                self._submit_generation(not pickled, gate), gate)
+        except Exception:  # noqa: BLE001 - the next step submits again and reports it,
+            self._prefetched = None  # after this generation's observers (checkpoint)
+            return
+        if gate is not None:
+            gate.submitted()
 
     def discard_prefetch(self) -> None:
         """Cancel a generation submitted ahead and not run (the run stopped early)."""
         prefetched, self._prefetched = self._prefetched, None
         if prefetched is not None:
-            prefetched[1].close()
+            _discard(prefetched)
 
     def __getstate__(self) -> dict[str, Any]:  # pickles and copies leave the prefetch
         state = dict(self.__dict__)
@@ -405,6 +427,15 @@ class Learner:
             self.discard_prefetch()  # an observer stopped the run, or it failed
         assert self.best_plan is not None
         return self.best_plan
+
+
+def _discard(prefetched: tuple) -> None:
+    """Stop a generation submitted ahead: its gate (if any) makes the tasks waiting at it
+    stop unwritten, then the rest are cancelled and the running ones waited for."""
+    _key, results, gate = prefetched
+    if gate is not None:
+        gate.discard()
+    results.close()
 
 
 def _own_rules(population: list[Plan]) -> list[Plan]:

@@ -162,11 +162,12 @@ def _offspring(plan: Plan, modified: Plan) -> list[int | Rule]:
 def generation_task(task: tuple) -> list[Evaluated]:
     """One backend task: evaluate a few plans on their episodes, then modify each.
 
-    ``task`` is (domain, plans, seeds, learn settings, generation, label[, in place]):
-    ``label`` is the population index of the first plan (it keys the operators'
+    ``task`` is (domain, plans, seeds, learn settings, generation, label[, in place[,
+    gate]]): ``label`` is the population index of the first plan (it keys the operators'
     generators and names a plan in an error); ``in place`` (default False) says the plans
     are the caller's own, evaluated in its process: they hold their new statistics, so
-    none are sent back (``Evaluated.stats`` is None, ``Evaluated.plan`` the plan). An
+    none are sent back (``Evaluated.stats`` is None, ``Evaluated.plan`` the plan);
+    ``gate`` (a ``samuel.cps.turns.WriteGate``, threads only) holds the write-back. An
     error inside the world model becomes an ``EvaluationError`` naming the plan, the seed
     of the first episode that fails on its own, and the error.
     """
@@ -176,10 +177,10 @@ def generation_task(task: tuple) -> list[Evaluated]:
 
 def _generation(domain: Domain, plans: list[Plan], seeds: np.ndarray,
                 settings: LearnSettings, generation: int, label: int,
-                in_place: bool = False) -> list[Evaluated]:
+                in_place: bool = False, gate=None) -> list[Evaluated]:
     cps = cps_settings(settings)
     traces = run_episodes(domain, plans, seeds, cps, learn=True, record="successes",
-                          label=label)
+                          label=label, hold=None if gate is None else gate.wait)
     out = []
     for k, (plan, trace) in enumerate(zip(plans, traces, strict=True)):
         rng = np.random.default_rng([settings.seed, OPS_STREAM, generation, label + k])
@@ -199,10 +200,12 @@ def cps_settings(s: LearnSettings) -> CPSSettings:
 
 
 def run_episodes(domain: Domain, plans: list[Plan], seeds: np.ndarray, cps: CPSSettings, *,
-                 learn: bool, record: bool | str, label: int = 0) -> list[Trace]:
+                 learn: bool, record: bool | str, label: int = 0,
+                 hold=None) -> list[Trace]:
     """``evaluate`` with a failing world model reported as an ``EvaluationError``."""
     try:
-        return evaluate(domain, plans, seeds, settings=cps, learn=learn, record=record)
+        return evaluate(domain, plans, seeds, settings=cps, learn=learn, record=record,
+                        hold=hold)
     except SamuelError:
         raise
     except Exception as err:  # the plans are untouched: statistics are written back last

@@ -35,7 +35,7 @@ from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor, 
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from samuel.cps.turns import python_turn
+from samuel.cps.turns import gates_closed, python_turn
 from samuel.errors import SamuelError
 from samuel.learn.allocation import raise_threshold
 
@@ -259,6 +259,8 @@ class ThreadBackend:
 
     name = "threads"
     pickles_tasks = False
+    runs_beside = True
+    """Tasks run beside the caller's thread, on its plans (``Learner._prefetch``)."""
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
@@ -268,7 +270,11 @@ class ThreadBackend:
         return list(self.imap(fn, tasks))
 
     def imap(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
-        """Every task submitted by the time this returns; results in order."""
+        """Every task submitted by the time this returns; results in order. While tasks
+        submitted ahead may hold the threads (waiting at a ``WriteGate``), new tasks run
+        one by one in the calling thread instead, with the same results."""
+        if gates_closed():
+            return iter([_in_turn(fn, t) for t in tasks])
         return _ThreadResults([self._pool.submit(_in_turn, fn, t) for t in tasks])
 
     def close(self) -> None:
