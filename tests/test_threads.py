@@ -220,3 +220,23 @@ def test_a_threaded_training_run_writes_the_serial_runs_files(tmp_path) -> None:
             backend.close()
     for f in ("checkpoint.json", "log.csv", "best.plan"):
         assert (outs["threads"] / f).read_bytes() == (outs["serial"] / f).read_bytes()
+
+
+def test_threads_give_the_serial_run_of_a_gymnasium_domain() -> None:
+    """Its episodes step in Python, under the turn: no faster, the same run (a task
+    submitted ahead waits for the observers before it steps anything)."""
+    d = domains.make("gym:CartPole-v1")
+    s = LearnSettings(population=6, episodes=3, generations=3, test_interval=3,
+                      test_episodes=5, seed=4)
+    runs = []
+    backend = ThreadBackend(2)
+    try:
+        for b in (None, backend):
+            watch = _Watch()
+            learner = Learner(d, s, initial_population(d, s), backend=b, observers=[watch])
+            learner.run()
+            runs.append((learner.history, [format_plan(p, d) for p in learner.population],
+                         watch.seen))
+    finally:
+        backend.close()
+    assert runs[0] == runs[1]
