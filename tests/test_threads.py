@@ -240,3 +240,26 @@ def test_threads_give_the_serial_run_of_a_gymnasium_domain() -> None:
     finally:
         backend.close()
     assert runs[0] == runs[1]
+
+
+def test_threads_step_a_python_domain_in_one_task() -> None:
+    """Python runs one thread at a time: one task steps every plan's episodes together
+    (two took twice as long as one on CartPole); a compiled domain still gets eight."""
+    class Recording:
+        workers = 2
+        runs_beside = True
+
+        def __init__(self) -> None:
+            self.sizes: list[int] = []
+
+        def map(self, fn, tasks):
+            tasks = list(tasks)
+            self.sizes += [len(t[1]) for t in tasks]
+            return [fn(t) for t in tasks]
+
+    s = LearnSettings(population=24, episodes=2, generations=1, test_episodes=0, seed=1)
+    for name, sizes in (("gym:CartPole-v1", 1), ("reach", 8)):
+        d = domains.make(name)
+        backend = Recording()
+        Learner(d, s, initial_population(d, s), backend=backend).step()
+        assert len(backend.sizes) == sizes and sum(backend.sizes) == 24

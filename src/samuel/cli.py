@@ -118,6 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a small budget that finishes in a few minutes")
     r.add_argument("--workers", type=_positive, default=None,
                    help="runs in parallel (default: every core)")
+    r.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="the runs side by side in a 'pool' of processes (the default) or "
+                        "in 'threads' of this process")
     r.add_argument("--quiet", action="store_true")
 
     b = sub.add_parser("bench", help="measure the engine's speed and memory")
@@ -327,7 +330,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / args.table
     n_tasks = protocol.runs * (len(experiment.ROWS) if hasattr(experiment, "ROWS") else 1)
     workers = min(args.workers or (os.cpu_count() or 1), n_tasks)
-    backend = make_backend(workers)
+    backend = make_backend(workers, backend=args.backend)
     try:
         summary = experiment.reproduce(protocol, out, backend, verbose=not args.quiet)
     finally:

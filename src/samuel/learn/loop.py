@@ -146,11 +146,11 @@ class Learner:
 
         Workers run the operators too (``samuel.learn.worker``). A compiled domain gets
         four tasks per worker (balance without much overhead); a Python-stepped one
-        (Gymnasium) one task per worker, so its episode loop can step many plans' episodes
-        together. Tasks are runs of plans, by rule count (``balanced_bounds``): of equal
-        cost when there is one per worker, else shrinking from the first to the last so
-        the workers, taking them in order, finish together. The split never changes the
-        results.
+        (Gymnasium) one task per worker (on threads, which step Python one at a time, one
+        in all), so its episode loop can step many plans' episodes together. Tasks are
+        runs of plans, by rule count (``balanced_bounds``): of equal cost when there is
+        one per worker, else shrinking from the first to the last so the workers, taking
+        them in order, finish together. The split never changes the results.
         """
         in_place = not self._pickles_tasks()
         prefetched, self._prefetched = self._prefetched, None
@@ -248,7 +248,9 @@ class Learner:
         """Cut points of the backend tasks for ``plans`` (see ``evaluate_population``)."""
         workers = int(getattr(self.backend, "workers", 1) or 1)
         if getattr(self.domain, "episode_loop", "compiled") == "python":
-            pieces = workers
+            # threads step Python one at a time: one task steps every plan's episodes
+            # together, as serially (two took twice as long on CartPole)
+            pieces = 1 if getattr(self.backend, "runs_beside", False) else workers
         else:
             pieces = _TASKS_PER_WORKER * workers if workers > 1 else 1
         return balanced_bounds([len(p.rules) + _TASK_COST for p in plans], pieces,
