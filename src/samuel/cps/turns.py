@@ -7,7 +7,9 @@ loop runs while another task does its Python (compiling plans, the operators). A
 holds ``TURN`` for all its Python and lets go of it only around the compiled loop
 (``compiled_section``), so the caches that plans, rules and operators share (bodies,
 memo tables, the compiled rule table) are only ever touched by one task at a time, as
-in one thread; Python runs one thread at a time anyway.
+in one thread; Python runs one thread at a time anyway. A generation submitted ahead,
+while the observers of the one before read the plans, holds its write-back at a
+``WriteGate``.
 """
 
 from __future__ import annotations
