@@ -119,8 +119,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--workers", type=_positive, default=None,
                    help="runs in parallel (default: every core)")
     r.add_argument("--backend", choices=BACKENDS, default=None,
-                   help="the runs side by side in a 'pool' of processes (the default) or "
-                        "in 'threads' of this process")
+                   help="the runs side by side in a 'pool' of processes (the default, "
+                        "faster here) or in 'threads' of this process")
     r.add_argument("--quiet", action="store_true")
 
     b = sub.add_parser("bench", help="measure the engine's speed and memory")

@@ -14,9 +14,9 @@ its iterator's ``close`` cancels the tasks not yet started.
   pickled or written back): the tasks take turns at Python and run the compiled episode
   loop, which releases the GIL, side by side (``samuel.cps.turns``). On two cores one
   run's generation gained more than on the pool, which pickles plans both ways and
-  writes statistics back (README, Benchmarks: ``speedup_2_threads``), and so did whole
-  runs side by side (``samuel reproduce``); a Python-stepped domain (Gymnasium) gains
-  nothing.
+  writes statistics back (README, Benchmarks: ``speedup_2_threads``); whole runs side by
+  side (``samuel reproduce``) gained less, each run's Python waiting for the other's; a
+  Python-stepped domain (Gymnasium) gains nothing.
 - ``DaskBackend``: a Dask distributed cluster, for when one machine is not enough: a
   running scheduler (``tcp://HOST:PORT``) or a ``LocalCluster`` (``local``). Dask itself
   reruns the tasks of a worker that dies.
