@@ -264,7 +264,10 @@ class ThreadBackend:
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
-        self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="samuel-task")
+        # one thread more than workers: while a task waits for the turn to do its Python,
+        # another runs its compiled loop (one AUV generation on 2 workers, 16 paired
+        # rounds each way: 1.59 and 1.64 over serial with 3 threads, 1.53 with 2)
+        self._pool = ThreadPoolExecutor(self.workers + 1, thread_name_prefix="samuel-task")
 
     def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> list[Any]:
         return list(self.imap(fn, tasks))
