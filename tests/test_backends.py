@@ -248,14 +248,14 @@ def _fail_on_episode(monkeypatch, plan: int, episode: int, message: str) -> int:
 
     s = LearnSettings(**SETTINGS)
     bad = int(episode_seeds(s.seed, 0, plan, s.episodes)[episode])
-    real = worker.evaluate
+    real = worker.evaluate_steps
 
     def failing(domain, plans, seeds, **kw):
         if bad in {int(x) for x in seeds.ravel()}:
             raise ZeroDivisionError(message)
-        return real(domain, plans, seeds, **kw)
+        return (yield from real(domain, plans, seeds, **kw))
 
-    monkeypatch.setattr(worker, "evaluate", failing)
+    monkeypatch.setattr(worker, "evaluate_steps", failing)
     return bad
 
 

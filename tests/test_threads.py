@@ -84,14 +84,14 @@ def test_an_error_in_a_threaded_task_names_plan_and_seed(monkeypatch) -> None:
 
     s = LearnSettings(**SETTINGS)
     bad = int(episode_seeds(s.seed, 0, 9, s.episodes)[1])
-    real = worker.evaluate
+    real = worker.evaluate_steps
 
     def failing(domain, plans, seeds, **kw):
         if bad in {int(x) for x in seeds.ravel()}:
             raise ZeroDivisionError("boom")
-        return real(domain, plans, seeds, **kw)
+        return (yield from real(domain, plans, seeds, **kw))
 
-    monkeypatch.setattr(worker, "evaluate", failing)
+    monkeypatch.setattr(worker, "evaluate_steps", failing)
     d = domains.make("reach")
     backend = ThreadBackend(2)
     try:
@@ -263,3 +263,69 @@ def test_threads_step_a_python_domain_in_one_task() -> None:
         backend = Recording()
         Learner(d, s, initial_population(d, s), backend=backend).step()
         assert len(backend.sizes) == sizes and sum(backend.sizes) == 24
+
+
+def _toy_steps(task):
+    """A task in steps: its compiled 'loop' squares the value, or raises; the task
+    catches the loop's error (thrown back in) and says so."""
+    value, fail = task
+    box: list[int] = []
+
+    def loop() -> None:
+        time.sleep(0.01)
+        if fail:
+            raise ValueError(f"loop {value}")
+        box.append(value * value)
+
+    try:
+        yield loop
+    except ValueError as err:
+        return f"caught {err}"
+    yield loop  # a second loop: several per task
+    return box[0] + box[1]
+
+
+def _toy(task):
+    from samuel.cps.evaluate import drive
+
+    return drive(_toy_steps(task))
+
+
+_toy.steps = _toy_steps
+
+
+def test_tasks_in_steps_give_the_results_run_here_in_order() -> None:
+    tasks = [(k, k % 4 == 3) for k in range(11)]
+    here = [_toy(t) for t in tasks]
+    assert here[3] == "caught loop 3" and here[2] == 8
+    backend = ThreadBackend(2)
+    try:
+        assert backend.map(_toy, tasks) == here
+        it = backend.imap(_toy, tasks)
+        assert next(it) == 0
+        it.close()  # the tasks not started are cancelled; none is left running
+        assert all(f.done() for f in it._futures)
+        assert all(f.cancelled() or f.result() == r
+                   for f, r in zip(it._futures, here, strict=True))
+        assert not TURN.locked()
+    finally:
+        backend.close()
+
+
+def test_a_step_that_raises_is_raised_where_its_result_is_asked_for() -> None:
+    def bad_steps(task):
+        yield lambda: None
+        raise RuntimeError(f"task {task}")
+
+    def bad(task):
+        raise AssertionError("runs in steps")
+
+    bad.steps = bad_steps
+    backend = ThreadBackend(2)
+    try:
+        with pytest.raises(RuntimeError, match="task 0"):
+            backend.map(bad, range(4))
+        assert not TURN.locked()
+        assert backend.map(_toy, [(2, False)]) == [8]
+    finally:
+        backend.close()

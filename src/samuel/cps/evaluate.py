@@ -9,8 +9,9 @@ strengths are frozen, as for tests of an extracted plan.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -44,8 +45,43 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     the operators read; much less to send back from a worker); False keeps none.
     ``timings`` (compiled domains): seconds spent compiling the plans and allocating the
     step logs (``"setup"``), in the episode kernel (``"kernel"``) and writing statistics
-    back (``"write_back"``) are added to it, for the benchmarks.
+    back (``"write_back"``) are added to it, for the benchmarks. ``hold`` (compiled domains)
+    is called once the compiled loop is done, before anything is written into the plans,
+    with the turn given away (``samuel.cps.turns``): a generation submitted ahead waits
+    there for its observers.
     """
+    return drive(evaluate_steps(domain, plans, seeds, settings=settings, learn=learn,
+                                record=record, timings=timings, hold=hold))
+
+
+Steps = Generator[Callable[[], None], None, Any]
+"""A computation in steps: it yields each compiled loop it needs run (a callable that
+touches no Python object and releases the GIL) and goes on when sent None, or has the
+loop's exception thrown in; its return value is the result (``drive``)."""
+
+
+def drive(steps: Steps) -> Any:
+    """Run a computation in steps here: each compiled loop with the turn given away."""
+    try:
+        loop = next(steps)
+        while True:
+            try:
+                with compiled_section():
+                    loop()
+            except BaseException as err:  # noqa: BLE001 - handed to the computation
+                loop = steps.throw(err)
+            else:
+                loop = steps.send(None)
+    except StopIteration as stop:
+        return stop.value
+
+
+def evaluate_steps(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
+                   settings: CPSSettings = CPSSettings(), learn: bool = True,
+                   record: bool | str = True,
+                   timings: dict[str, float] | None = None,
+                   hold: Callable[[], None] | None = None) -> Steps:
+    """``evaluate`` in steps: it yields the compiled episode loop (and ``hold``) to run."""
     trim = record == "successes"
     record = bool(record)
     seeds = np.asarray(seeds, dtype=np.uint64)
@@ -56,8 +92,7 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
         from samuel.cps.pyloop import evaluate_python
 
         if hold is not None:  # its episodes step in Python: nothing runs meanwhile
-            with compiled_section():
-                hold()
+            yield hold
 
         return evaluate_python(domain, plans, seeds, settings=settings, learn=learn,
                                record=record)
@@ -81,15 +116,19 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     run = episode_kernel(domain.world_module)
     c = compiled
     t1 = clock()
-    params = domain.params()
-    with compiled_section():
-        run(params, domain.state_size, domain.max_steps, states, c.cond, c.care, c.bits,
-            c.slot, c.offset, c.act, c.n_settings, c.mean, c.var, c.strength, c.matched,
-            c.active, c.fired, c.n_rules, float(settings.bid_bias), float(settings.psp_rate),
-            float(settings.strength_bias), learn, record, payoffs, status, steps, log_read,
-            log_act, log_win, log_partial, log_active, c.cbits, c.nbits, log_full)
+    args = (domain.params(), domain.state_size, domain.max_steps, states, c.cond, c.care,
+            c.bits, c.slot, c.offset, c.act, c.n_settings, c.mean, c.var, c.strength,
+            c.matched, c.active, c.fired, c.n_rules, float(settings.bid_bias),
+            float(settings.psp_rate), float(settings.strength_bias), learn, record, payoffs,
+            status, steps, log_read, log_act, log_win, log_partial, log_active, c.cbits,
+            c.nbits, log_full)
+
+    def loop() -> None:
+        run(*args)
         if hold is not None:
             hold()
+
+    yield loop
     t2 = clock()
     learned = None
     if learn:

@@ -53,6 +53,19 @@ def compiled_section() -> Iterator[None]:
         _state.held = True
 
 
+def try_turn() -> bool:
+    """Take the turn if it is free (the thread backend's lanes, ``run_held``)."""
+    if TURN.acquire(blocking=False):
+        _state.held = True
+        return True
+    return False
+
+
+def release_turn() -> None:
+    _state.held = False
+    TURN.release()
+
+
 _CLOSED: weakref.WeakSet = weakref.WeakSet()
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from samuel.cps.compile import STAT_FIELDS
-from samuel.cps.evaluate import CPSSettings, evaluate
+from samuel.cps.evaluate import CPSSettings, drive, evaluate_steps
 from samuel.cps.trace import Trace
 from samuel.domains.base import Domain
 from samuel.errors import EvaluationError, SamuelError
@@ -159,6 +159,12 @@ def _offspring(plan: Plan, modified: Plan) -> list[int | Rule]:
     return [where[id(r)] if id(r) in where else r for r in modified.rules]
 
 
+def generation_steps(task: tuple):
+    """``generation_task`` in steps (``samuel.cps.evaluate.Steps``): the thread backend
+    runs another task's Python while this one's compiled loop runs."""
+    return (yield from _generation(*task))
+
+
 def generation_task(task: tuple) -> list[Evaluated]:
     """One backend task: evaluate a few plans on their episodes, then modify each.
 
@@ -172,15 +178,19 @@ def generation_task(task: tuple) -> list[Evaluated]:
     of the first episode that fails on its own, and the error.
     """
     with few_collections():
-        return _generation(*task)
+        return drive(_generation(*task))
+
+
+generation_task.steps = generation_steps  # type: ignore[attr-defined]
 
 
 def _generation(domain: Domain, plans: list[Plan], seeds: np.ndarray,
                 settings: LearnSettings, generation: int, label: int,
                 in_place: bool = False, gate=None) -> list[Evaluated]:
     cps = cps_settings(settings)
-    traces = run_episodes(domain, plans, seeds, cps, learn=True, record="successes",
-                          label=label, hold=None if gate is None else gate.wait)
+    traces = yield from run_episodes_steps(domain, plans, seeds, cps, learn=True,
+                                           record="successes", label=label,
+                                           hold=None if gate is None else gate.wait)
     out = []
     for k, (plan, trace) in enumerate(zip(plans, traces, strict=True)):
         rng = np.random.default_rng([settings.seed, OPS_STREAM, generation, label + k])
@@ -200,12 +210,19 @@ def cps_settings(s: LearnSettings) -> CPSSettings:
 
 
 def run_episodes(domain: Domain, plans: list[Plan], seeds: np.ndarray, cps: CPSSettings, *,
-                 learn: bool, record: bool | str, label: int = 0,
-                 hold=None) -> list[Trace]:
+                 learn: bool, record: bool | str, label: int = 0) -> list[Trace]:
     """``evaluate`` with a failing world model reported as an ``EvaluationError``."""
+    return drive(run_episodes_steps(domain, plans, seeds, cps, learn=learn, record=record,
+                                    label=label))
+
+
+def run_episodes_steps(domain: Domain, plans: list[Plan], seeds: np.ndarray,
+                       cps: CPSSettings, *, learn: bool, record: bool | str, label: int = 0,
+                       hold=None):
+    """``run_episodes`` in steps (``samuel.cps.evaluate.Steps``)."""
     try:
-        return evaluate(domain, plans, seeds, settings=cps, learn=learn, record=record,
-                        hold=hold)
+        return (yield from evaluate_steps(domain, plans, seeds, settings=cps, learn=learn,
+                                          record=record, hold=hold))
     except SamuelError:
         raise
     except Exception as err:  # the plans are untouched: statistics are written back last
@@ -217,8 +234,8 @@ def _locate_failure(domain, plans, seeds, cps, label, err) -> EvaluationError:
     for p, plan in enumerate(plans):
         for e, seed in enumerate(seeds[p]):
             try:
-                evaluate(domain, [plan.copy()], seeds[p : p + 1, e : e + 1], settings=cps,
-                         learn=False, record=False)
+                drive(evaluate_steps(domain, [plan.copy()], seeds[p : p + 1, e : e + 1],
+                                     settings=cps, learn=False, record=False))
             except Exception as again:  # noqa: BLE001 - reported to the user
                 return EvaluationError(f"plan {label + p}, episode seed {int(seed)}: "
                                        f"{type(again).__name__}: {again}")

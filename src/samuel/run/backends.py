@@ -30,12 +30,13 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
+import threading
 from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from samuel.cps.turns import gates_closed, python_turn
+from samuel.cps.turns import gates_closed, python_turn, release_turn, try_turn
 from samuel.errors import SamuelError
 from samuel.learn.allocation import raise_threshold
 
@@ -264,9 +265,13 @@ class ThreadBackend:
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
-        # one thread more than workers: while a task waits for the turn to do its Python,
-        # another runs its compiled loop (one AUV generation on 2 workers, 16 paired
-        # rounds each way: 1.59 and 1.64 over serial with 3 threads, 1.53 with 2)
+        # one thread more than workers for tasks not in steps: while one waits for the
+        # turn to do its Python, another runs its compiled loop (one AUV generation on 2
+        # workers, 16 paired rounds each way: 1.59 and 1.64 over serial with 3 threads,
+        # 1.53 with 2). Tasks in steps (a generation's) run on ``workers`` lanes of
+        # ``_Pipeline``, which never wait for the turn while a loop is ready: 1.64 and
+        # 1.62 against 1.58 and 1.56 for 3 threads; 1.70 and 1.74 on 2 lanes against
+        # 1.68 and 1.67 on 3
         self._pool = ThreadPoolExecutor(self.workers + 1, thread_name_prefix="samuel-task")
 
     def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> list[Any]:
@@ -278,6 +283,9 @@ class ThreadBackend:
         one by one in the calling thread instead, with the same results."""
         if gates_closed():
             return iter([_in_turn(fn, t) for t in tasks])
+        steps = getattr(fn, "steps", None)
+        if steps is not None:
+            return _Pipeline(self._pool, steps, list(tasks), self.workers).results()
         return _ThreadResults([self._pool.submit(_in_turn, fn, t) for t in tasks])
 
     def close(self) -> None:
@@ -289,8 +297,9 @@ class _ThreadResults(_Submitted):
     cancels the tasks not started and waits for the running ones: none is left changing
     the caller's plans after it."""
 
-    def __init__(self, futures: list[Future]) -> None:
+    def __init__(self, futures: list[Future], pipeline: _Pipeline | None = None) -> None:
         self._futures = futures
+        self._pipeline = pipeline
         self._gen = self._run()
 
     def _run(self) -> Iterator[Any]:
@@ -301,9 +310,99 @@ class _ThreadResults(_Submitted):
             self._cancel()
 
     def _cancel(self) -> None:
+        if self._pipeline is not None:
+            self._pipeline.cancel()
         for f in self._futures:
             f.cancel()
         wait(self._futures)
+
+
+class _Pipeline:
+    """Tasks in steps (``samuel.cps.evaluate.Steps``) on ``lanes`` threads: a lane runs
+    a task's Python when the turn is free (finishing tasks before starting new ones) and
+    otherwise a compiled loop that is ready, so no lane waits for the turn while a loop
+    could run. The results are the tasks' own, whatever the order the steps ran in."""
+
+    def __init__(self, pool: ThreadPoolExecutor, steps: Callable[[Any], Any],
+                 tasks: list[Any], lanes: int) -> None:
+        from collections import deque
+
+        self._steps, self._tasks = steps, tasks
+        self.futures: list[Future] = [Future() for _ in tasks]
+        self._gens: list[Any] = [None] * len(tasks)
+        self._start = deque(range(len(tasks)))
+        self._resume: Any = deque()  # (task, exception of its loop or None)
+        self._loops: Any = deque()  # (task, compiled loop)
+        self._left = len(tasks)
+        self._cond = threading.Condition()
+        self._lanes = [pool.submit(self._lane) for _ in range(min(lanes, len(tasks)))]
+
+    def results(self) -> Iterator[Any]:
+        return _ThreadResults(self.futures, self)
+
+    def cancel(self) -> None:
+        """Start no more tasks; those started run to their end."""
+        with self._cond:
+            while self._start:
+                i = self._start.popleft()
+                self.futures[i].cancel()
+                self._left -= 1
+            self._cond.notify_all()
+        wait(self._lanes)
+
+    def _lane(self) -> None:
+        while True:
+            with self._cond:
+                while True:
+                    if self._left == 0:
+                        return
+                    if (self._resume or self._start) and try_turn():
+                        python = True
+                        item = (self._resume.popleft() if self._resume else
+                                (self._start.popleft(), None))
+                        break
+                    if self._loops:
+                        python, item = False, self._loops.popleft()
+                        break
+                    self._cond.wait(0.002)  # the turn may be freed outside the lanes
+            if python:
+                self._python(*item)
+            else:
+                i, loop = item
+                err: BaseException | None = None
+                try:
+                    loop()
+                except BaseException as e:  # noqa: BLE001 - thrown into its task
+                    err = e
+                with self._cond:
+                    self._resume.append((i, err))
+                    self._cond.notify_all()
+
+    def _python(self, i: int, err: BaseException | None) -> None:
+        """One task's Python up to its next compiled loop or its end, the turn held."""
+        loop = None
+        try:
+            gen = self._gens[i]
+            if gen is None:
+                gen = self._gens[i] = self._steps(self._tasks[i])
+                loop = next(gen)
+            elif err is not None:
+                loop = gen.throw(err)
+            else:
+                loop = gen.send(None)
+        except StopIteration as stop:
+            self.futures[i].set_result(stop.value)
+        except BaseException as e:  # noqa: BLE001 - raised where the result is asked for
+            self.futures[i].set_exception(e)
+        finally:
+            release_turn()
+            with self._cond:
+                if loop is not None:
+                    self._loops.append((i, loop))
+                else:
+                    self._gens[i] = None
+                    self._left -= 1
+                self._cond.notify_all()
 
 
 class DaskBackend:
