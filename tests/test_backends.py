@@ -240,30 +240,11 @@ def test_an_unreachable_scheduler_is_one_clear_error() -> None:
         DaskBackend(f"tcp://127.0.0.1:{_free_port()}", timeout="1s")
 
 
-def _fail_on_episode(monkeypatch, plan: int, episode: int, message: str) -> int:
-    """Make evaluation raise ZeroDivisionError(message) whenever it meets the seed of
-    generation 0's ``episode`` of ``plan``; returns that seed."""
-    import samuel.learn.worker as worker
-    from samuel.cps.rng import episode_seeds
-
-    s = LearnSettings(**SETTINGS)
-    bad = int(episode_seeds(s.seed, 0, plan, s.episodes)[episode])
-    real = worker.evaluate_steps
-
-    def failing(domain, plans, seeds, **kw):
-        if bad in {int(x) for x in seeds.ravel()}:
-            raise ZeroDivisionError(message)
-        return (yield from real(domain, plans, seeds, **kw))
-
-    monkeypatch.setattr(worker, "evaluate_steps", failing)
-    return bad
-
-
-def test_a_world_model_error_names_plan_and_episode_seed(monkeypatch) -> None:
+def test_a_world_model_error_names_plan_and_episode_seed(fail_on_episode) -> None:
     """An exception inside evaluation stops the run with plan, episode seed and error."""
     d = domains.make("reach")
     s = LearnSettings(**SETTINGS)
-    bad = _fail_on_episode(monkeypatch, 3, 2, "division by zero in world_step")
+    bad = fail_on_episode(s, 3, 2, "division by zero in world_step")
     learner = Learner(d, s, initial_population(d, s))
     with pytest.raises(EvaluationError) as info:
         learner.step()
@@ -272,14 +253,14 @@ def test_a_world_model_error_names_plan_and_episode_seed(monkeypatch) -> None:
     assert learner.generation == 0  # nothing of the failed generation was kept
 
 
-def test_a_generation_that_fails_part_way_stops_the_learner(monkeypatch) -> None:
+def test_a_generation_that_fails_part_way_stops_the_learner(fail_on_episode) -> None:
     """Plans adopt their statistics as their task comes back: after a later task fails,
     the learner refuses to go on rather than evaluate half-updated plans again."""
     from samuel.errors import SamuelError
 
     d = domains.make("reach")
     s = LearnSettings(**SETTINGS)
-    _fail_on_episode(monkeypatch, 9, 0, "boom")  # plan 9, in a late task
+    fail_on_episode(s, 9, 0, "boom")  # plan 9, in a late task
     backend = SerialBackend()
     backend.workers = 2  # several tasks, taken in order
     learner = Learner(d, s, initial_population(d, s), backend=backend)

@@ -78,20 +78,9 @@ def test_compiled_section_outside_a_turn_does_nothing() -> None:
     assert not TURN.locked()
 
 
-def test_an_error_in_a_threaded_task_names_plan_and_seed(monkeypatch) -> None:
-    import samuel.learn.worker as worker
-    from samuel.cps.rng import episode_seeds
-
+def test_an_error_in_a_threaded_task_names_plan_and_seed(fail_on_episode) -> None:
     s = LearnSettings(**SETTINGS)
-    bad = int(episode_seeds(s.seed, 0, 9, s.episodes)[1])
-    real = worker.evaluate_steps
-
-    def failing(domain, plans, seeds, **kw):
-        if bad in {int(x) for x in seeds.ravel()}:
-            raise ZeroDivisionError("boom")
-        return (yield from real(domain, plans, seeds, **kw))
-
-    monkeypatch.setattr(worker, "evaluate_steps", failing)
+    bad = fail_on_episode(s, 9, 1, "boom")
     d = domains.make("reach")
     backend = ThreadBackend(2)
     try:

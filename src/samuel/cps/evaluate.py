@@ -36,8 +36,7 @@ class CPSSettings:
 def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
              settings: CPSSettings = CPSSettings(), learn: bool = True,
              record: bool | str = True,
-             timings: dict[str, float] | None = None,
-             hold: Callable[[], None] | None = None) -> list[Trace]:
+             timings: dict[str, float] | None = None) -> list[Trace]:
     """Run ``seeds.shape[1]`` episodes of each plan; ``seeds`` is uint64 (plans, episodes).
 
     ``record``: True keeps every episode's step log; ``"successes"`` keeps it only as far
@@ -45,13 +44,10 @@ def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     the operators read; much less to send back from a worker); False keeps none.
     ``timings`` (compiled domains): seconds spent compiling the plans and allocating the
     step logs (``"setup"``), in the episode kernel (``"kernel"``) and writing statistics
-    back (``"write_back"``) are added to it, for the benchmarks. ``hold`` (compiled domains)
-    is called once the compiled loop is done, before anything is written into the plans,
-    with the turn given away (``samuel.cps.turns``): a generation submitted ahead waits
-    there for its observers.
+    back (``"write_back"``) are added to it, for the benchmarks.
     """
     return drive(evaluate_steps(domain, plans, seeds, settings=settings, learn=learn,
-                                record=record, timings=timings, hold=hold))
+                                record=record, timings=timings))
 
 
 Steps = Generator[Callable[[], None], None, Any]
@@ -81,7 +77,10 @@ def evaluate_steps(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
                    record: bool | str = True,
                    timings: dict[str, float] | None = None,
                    hold: Callable[[], None] | None = None) -> Steps:
-    """``evaluate`` in steps: it yields the compiled episode loop (and ``hold``) to run."""
+    """``evaluate`` in steps: it yields the compiled episode loop to run. ``hold`` is
+    called once the compiled loop is done, before anything is written into the plans, with
+    the turn given away (``samuel.cps.turns``): a generation submitted ahead waits there
+    for its observers."""
     trim = record == "successes"
     record = bool(record)
     seeds = np.asarray(seeds, dtype=np.uint64)

@@ -1,0 +1,32 @@
+"""Fixtures shared by the backend tests."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import pytest
+
+from samuel.learn.settings import LearnSettings
+
+
+@pytest.fixture
+def fail_on_episode(monkeypatch) -> Callable[[LearnSettings, int, int, str], int]:
+    """``fail(settings, plan, episode, message)``: make evaluation raise
+    ZeroDivisionError(message) whenever it meets the seed of generation 0's ``episode`` of
+    ``plan`` under ``settings``; returns that seed."""
+    import samuel.learn.worker as worker
+    from samuel.cps.rng import episode_seeds
+
+    def fail(s: LearnSettings, plan: int, episode: int, message: str) -> int:
+        bad = int(episode_seeds(s.seed, 0, plan, s.episodes)[episode])
+        real = worker.evaluate_steps
+
+        def failing(domain, plans, seeds, **kw):
+            if bad in {int(x) for x in seeds.ravel()}:
+                raise ZeroDivisionError(message)
+            return (yield from real(domain, plans, seeds, **kw))
+
+        monkeypatch.setattr(worker, "evaluate_steps", failing)
+        return bad
+
+    return fail
