@@ -301,6 +301,39 @@ def test_tasks_in_steps_give_the_results_run_here_in_order() -> None:
         backend.close()
 
 
+def test_closing_cancels_tasks_in_steps_not_started_without_hanging() -> None:
+    """Results closed while a task's Python runs and others wait to start: those are
+    cancelled, and waiting for every future ends (a cancelled Future of no executor is
+    only done for ``wait`` once notified)."""
+    release = threading.Event()
+
+    def slow_steps(task):
+        if task == 0:
+            release.wait(10)  # the first task's Python, before its loop
+        yield lambda: None
+        return task
+
+    def slow(task):
+        raise AssertionError("runs in steps")
+
+    slow.steps = slow_steps
+    backend = ThreadBackend(1)
+    try:
+        it = backend.imap(slow, range(5))
+        time.sleep(0.05)  # the one lane is inside task 0; tasks 1 to 4 wait to start
+        closer = threading.Thread(target=it.close, daemon=True)
+        closer.start()
+        threading.Timer(0.2, release.set).start()
+        closer.join(5)
+        assert not closer.is_alive(), "closing the results hung"
+        assert [f.cancelled() for f in it._futures] == [False, True, True, True, True]
+        assert it._futures[0].result() == 0
+        assert not TURN.locked()
+    finally:
+        release.set()
+        backend.close()
+
+
 def test_a_step_that_raises_is_raised_where_its_result_is_asked_for() -> None:
     def bad_steps(task):
         yield lambda: None

@@ -345,7 +345,8 @@ class _Pipeline:
         with self._cond:
             while self._start:
                 i = self._start.popleft()
-                self.futures[i].cancel()
+                self.futures[i].cancel()  # a Future of no executor: ``wait`` counts it
+                self.futures[i].set_running_or_notify_cancel()  # done only once notified
                 self._left -= 1
             self._cond.notify_all()
         wait(self._lanes)
