@@ -25,6 +25,8 @@ def test_paired_speedup_times_the_same_generation_both_ways():
     assert len(r["runs_threads"]) == len(r["seconds_threads"]) == len(r["cpu_threads"]) == 2
     assert abs(r["threads_median"] - statistics.median(r["runs_threads"])) <= 1e-3
     assert min(r["cpu_threads"]) > 0
+    assert r["cpu_bound_threads"] == statistics.median(
+        2 * a / b for a, b in zip(r["cpu_1"], r["cpu_threads"], strict=True))
 
 
 def test_decision_rate_counts_steps():

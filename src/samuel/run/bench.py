@@ -169,7 +169,9 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
     and ``cpu_bound``, the median of 2 x ``cpu_1`` / (main + workers): the speed-up two
     fully used cores would give for the CPU the pool spends (pickling plans both ways,
     writing statistics back, the workers' share of a generation run as eight tasks
-    instead of one), which the measured ratio can approach but not pass.
+    instead of one), which the measured ratio can approach but not pass; ``cpu_bound_threads``
+    the same for the threads, 2 x ``cpu_1`` / ``cpu_threads`` (the same work costs more CPU
+    on two threads than on one: 3.7 to 9 % in paired rounds on 2026-12-18).
 
     After ``warmup`` generations, each round copies the learner three times and runs the
     same next generation serially, on a pool of 2 and on 2 threads, back to back, so the
@@ -229,7 +231,9 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
             "cpu_threads": [c[0] for c in cpu["threads"]],
             "cpu_bound": statistics.median(
                 2.0 * a / (b + c) for a, b, c in zip(one_cpu, main_cpu, workers_cpu,
-                                                     strict=True))}
+                                                     strict=True)),
+            "cpu_bound_threads": statistics.median(
+                2.0 * a / c[0] for a, c in zip(one_cpu, cpu["threads"], strict=True))}
 
 
 def _cpu_seconds(workers: list) -> tuple[float, float]:
@@ -358,6 +362,9 @@ def format_bench(result: dict[str, Any]) -> str:
                      f"on the pool {statistics.median(r['cpu_2_main']):.2f} here and "
                      f"{statistics.median(r['cpu_2_workers']):.2f} in the workers: two "
                      f"full cores would give {r['cpu_bound']:.2f}")
+    if r.get("cpu_bound_threads") is not None:
+        lines.append(f"  on threads {statistics.median(r['cpu_threads']):.2f}: two full cores "
+                     f"would give {r['cpu_bound_threads']:.2f}")
     c = result["compile_seconds"]
     lines.append(f"start-up with compile: cold {c['cold']:.1f} s, warm cache {c['warm']:.1f} s")
     if result["eval_seconds"] is not None:
