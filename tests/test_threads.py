@@ -305,10 +305,11 @@ def test_closing_cancels_tasks_in_steps_not_started_without_hanging() -> None:
     """Results closed while a task's Python runs and others wait to start: those are
     cancelled, and waiting for every future ends (a cancelled Future of no executor is
     only done for ``wait`` once notified)."""
-    release = threading.Event()
+    entered, release = threading.Event(), threading.Event()
 
     def slow_steps(task):
         if task == 0:
+            entered.set()
             release.wait(10)  # the first task's Python, before its loop
         yield lambda: None
         return task
@@ -320,7 +321,7 @@ def test_closing_cancels_tasks_in_steps_not_started_without_hanging() -> None:
     backend = ThreadBackend(1)
     try:
         it = backend.imap(slow, range(5))
-        time.sleep(0.05)  # the one lane is inside task 0; tasks 1 to 4 wait to start
+        assert entered.wait(5)  # the one lane is inside task 0; tasks 1 to 4 wait to start
         closer = threading.Thread(target=it.close, daemon=True)
         closer.start()
         threading.Timer(0.2, release.set).start()
