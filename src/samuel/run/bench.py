@@ -221,6 +221,7 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
     by_threads = [a / b for a, b in zip(serial, times["threads"], strict=True)]
     one_cpu = [c[0] for c in cpu["serial"]]
     main_cpu, workers_cpu = [c[0] for c in cpu["pool"]], [c[1] for c in cpu["pool"]]
+    threads_cpu = [c[0] for c in cpu["threads"]]
     return {"median": statistics.median(ratios), "runs": [round(r, 3) for r in ratios],
             "seconds_1": [round(x, 3) for x in serial],
             "seconds_2": [round(x, 3) for x in times["pool"]],
@@ -228,12 +229,12 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
             "runs_threads": [round(r, 3) for r in by_threads],
             "seconds_threads": [round(x, 3) for x in times["threads"]],
             "cpu_1": one_cpu, "cpu_2_main": main_cpu, "cpu_2_workers": workers_cpu,
-            "cpu_threads": [c[0] for c in cpu["threads"]],
+            "cpu_threads": threads_cpu,
             "cpu_bound": statistics.median(
                 2.0 * a / (b + c) for a, b, c in zip(one_cpu, main_cpu, workers_cpu,
                                                      strict=True)),
             "cpu_bound_threads": statistics.median(
-                2.0 * a / c[0] for a, c in zip(one_cpu, cpu["threads"], strict=True))}
+                2.0 * a / b for a, b in zip(one_cpu, threads_cpu, strict=True))}
 
 
 def _cpu_seconds(workers: list) -> tuple[float, float]:
