@@ -1,9 +1,11 @@
 """Wall time of ``samuel reproduce table1`` (a small protocol) with 1 worker and with 2.
 
-``samuel bench`` times one generation of one run, where the workers share a population
-and the main process's share of the generation (pickling plans, statistics, crossover)
-caps the gain. Table 1 runs its independent runs in parallel instead, one run a worker,
-so this is the speed-up of the main job itself. Each round runs both, back to back, in
+``samuel bench``'s ``speedup_2_workers`` times one generation of one run, where the
+workers share a population and the main process's share of the generation (pickling
+plans, statistics, crossover) caps the gain. Table 1 runs its independent runs in parallel
+instead, one run a worker, so this is the speed-up of the main job itself, start-up
+included (``samuel bench``'s ``speedup_protocol`` measures it in one process, with warm
+workers). Each round runs both, back to back, in
 fresh processes (numba caches warm), so the machine's drift hits both alike; the result
 is the median of the rounds' ratios.
 Usage: ``python bench/bench_protocol.py [--rounds 3] [--runs 2] [--generations 20] [--json]``.

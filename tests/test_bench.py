@@ -64,3 +64,14 @@ def test_bare_loop_runs_whole_episodes_and_repeats_itself():
     r = bare_rate(episodes=20, repeats=2)
     assert r["median"] > 0 and len(r["runs"]) == 2 and r["rules"] == 64
     assert 1 <= r["mean_episode_steps"] <= 80
+
+
+def test_protocol_speedup_runs_the_main_job_both_ways_with_the_same_results():
+    from samuel.run.bench import protocol_speedup
+
+    r = protocol_speedup(rounds=2, runs=2, generations=1, population=6, episodes=2)
+    assert len(r["runs"]) == len(r["seconds_1"]) == len(r["seconds_2"]) == 2
+    assert min(r["seconds_1"] + r["seconds_2"]) > 0
+    assert abs(r["median"] - statistics.median(r["runs"])) <= 1e-3
+    assert r["protocol"] == {"runs": 2, "generations": 1, "population": 6, "episodes": 2}
+    assert r["same_results"] is True

@@ -16,6 +16,9 @@ Figures (keys of ``--json``; README "Benchmarks" documents them):
   workers time) for the same generation run both ways back to back, on the pool of
   processes (the default backend), and ``speedup_2_threads``, the same on 2 threads
   (``speedup_rounds``);
+- ``speedup_protocol`` (AUV): the main job's speed-up, ``samuel reproduce table1`` on a
+  small protocol with 1 worker over 2 (``protocol_speedup``): there whole runs go to the
+  workers, and a generation's barrier is each run's own;
 - ``peak_memory_mb``: peak resident memory of this process and of its worker processes;
 - ``compile_seconds``: {cold, warm}: a fresh process evaluating one plan, with empty
   numba caches and then with the caches it left;
@@ -38,6 +41,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -237,6 +241,54 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
                 2.0 * a / b for a, b in zip(one_cpu, threads_cpu, strict=True))}
 
 
+def protocol_speedup(rounds: int = 3, runs: int = 10, generations: int = 10,
+                     population: int = 100, episodes: int = 20) -> dict[str, Any]:
+    """Time of the main job, ``samuel reproduce table1`` (``reproduce``, on a small
+    protocol), with 1 worker over its time on a pool of 2: there the runs, not the plans of
+    one generation, go to the workers, one run a task. Ten runs, as Table 1 has: with
+    fewer, runs that grow apart split unevenly over the two workers
+    (``bench/bench_protocol.py`` with 4 runs of 40 generations: 1.57 and 1.69).
+
+    Each round runs the same protocol serially and on the pool (workers started and their
+    kernels loaded beforehand, as a long job's are after its first seconds), back to back,
+    the order swapped every round so the machine's drift hits both alike; ``median`` is the
+    median of the rounds' ratios. ``same_results``: every run's best plan the same both
+    ways (results never depend on the number of workers). AUV only (Table 1's domain).
+    """
+    from samuel.experiments.table1 import Protocol, reproduce
+    from samuel.run.backends import PoolBackend
+
+    protocol = Protocol(runs=runs, generations=generations, population=population,
+                        episodes=episodes)
+    warm = Protocol(runs=2, generations=1, population=4, episodes=2, test_interval=1,
+                    test_episodes=2)
+    times: dict[str, list[float]] = {"serial": [], "pool": []}
+    plans: dict[str, list[str]] = {"serial": [], "pool": []}
+    pool = PoolBackend(2)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            reproduce(warm, Path(tmp, "warm"), backend=pool, verbose=False)
+            for k in range(rounds):
+                order = [("serial", None), ("pool", pool)]
+                for kind, backend in order if k % 2 == 0 else order[::-1]:
+                    out = Path(tmp, f"{kind}{k}")
+                    gc.collect()
+                    t = time.perf_counter()
+                    reproduce(protocol, out, backend=backend, verbose=False)
+                    times[kind].append(time.perf_counter() - t)
+                    plans[kind] += [(d / "best.plan").read_text()
+                                    for d in sorted((out / "runs").iterdir())]
+    finally:
+        pool.close()
+    ratios = [a / b for a, b in zip(times["serial"], times["pool"], strict=True)]
+    return {"median": statistics.median(ratios), "runs": [round(r, 3) for r in ratios],
+            "seconds_1": [round(x, 2) for x in times["serial"]],
+            "seconds_2": [round(x, 2) for x in times["pool"]],
+            "protocol": {"runs": runs, "generations": generations, "population": population,
+                         "episodes": episodes},
+            "same_results": plans["serial"] == plans["pool"]}
+
+
 def _cpu_seconds(workers: list) -> tuple[float, float]:
     """CPU seconds (user + system) used so far by this process and by ``workers``."""
     own = time.process_time()
@@ -326,6 +378,10 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
     out["speedup_2_workers"] = paired["median"]
     out["speedup_2_threads"] = paired["threads_median"]
     out["speedup_rounds"] = paired
+    if domain_name == "auv":
+        out["speedup_protocol"] = (protocol_speedup(rounds=1, runs=2, generations=2,
+                                                    population=20, episodes=5)
+                                   if quick else protocol_speedup())
     out["compile_seconds"] = compile_times(domain_name)
     out["eval_seconds"] = eval_seconds(domain_name)
     out["peak_memory_mb"] = peak_memory_mb()
@@ -366,6 +422,15 @@ def format_bench(result: dict[str, Any]) -> str:
     if r.get("cpu_bound_threads") is not None:
         lines.append(f"  on threads {statistics.median(r['cpu_threads']):.2f}: two full cores "
                      f"would give {r['cpu_bound_threads']:.2f}")
+    p = result.get("speedup_protocol")
+    if p is not None:
+        q = p["protocol"]
+        lines.append(f"speed-up of 2 workers over 1 for the main job (samuel reproduce table1, "
+                     f"{q['runs']} runs x {q['generations']} generations, population "
+                     f"{q['population']} x {q['episodes']} episodes): {p['median']:.2f} "
+                     f"({statistics.median(p['seconds_1']):.1f} s against "
+                     f"{statistics.median(p['seconds_2']):.1f} s; the same plans both ways: "
+                     f"{'yes' if p['same_results'] else 'NO'})")
     c = result["compile_seconds"]
     lines.append(f"start-up with compile: cold {c['cold']:.1f} s, warm cache {c['warm']:.1f} s")
     if result["eval_seconds"] is not None:
