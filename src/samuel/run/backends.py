@@ -31,6 +31,7 @@ import multiprocessing
 import os
 import pickle
 import threading
+from collections import deque
 from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -325,14 +326,12 @@ class _Pipeline:
 
     def __init__(self, pool: ThreadPoolExecutor, steps: Callable[[Any], Any],
                  tasks: list[Any], lanes: int) -> None:
-        from collections import deque
-
         self._steps, self._tasks = steps, tasks
         self.futures: list[Future] = [Future() for _ in tasks]
         self._gens: list[Any] = [None] * len(tasks)
         self._start = deque(range(len(tasks)))
-        self._resume: Any = deque()  # (task, exception of its loop or None)
-        self._loops: Any = deque()  # (task, compiled loop)
+        self._resume: deque[tuple[int, BaseException | None]] = deque()  # its loop's error
+        self._loops: deque[tuple[int, Callable[[], None]]] = deque()  # (task, compiled loop)
         self._left = len(tasks)
         self._cond = threading.Condition()
         self._lanes = [pool.submit(self._lane) for _ in range(min(lanes, len(tasks)))]
