@@ -37,6 +37,12 @@ from samuel.lang.sensors import StructuredSensor
 SENSOR_NAMES = ("last-turn", "time", "range", "bearing", "heading", "speed")
 R_LAST_TURN, R_TIME, R_RANGE, R_BEARING, R_HEADING, R_SPEED = range(6)
 
+ADAPTIVE_LEARN_DEFAULTS = {"specialize_sensors": 0.5, "baseline_sd": 0.0}
+"""``learn_defaults`` of evasion and the dogfight, which learn from adaptive initialization:
+SPECIALIZE narrows half the sensors, and only plans above the mean payoff breed. At
+generation 50 over 48 fresh seeds, +0.047 (evasion) and +0.022 (dogfight), each of three
+sets of 16 up; each setting alone did not hold in evasion (docs/learning.md)."""
+
 # -- hierarchies ----------------------------------------------------------------------------
 
 TURN_TREE: dict[str, list[str]] = {

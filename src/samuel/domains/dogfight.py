@@ -442,10 +442,7 @@ class DogfightDomain(Domain):
     world_module = "samuel.domains.dogfight"
     payoff_range = (0.0, 1.0)
     success_label = "kill"
-    # as evasion's (SPECIALIZE narrows half the sensors, only plans above the mean payoff
-    # breed): +0.022 at generation 50 over 48 seeds, each of three sets of 16 up
-    # (docs/learning.md)
-    learn_defaults = {"specialize_sensors": 0.5, "baseline_sd": 0.0}
+    learn_defaults = dict(A.ADAPTIVE_LEARN_DEFAULTS)
     OPTIONS = {
         "noise": Option(1.0, "scale of all sensor and effector noise (0 = exact)", 0.0, 10.0),
         "min_range": Option(1000.0, "least starting distance between the planes, m", 0.0,

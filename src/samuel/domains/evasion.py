@@ -375,9 +375,7 @@ class EvasionDomain(Domain):
     world_module = "samuel.domains.evasion"
     payoff_range = (0.0, 1000.0)
     success_label = "escaped"
-    # SPECIALIZE narrows half the sensors and only plans above the mean payoff breed:
-    # +0.047 at generation 50 over 48 seeds, each of three sets of 16 up (docs/learning.md)
-    learn_defaults = {"specialize_sensors": 0.5, "baseline_sd": 0.0}
+    learn_defaults = dict(A.ADAPTIVE_LEARN_DEFAULTS)
     OPTIONS = {
         "noise": Option(1.0, "scale of all sensor and effector noise (0 = exact)", 0.0, 10.0),
         "min_range": Option(1000.0, "least detection range of the missile, m", 100.0, 20000.0),
