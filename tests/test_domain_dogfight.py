@@ -106,7 +106,7 @@ def test_adversary_decides_as_cps_does(dom):
         winners = np.zeros(1, dtype=np.int64)
         decide(0, readings, c.cond, c.care, c.bits, c.slot, c.offset, c.act, c.n_settings,
                c.strength, c.n_rules, np.inf, rng(trial), np.zeros(n_r, dtype=np.int64),
-               np.zeros(9), choice, winners, np.zeros((n_r, 1), dtype=np.bool_), c.matched,
+               np.zeros(9), choice, winners, np.zeros((n_r, 1), dtype=np.int64), 1, c.matched,
                c.active, False, c.cbits, c.nbits, c.words())
         assert mine == choice[0], leaves(dom, readings)
 

@@ -101,7 +101,7 @@ class Policy:
         self._bids = np.zeros(max([1, *(c.n_settings for c in domain.controls)]))
         self._choice = np.zeros(n_c, dtype=np.int64)
         self._winners = np.zeros(n_c, dtype=np.int64)
-        self._active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.bool_)
+        self._active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.int64)
         self._words = self._c.words()
         self.reset(seed)
 
@@ -131,10 +131,10 @@ class Policy:
 
     def _decide(self, readings: np.ndarray, rng: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c = self._c
-        self._active_ep[:] = False
+        self._active_ep[:] = 0
         decide(0, np.ascontiguousarray(readings, dtype=np.int64), c.cond, c.care, c.bits,
                c.slot, c.offset, c.act, c.n_settings, c.strength, c.n_rules, self.bid_bias, rng,
-               self._score, self._bids, self._choice, self._winners, self._active_ep,
+               self._score, self._bids, self._choice, self._winners, self._active_ep, 1,
                c.matched, c.active, False, c.cbits, c.nbits, self._words)
         return self._choice.copy(), self._winners.copy()
 

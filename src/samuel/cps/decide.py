@@ -126,12 +126,14 @@ def _full_matches(p, readings, cbits, care, bits, slot, offset, n_r, full) -> bo
 
 @njit(**JIT)
 def decide(p, readings, cond, care, bits, slot, offset, act, n_settings, strength, n_rules,
-           bid_bias, state, score, bids, choice, winners, active_ep, matched, active,
+           bid_bias, state, score, bids, choice, winners, active_ep, stamp, matched, active,
            count, cbits, nbits, words) -> bool:
     """Choose one setting per control for plan ``p``; returns True for a partial match.
 
     Writes ``choice[c]`` (setting index) and ``winners[c]`` (rule index or -1), marks
-    ``active_ep[r, c]``, and when ``count`` adds to the ``matched``/``active`` counters.
+    ``active_ep[r, c] = stamp`` for the active rules (the decision's number + 1 in the
+    episode loops, so the array ends holding each rule's last active decision), and when
+    ``count`` adds to the ``matched``/``active`` counters.
     ``cbits``/``nbits`` are the bit tables of ``CompiledPlans``; ``words`` is scratch of
     shape (2, words per plan).
     """
@@ -192,7 +194,7 @@ def decide(p, readings, cond, care, bits, slot, offset, act, n_settings, strengt
                 r = 64 * w + trailing_zeros(x)
                 x &= x - uint64(1)
                 if (act[p, c, r] >> uint64(k_sel)) & uint64(1):
-                    active_ep[r, c] = True
+                    active_ep[r, c] = stamp
                     if count:
                         active[p, r, c] += 1
                     if strength[p, r, c] > w_st:
@@ -203,18 +205,43 @@ def decide(p, readings, cond, care, bits, slot, offset, act, n_settings, strengt
 
 
 @njit(**JIT)
+def _share(p, r, c, a, payoff, mean, var, strength, fired, strength_bias):
+    """One rule's profit-sharing update for control ``c`` at rate ``a``."""
+    m0 = mean[p, r, c]
+    mean[p, r, c] = (1.0 - a) * m0 + a * payoff
+    var[p, r, c] = (1.0 - a) * var[p, r, c] + a * (m0 - payoff) ** 2
+    strength[p, r, c] = mean[p, r, c] - strength_bias * np.sqrt(var[p, r, c])
+    fired[p, r, c] += 1
+
+
+@njit(**JIT)
 def credit(p, active_ep, n_r, payoff, mean, var, strength, fired, psp_rate, strength_bias):
     """Profit sharing at an episode's end, once per active (rule, control) (SPEC section 3).
 
     mean <- (1-a) mean + a r;  var <- (1-a) var + a (mean_old - r)^2;
     strength = mean - b sd.
     """
-    a = psp_rate
     for r in range(n_r):
         for c in range(active_ep.shape[1]):
             if active_ep[r, c]:
-                m0 = mean[p, r, c]
-                mean[p, r, c] = (1.0 - a) * m0 + a * payoff
-                var[p, r, c] = (1.0 - a) * var[p, r, c] + a * (m0 - payoff) ** 2
-                strength[p, r, c] = mean[p, r, c] - strength_bias * np.sqrt(var[p, r, c])
-                fired[p, r, c] += 1
+                _share(p, r, c, psp_rate, payoff, mean, var, strength, fired, strength_bias)
+
+
+@njit(**JIT)
+def credit_decayed(p, active_ep, t_end, n_r, payoff, mean, var, strength, fired, psp_rate,
+                   strength_bias, blame_decay):
+    """Profit sharing after a failure, the blame decaying with time (``blame_decay``).
+
+    As ``credit``, but ``active_ep[r, c]`` holds the number (from 1) of the last decision
+    at which the rule was active for control ``c``; in an episode that failed after
+    ``t_end`` decisions it moves at rate ``psp_rate * blame_decay ** (t_end -
+    active_ep[r, c])``, so a rule that acted at the last decision at ``psp_rate``: the
+    rules that acted just
+    before the loss take most of the blame (the paper's question, section 2.3.1, of how
+    credit or blame reaches "early rules that set the stage").
+    """
+    for r in range(n_r):
+        for c in range(active_ep.shape[1]):
+            if active_ep[r, c]:
+                a = psp_rate * blame_decay ** (t_end - active_ep[r, c])
+                _share(p, r, c, a, payoff, mean, var, strength, fired, strength_bias)

@@ -31,6 +31,7 @@ class CPSSettings:
     bid_bias: float = float("inf")
     psp_rate: float = 0.01
     strength_bias: float = 0.1
+    blame_decay: float = 1.0
 
 
 def evaluate(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
@@ -120,7 +121,7 @@ def evaluate_steps(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
             c.matched, c.active, c.fired, c.n_rules, float(settings.bid_bias),
             float(settings.psp_rate), float(settings.strength_bias), learn, record, payoffs,
             status, steps, log_read, log_act, log_win, log_partial, log_active, c.cbits,
-            c.nbits, log_full)
+            c.nbits, log_full, float(settings.blame_decay))
 
     def loop() -> None:
         run(*args)

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from samuel.cps.decide import credit, decide
+from samuel.cps.decide import credit, credit_decayed, decide
+from samuel.cps.trace import FAILURE
 
 
 def world_reset(params, state, rng):  # pragma: no cover - replaced per domain
@@ -38,7 +39,7 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
                  act, n_settings, mean, var, strength, matched, active, fired, n_rules,
                  bid_bias, psp_rate, strength_bias, learn, record, payoffs, status, steps,
                  log_read, log_act, log_win, log_partial, log_active, cbits, nbits,
-                 log_full):
+                 log_full, blame_decay):
     """Run ``rng_states.shape[1]`` episodes of each of ``rng_states.shape[0]`` plans.
 
     Outputs: payoffs/status/steps (plans, episodes); when ``record``, the step logs
@@ -46,7 +47,7 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
     (plans, episodes, rules, controls) of ``samuel.cps.trace.Trace``; ``log_full`` is
     its ``full``, read off the full-match bits ``decide`` leaves in ``words[0]``. When
     ``learn``, strengths and counters are updated in place (profit sharing after every
-    episode).
+    episode; after a failure with ``blame_decay`` < 1, ``credit_decayed``).
     """
     n_p = rng_states.shape[0]
     n_e = rng_states.shape[1]
@@ -62,12 +63,12 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
     winners = np.zeros(n_c, dtype=np.int64)
     score = np.zeros(max(r_max, 1), dtype=np.int64)
     bids = np.zeros(k_max)
-    active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.bool_)
+    active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.int64)  # last active decision + 1
     words = np.zeros((2, cbits.shape[2]), dtype=np.uint64)
     for p in range(n_p):
         for e in range(n_e):
             rng = rng_states[p, e].copy()
-            active_ep[:, :] = False
+            active_ep[:, :] = 0
             state[:] = 0.0
             world_reset(params, state, rng)
             t = 0
@@ -76,7 +77,7 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
                 world_sense(params, state, rng, readings)
                 part = decide(p, readings, cond, care, bits, slot, offset, act, n_settings,
                               strength, n_rules, bid_bias, rng, score, bids, choice, winners,
-                              active_ep, matched, active, learn, cbits, nbits, words)
+                              active_ep, t + 1, matched, active, learn, cbits, nbits, words)
                 if record:
                     for s in range(n_s):
                         log_read[p, e, t, s] = readings[s]
@@ -102,7 +103,10 @@ def run_episodes(params, state_size, max_steps, rng_states, cond, care, bits, sl
             if record:
                 for r in range(n_rules[p]):
                     for c in range(n_c):
-                        log_active[p, e, r, c] = active_ep[r, c]
-            if learn:
+                        log_active[p, e, r, c] = active_ep[r, c] != 0
+            if learn and st == FAILURE and blame_decay < 1.0:
+                credit_decayed(p, active_ep, t, n_rules[p], pay, mean, var, strength, fired,
+                               psp_rate, strength_bias, blame_decay)
+            elif learn:
                 credit(p, active_ep, n_rules[p], pay, mean, var, strength, fired, psp_rate,
                        strength_bias)

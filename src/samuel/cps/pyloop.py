@@ -32,16 +32,16 @@ import numpy as np
 from numba import njit
 
 from samuel.cps.compile import compile_plans, write_back
-from samuel.cps.decide import credit, decide
+from samuel.cps.decide import credit, credit_decayed, decide
 from samuel.cps.rng import episode_states
-from samuel.cps.trace import RUNNING, TIMEOUT, Trace
+from samuel.cps.trace import FAILURE, RUNNING, TIMEOUT, Trace
 from samuel.lang.rule import Plan
 
 
 @njit(cache=True)
 def decide_batch(rows, plan_of, readings, cond, care, bits, slot, offset, act, n_settings,
                  strength, n_rules, bid_bias, rng, score, bids, choice, winners, partial, active_ep,
-                 matched, active, count, cbits, nbits, words):
+                 stamp, matched, active, count, cbits, nbits, words):
     """``decide`` for each row ``i`` in ``rows``: plan ``plan_of[i]``, readings ``readings[i]``,
     random state ``rng[i]``; writes ``choice[i]``, ``winners[i]``, ``partial[i]``,
     ``active_ep[i]``."""
@@ -49,8 +49,8 @@ def decide_batch(rows, plan_of, readings, cond, care, bits, slot, offset, act, n
         i = rows[j]
         partial[i] = decide(plan_of[i], readings[i], cond, care, bits, slot, offset, act,
                             n_settings, strength, n_rules, bid_bias, rng[i], score, bids, choice[i],
-                            winners[i], active_ep[i], matched, active, count, cbits, nbits,
-                            words)
+                            winners[i], active_ep[i], stamp, matched, active, count, cbits,
+                            nbits, words)
 
 
 @njit(cache=True)
@@ -61,6 +61,20 @@ def credit_batch(plan_of, active_ep, n_rules, payoff, mean, var, strength, fired
         p = plan_of[i]
         credit(p, active_ep[i], n_rules[p], payoff[i], mean, var, strength, fired, psp_rate,
                strength_bias)
+
+
+@njit(cache=True)
+def credit_batch_decayed(plan_of, active_ep, t_end, status, n_rules, payoff, mean, var,
+                         strength, fired, psp_rate, strength_bias, blame_decay):
+    """``credit`` for each row, ``credit_decayed`` for the rows whose episode failed."""
+    for i in range(plan_of.shape[0]):
+        p = plan_of[i]
+        if status[i] == FAILURE:
+            credit_decayed(p, active_ep[i], t_end[i], n_rules[p], payoff[i], mean, var,
+                           strength, fired, psp_rate, strength_bias, blame_decay)
+        else:
+            credit(p, active_ep[i], n_rules[p], payoff[i], mean, var, strength, fired,
+                   psp_rate, strength_bias)
 
 
 def _groups(n_p: int, n_e: int, learn: bool, size: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -113,7 +127,9 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
         choice = np.zeros((m, n_c), dtype=np.int64)
         winners = np.zeros((m, n_c), dtype=np.int64)
         partial = np.zeros(m, dtype=np.bool_)
-        active_ep = np.zeros((m, max(r_max, 1), n_c), dtype=np.bool_)
+        active_ep = np.zeros((m, max(r_max, 1), n_c), dtype=np.int64)  # last decision + 1
+        end_t = np.zeros(m, dtype=np.int64)
+        end_st = np.zeros(m, dtype=np.int64)
         alive = np.ones(m, dtype=np.bool_)
         pay = np.zeros(m)
         t = 0
@@ -121,7 +137,7 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
             rows = np.flatnonzero(alive)
             decide_batch(rows, plan_of, readings, c.cond, c.care, c.bits, c.slot, c.offset,
                          c.act, c.n_settings, c.strength, c.n_rules, bid_bias, rng, score, bids,
-                         choice, winners, partial, active_ep, c.matched, c.active, learn,
+                         choice, winners, partial, active_ep, t + 1, c.matched, c.active, learn,
                          c.cbits, c.nbits, c.words())
             if record:
                 pr, er = plan_of[rows], ep_of[rows]
@@ -140,10 +156,16 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
                 payoffs[pe, ee] = py[ended]
                 steps[pe, ee] = t
                 pay[ended] = py[ended]
+                end_t[ended] = t
+                end_st[ended] = st[ended]
             alive &= ~ended
         if record:
-            log_active[plan_of, ep_of] = active_ep[:, :r_max]
-        if learn:
+            log_active[plan_of, ep_of] = active_ep[:, :r_max] != 0
+        if learn and float(settings.blame_decay) < 1.0:
+            credit_batch_decayed(plan_of, active_ep, end_t, end_st, c.n_rules, pay, c.mean,
+                                 c.var, c.strength, c.fired, float(settings.psp_rate),
+                                 float(settings.strength_bias), float(settings.blame_decay))
+        elif learn:
             credit_batch(plan_of, active_ep, c.n_rules, pay, c.mean, c.var, c.strength,
                          c.fired, float(settings.psp_rate), float(settings.strength_bias))
     if learn:

@@ -44,6 +44,7 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "bid_bias": (0.0, math.inf),
     "psp_rate": (0.0, 1.0),
     "strength_bias": (0.0, 100.0),
+    "blame_decay": (0.0, 1.0),
     "seed": (0, 2**63 - 1),
 }
 
@@ -83,6 +84,11 @@ class LearnSettings:
     the run's best plan is the one with the best success over its test and these
     together. 0: its test alone (a checkpoint without the key resumes that way).
 
+    ``blame_decay`` (SPEC credits every active rule alike; 1 does so): after an episode
+    that ends in failure (a collision, a hit), a rule last active k decisions before the
+    end moves at ``psp_rate * blame_decay ** k`` (``samuel.cps.decide.credit_decayed``);
+    successes and time-outs credit every active rule at ``psp_rate``.
+
     ``share_common_rules`` (SPEC is silent; on): crossover gives a rule both parents carry
     to both children (``samuel.learn.crossover``).
     """
@@ -119,6 +125,7 @@ class LearnSettings:
     bid_bias: float = math.inf
     psp_rate: float = 0.01
     strength_bias: float = 0.1
+    blame_decay: float = 1.0
     seed: int = 0
 
     def __post_init__(self) -> None:

@@ -206,7 +206,8 @@ def _generation(domain: Domain, plans: list[Plan], seeds: np.ndarray,
 
 
 def cps_settings(s: LearnSettings) -> CPSSettings:
-    return CPSSettings(bid_bias=s.bid_bias, psp_rate=s.psp_rate, strength_bias=s.strength_bias)
+    return CPSSettings(bid_bias=s.bid_bias, psp_rate=s.psp_rate, strength_bias=s.strength_bias,
+                       blame_decay=s.blame_decay)
 
 
 def run_episodes(domain: Domain, plans: list[Plan], seeds: np.ndarray, cps: CPSSettings, *,

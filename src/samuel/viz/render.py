@@ -127,7 +127,7 @@ def record_episode(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 
     bids = np.zeros(k_max)
     choice = np.zeros(n_c, dtype=np.int64)
     winners = np.zeros(n_c, dtype=np.int64)
-    active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.bool_)
+    active_ep = np.zeros((max(r_max, 1), n_c), dtype=np.int64)
     word = np.array([eval_seed_word(seed, episode)], dtype=np.uint64)
     rng = episode_states(word)[0].copy()
     state = np.zeros(domain.state_size, dtype=np.float64)
@@ -140,7 +140,7 @@ def record_episode(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 
         reads.append(readings.copy())
         decide(0, readings, c.cond, c.care, c.bits, c.slot, c.offset, c.act, c.n_settings,
                c.strength, c.n_rules, float(settings.bid_bias), rng, score, bids, choice, winners,
-               active_ep, c.matched, c.active, False, c.cbits, c.nbits, c.words())
+               active_ep, t + 1, c.matched, c.active, False, c.cbits, c.nbits, c.words())
         acts.append(choice.copy())
         t += 1
         st = int(mod.world_step(params, state, choice, rng))
