@@ -94,16 +94,18 @@ def test_domain_from_command_line_or_file():
 
 
 def test_a_domains_learn_defaults_apply_unless_given():
-    """``Domain.learn_defaults`` (the AUV's ``specialize_sensors``) under the file and flags."""
+    """``Domain.learn_defaults`` (the AUV's ``specialize_sensors`` and ``blame_decay``) under
+    the file and flags."""
     from samuel.domains.auv import AUVDomain
     from samuel.domains.reach import ReachDomain
 
     assert AUVDomain.learn_defaults["specialize_sensors"] < 1.0
+    assert AUVDomain.learn_defaults["blame_decay"] < 1.0
     assert not ReachDomain.learn_defaults
     auv = resolve(parse_config(""), domain="auv").learn
     assert auv == LearnSettings(**AUVDomain.learn_defaults)
     assert LearnSettings.for_domain(AUVDomain(), seed=4) == auv.replace(seed=4)
-    assert resolve(parse_config("[learn]\nspecialize_sensors = 1.0"),
+    assert resolve(parse_config("[learn]\nspecialize_sensors = 1.0\nblame_decay = 1.0"),
                    domain="auv").learn == LearnSettings()
     assert resolve(parse_config(""), domain="auv",
                    learn={"specialize_sensors": 0.5}).learn.specialize_sensors == 0.5
