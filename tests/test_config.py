@@ -110,10 +110,12 @@ def test_a_domains_learn_defaults_apply_unless_given():
     assert resolve(parse_config(""), domain="auv",
                    learn={"specialize_sensors": 0.5}).learn.specialize_sensors == 0.5
     assert resolve(parse_config(""), domain="reach").learn == LearnSettings()
-    for name in ("evasion", "dogfight"):
+    for name, decay in (("evasion", 0.3), ("dogfight", 1.0)):
         learn = resolve(parse_config(""), domain=name).learn
-        assert (learn.specialize_sensors, learn.baseline_sd) == (0.5, 0.0)
-        assert learn.replace(specialize_sensors=1.0, baseline_sd=1.0) == LearnSettings()
+        assert (learn.specialize_sensors, learn.baseline_sd, learn.blame_decay) == (0.5, 0.0,
+                                                                                    decay)
+        assert learn.replace(specialize_sensors=1.0, baseline_sd=1.0,
+                             blame_decay=1.0) == LearnSettings()
     assert resolve(parse_config(""), domain="tracking").learn == LearnSettings()
 
 

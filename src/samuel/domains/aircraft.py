@@ -41,7 +41,8 @@ ADAPTIVE_LEARN_DEFAULTS = {"specialize_sensors": 0.5, "baseline_sd": 0.0}
 """``learn_defaults`` of evasion and the dogfight, which learn from adaptive initialization:
 SPECIALIZE narrows half the sensors, and only plans above the mean payoff breed. At
 generation 50 over 48 fresh seeds, +0.047 (evasion) and +0.022 (dogfight), each of three
-sets of 16 up; each setting alone did not hold in evasion (docs/learning.md)."""
+sets of 16 up; each setting alone did not hold in evasion (docs/learning.md). Evasion adds
+``blame_decay`` 0.3 (+0.035 at generation 50 over 32 seeds); the dogfight lost with it."""
 
 # -- hierarchies ----------------------------------------------------------------------------
 

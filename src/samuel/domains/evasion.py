@@ -375,7 +375,7 @@ class EvasionDomain(Domain):
     world_module = "samuel.domains.evasion"
     payoff_range = (0.0, 1000.0)
     success_label = "escaped"
-    learn_defaults = dict(A.ADAPTIVE_LEARN_DEFAULTS)
+    learn_defaults = {**A.ADAPTIVE_LEARN_DEFAULTS, "blame_decay": 0.3}  # docs/learning.md
     OPTIONS = {
         "noise": Option(1.0, "scale of all sensor and effector noise (0 = exact)", 0.0, 10.0),
         "min_range": Option(1000.0, "least detection range of the missile, m", 100.0, 20000.0),
