@@ -235,10 +235,9 @@ def credit_decayed(p, active_ep, t_end, n_r, payoff, mean, var, strength, fired,
     As ``credit``, but ``active_ep[r, c]`` holds the number (from 1) of the last decision
     at which the rule was active for control ``c``; in an episode that failed after
     ``t_end`` decisions it moves at rate ``psp_rate * blame_decay ** (t_end -
-    active_ep[r, c])``, so a rule that acted at the last decision at ``psp_rate``: the
-    rules that acted just
-    before the loss take most of the blame (the paper's question, section 2.3.1, of how
-    credit or blame reaches "early rules that set the stage").
+    active_ep[r, c])``, a rule that acted at the last decision at ``psp_rate``. So the
+    rules that acted just before the loss take most of the blame (the paper's question,
+    section 2.3.1, of how credit or blame reaches "early rules that set the stage").
     """
     for r in range(n_r):
         for c in range(active_ep.shape[1]):
