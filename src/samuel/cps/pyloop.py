@@ -128,8 +128,6 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
         winners = np.zeros((m, n_c), dtype=np.int64)
         partial = np.zeros(m, dtype=np.bool_)
         active_ep = np.zeros((m, max(r_max, 1), n_c), dtype=np.int64)  # last decision + 1
-        end_t = np.zeros(m, dtype=np.int64)
-        end_st = np.zeros(m, dtype=np.int64)
         alive = np.ones(m, dtype=np.bool_)
         pay = np.zeros(m)
         t = 0
@@ -156,14 +154,13 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
                 payoffs[pe, ee] = py[ended]
                 steps[pe, ee] = t
                 pay[ended] = py[ended]
-                end_t[ended] = t
-                end_st[ended] = st[ended]
             alive &= ~ended
         if record:
             log_active[plan_of, ep_of] = active_ep[:, :r_max] != 0
         if learn and float(settings.blame_decay) < 1.0:
-            credit_batch_decayed(plan_of, active_ep, end_t, end_st, c.n_rules, pay, c.mean,
-                                 c.var, c.strength, c.fired, float(settings.psp_rate),
+            credit_batch_decayed(plan_of, active_ep, steps[plan_of, ep_of],
+                                 status[plan_of, ep_of], c.n_rules, pay, c.mean, c.var,
+                                 c.strength, c.fired, float(settings.psp_rate),
                                  float(settings.strength_bias), float(settings.blame_decay))
         elif learn:
             credit_batch(plan_of, active_ep, c.n_rules, pay, c.mean, c.var, c.strength,
