@@ -825,6 +825,23 @@ def test_bid_bias_large_is_nearly_greedy_and_one_in_between(dom):
     assert mid[3] == mid[4] == 0
 
 
+@pytest.mark.parametrize("bids, bias, expected", [
+    ((0.9, 0.6, 0.3), 1.0, (0.5, 1 / 3, 1 / 6)),   # roulette: in proportion to the bids
+    ((0.5, 0.49, -np.inf), 1.0, (0.505, 0.495, 0.0)),  # no shift: near-ties stay near
+    ((0.8, 0.4, 0.2), 2.0, (16 / 21, 4 / 21, 1 / 21)),
+    ((0.5, -0.5, 0.0), 1.0, (2 / 3, 0.0, 1 / 3)),  # a bid not above 0: shifted by the lowest
+])
+def test_select_setting_draws_in_proportion_to_bid_to_the_power(bids, bias, expected):
+    from samuel.cps.decide import select_setting
+    from samuel.cps.rng import episode_states
+    state = episode_states(np.array([12345], dtype=np.uint64))[0]
+    b = np.array(bids, dtype=np.float64)
+    n = 40_000
+    counts = np.bincount([select_setting(b, len(b), bias, state) for _ in range(n)],
+                         minlength=len(b))
+    assert np.abs(counts / n - np.array(expected)).max() < 0.01, counts / n
+
+
 def test_greedy_ties_are_broken_at_random(dom):
     def rule(move):
         return Rule({}, {"move": Members((move,))}, {"move": ControlStats(strength=0.5)})

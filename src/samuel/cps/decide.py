@@ -34,7 +34,14 @@ from samuel.cps.jit import JIT
 
 @njit(**JIT)
 def select_setting(bids: np.ndarray, n: int, bid_bias: float, state: np.ndarray) -> int:
-    """Choose a setting among those with a finite bid (at least one must have one)."""
+    """Choose a setting among those with a finite bid (at least one must have one).
+
+    With probability proportional to bid ** ``bid_bias`` (SPEC section 2.3: 0 uniform, 1
+    roulette, inf greedy with ties broken at random). Bids are used as they are when all
+    are positive; otherwise all are shifted by the lowest, which then weighs almost
+    nothing. Weights are divided by the top bid first, so the top one is 1 whatever the
+    power.
+    """
     hi = -np.inf
     lo = np.inf
     for k in range(n):
@@ -56,20 +63,21 @@ def select_setting(bids: np.ndarray, n: int, bid_bias: float, state: np.ndarray)
                     return k
                 pick -= 1
         return 0
-    # weights (bid - lo) / (hi - lo) + eps lie in (0, 1 + eps]: the top one never
-    # underflows or overflows, whatever the bias
-    span = hi - lo
+    # weights (bid - base) / (hi - base) lie in (0, 1]: the top one never underflows or
+    # overflows, whatever the bias; base is 0 unless a bid is not positive
     eps = 1e-6
+    base = 0.0 if lo > 0.0 else lo - eps * (hi - lo)
+    span = hi - base
     total = 0.0
     for k in range(n):
         if bids[k] > -np.inf:
-            total += ((bids[k] - lo) / span + eps) ** bid_bias
+            total += ((bids[k] - base) / span) ** bid_bias
     u = _rng.uniform(state) * total
     last = 0
     for k in range(n):
         if bids[k] > -np.inf:
             last = k
-            u -= ((bids[k] - lo) / span + eps) ** bid_bias
+            u -= ((bids[k] - base) / span) ** bid_bias
             if u < 0.0:
                 return k
     return last
