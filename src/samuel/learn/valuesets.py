@@ -129,10 +129,11 @@ def delete_survivors(m: np.ndarray, group: np.ndarray, strength: np.ndarray,
                      keep: int) -> np.ndarray:
     """DELETE's pass: rules in ``order`` go while more than ``keep`` are alive, skipping
     the ``young``; a rule goes if ``unwanted`` or if a rule still alive covers it. Rule j
-    covers rule i when j is not i, in the same action ``group``, at least as strong, and
-    its row admits every value row i admits; tested as the pass goes, for the few pairs it
-    asks about (a whole cover matrix from ``supersets`` was half of DELETE's time).
-    Returns the alive flags."""
+    covers rule i when j is not i, in the same action ``group``, at least as strong (the
+    paper: "higher strength"; that strict reading lost a little on the AUV, see
+    docs/learning.md), and its row admits every value row i admits; tested as the pass
+    goes, for the few pairs it asks about (a whole cover matrix from ``supersets`` was half
+    of DELETE's time). Returns the alive flags."""
     words = _packed(m)
     n = words.shape[0]
     alive = np.ones(n, dtype=np.bool_)
