@@ -39,8 +39,8 @@ def select_setting(bids: np.ndarray, n: int, bid_bias: float, state: np.ndarray)
     With probability proportional to bid ** ``bid_bias`` (SPEC section 2.3: 0 uniform, 1
     roulette, inf greedy with ties broken at random). Bids are used as they are when all
     are positive; otherwise all are shifted by the lowest, which then weighs almost
-    nothing. Weights are divided by the top bid first, so the top one is 1 whatever the
-    power.
+    nothing. Weights are divided by the top one's first, so the top weight is 1 whatever
+    the power.
     """
     hi = -np.inf
     lo = np.inf

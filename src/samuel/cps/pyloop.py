@@ -54,22 +54,14 @@ def decide_batch(rows, plan_of, readings, cond, care, bits, slot, offset, act, n
 
 
 @njit(cache=True)
-def credit_batch(plan_of, active_ep, n_rules, payoff, mean, var, strength, fired, psp_rate,
-                 strength_bias):
-    """``credit`` at the end of the episode of every row (each row's own plan)."""
+def credit_batch(plan_of, active_ep, t_end, status, n_rules, payoff, mean, var, strength,
+                 fired, psp_rate, strength_bias, blame_decay):
+    """Profit sharing at the end of the episode of every row (each row's own plan), as the
+    compiled kernel does it: ``credit_decayed`` for a failed episode when ``blame_decay`` <
+    1, else ``credit``."""
     for i in range(plan_of.shape[0]):
         p = plan_of[i]
-        credit(p, active_ep[i], n_rules[p], payoff[i], mean, var, strength, fired, psp_rate,
-               strength_bias)
-
-
-@njit(cache=True)
-def credit_batch_decayed(plan_of, active_ep, t_end, status, n_rules, payoff, mean, var,
-                         strength, fired, psp_rate, strength_bias, blame_decay):
-    """``credit`` for each row, ``credit_decayed`` for the rows whose episode failed."""
-    for i in range(plan_of.shape[0]):
-        p = plan_of[i]
-        if status[i] == FAILURE:
+        if status[i] == FAILURE and blame_decay < 1.0:
             credit_decayed(p, active_ep[i], t_end[i], n_rules[p], payoff[i], mean, var,
                            strength, fired, psp_rate, strength_bias, blame_decay)
         else:
@@ -157,14 +149,11 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
             alive &= ~ended
         if record:
             log_active[plan_of, ep_of] = active_ep[:, :r_max] != 0
-        if learn and float(settings.blame_decay) < 1.0:
-            credit_batch_decayed(plan_of, active_ep, steps[plan_of, ep_of],
-                                 status[plan_of, ep_of], c.n_rules, pay, c.mean, c.var,
-                                 c.strength, c.fired, float(settings.psp_rate),
-                                 float(settings.strength_bias), float(settings.blame_decay))
-        elif learn:
-            credit_batch(plan_of, active_ep, c.n_rules, pay, c.mean, c.var, c.strength,
-                         c.fired, float(settings.psp_rate), float(settings.strength_bias))
+        if learn:
+            credit_batch(plan_of, active_ep, steps[plan_of, ep_of], status[plan_of, ep_of],
+                         c.n_rules, pay, c.mean, c.var, c.strength, c.fired,
+                         float(settings.psp_rate), float(settings.strength_bias),
+                         float(settings.blame_decay))
     if learn:
         write_back(plans, c, domain)
     traces = []
