@@ -25,6 +25,27 @@ from samuel.lang.sensors import INF
 _INT = re.compile(r"[+-]?[0-9]+\Z")
 _FLOAT_STATS = ("mean", "var", "strength")
 
+MAX_COUNT = 2**53
+"""The largest rule id, parent id, birth generation or counter (matched, active, fired) a
+plan file may give. Counters travel to the engine through float64 arrays and back as int64
+(``samuel.cps.compile``), exact only up to 2**53; ids are stored in int64 arrays and new
+ids count up from the largest one, so the bound leaves them room too."""
+
+STAT_BOUNDS = {"mean": 1e100, "var": 1e210, "strength": 1e110}
+"""The largest magnitude of a rule's mean, var and strength that ``load_plan`` accepts
+(``parse_plan(..., stat_bounds=True)``; plain ``parse_plan`` takes any finite number, so
+that every plan round-trips). Credit assignment (``samuel.cps.decide``) moves the mean
+towards payoffs (at most 1000), puts the square of the payoff minus the mean (below
+1e201) into var, and sets strength to mean minus strength_bias (at most 100) times the
+square root of var: so learning from numbers within the bounds stays finite, and what it
+makes of them is within the bounds too (a plan learnt from a file loads again)."""
+
+MAX_PLAN_BYTES = 64 * 2**20
+"""The largest plan file ``load_plan`` reads (an AUV population checkpoint of 100 plans
+is under 2 MB), so that ``/dev/zero`` or a wrong path to a huge file fails at once."""
+
+_BOM = "\ufeff"
+
 # How each terminal is named in messages, in the order they are listed.
 _WORDS = {
     "SENSOR": "a sensor name", "CONTROL": "a control name", "VALUE": "a value",
@@ -47,31 +68,50 @@ def _parser() -> Lark:
 
 def parse_plan(text: str, domain: semantics.Signature | None = None, *,
                filename: str = "<plan>", initial_mean: float = 0.5,
-               strength_bias: float = 0.1) -> Plan:
+               strength_bias: float = 0.1, stat_bounds: bool = False) -> Plan:
     """Parse plan text; with ``domain``, also check every condition and action against it.
+
+    ``stat_bounds``: also reject a mean, var or strength beyond ``STAT_BOUNDS``, which
+    learning could not update without overflow (``load_plan`` sets it).
 
     A rule without a ``RULE`` header gets the largest id seen so far plus one; a control
     without a ``STATS`` line gets ``ControlStats.fresh(initial_mean, strength_bias)``.
-    Raises ``RuleSyntaxError`` (file, line, column, caret) for anything wrong.
+    Raises ``RuleSyntaxError`` (file, line, column, caret) for anything wrong. A leading
+    UTF-8 byte-order mark (saved by some Windows editors) is ignored.
     """
+    if text.startswith(_BOM):
+        text = text[1:]
     try:
         tree = _parser().parse(text)
     except UnexpectedInput as e:
         raise _syntax_error(e, text, filename) from None
-    return _Builder(text, filename, domain, initial_mean, strength_bias).plan(tree)
+    return _Builder(text, filename, domain, initial_mean, strength_bias,
+                    stat_bounds).plan(tree)
+
+
+def _size(n: int) -> str:
+    return f"{n // 2**20} MB" if n % 2**20 == 0 else f"{n} bytes"
 
 
 def load_plan(path: str | PathLike[str], domain: semantics.Signature | None = None,
               **kw) -> Plan:
-    """Read and parse a plan file; an unreadable file raises ``SamuelError``."""
+    """Read and parse a plan file, statistics within ``STAT_BOUNDS``; an unreadable
+    file, or one larger than ``MAX_PLAN_BYTES`` (only that much and one byte more is
+    read), raises ``SamuelError``."""
     try:
-        with open(path, encoding="utf-8") as f:
-            text = f.read()
+        with open(path, "rb") as f:
+            data = f.read(MAX_PLAN_BYTES + 1)
     except OSError as e:
         raise SamuelError(f"cannot read plan file {path}: {e.strerror or e}") from None
+    if len(data) > MAX_PLAN_BYTES:
+        raise SamuelError(f"cannot read plan file {path}: larger than "
+                          f"{_size(MAX_PLAN_BYTES)}, too large for a plan file")
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise SamuelError(f"cannot read plan file {path}: not UTF-8 text") from None
     kw.setdefault("filename", str(path))
+    kw.setdefault("stat_bounds", True)
     return parse_plan(text, domain, **kw)
 
 
@@ -90,6 +130,18 @@ _HEADER = re.compile(r"RULE ([0-9]+)(?: parents((?: [0-9]+)+))? born ([0-9]+)\Z"
 _STATS_LINE = re.compile(rf"STATS (\S+) mean ({_NUM}) var ({_NUM}) strength ({_NUM}) "
                          r"matched ([0-9]+) active ([0-9]+) fired ([0-9]+)\Z")
 _BODY_LEADS = ("IF", "THEN ", "  AND ")
+
+
+def _int(text: str) -> int:
+    """``int(text)`` of an optionally signed string of digits with few significant digits
+    (leading zeros do not count against Python's limit on converting long strings)."""
+    digits = text.lstrip("+-").lstrip("0") or "0"
+    return -int(digits) if text.startswith("-") else int(digits)
+
+
+def _count_ok(digits: str) -> bool:
+    """Whether a string of digits is a count ``_Builder.count`` accepts (<= MAX_COUNT)."""
+    return len(digits.lstrip("0")) <= 16 and _int(digits) <= MAX_COUNT
 
 
 class PlanReader:
@@ -144,13 +196,17 @@ class PlanReader:
             if m is None or m[1] not in actions or m[1] in stats:
                 return None
             mean, var, strength = float(m[2]), float(m[3]), float(m[4])
-            if not all(map(math.isfinite, (mean, var, strength))) or var < 0:
+            if not all(map(math.isfinite, (mean, var, strength))) or var < 0 or \
+                    not all(map(_count_ok, m.groups()[4:])):
                 return None
-            stats[m[1]] = ControlStats(mean, var, strength, int(m[5]), int(m[6]), int(m[7]))
+            stats[m[1]] = ControlStats(mean, var, strength, _int(m[5]), _int(m[6]), _int(m[7]))
         _fill_stats(actions, stats, self.initial_mean, self.strength_bias)
-        parents = tuple(int(p) for p in head[2].split()) if head[2] else ()
-        return Rule(dict(conditions), dict(actions), stats, id=int(head[1]),
-                    parents=parents, born=int(head[3]))
+        numbers = [head[1], head[3], *(head[2].split() if head[2] else ())]
+        if not all(map(_count_ok, numbers)):
+            return None
+        parents = tuple(_int(p) for p in head[2].split()) if head[2] else ()
+        return Rule(dict(conditions), dict(actions), stats, id=_int(head[1]),
+                    parents=parents, born=_int(head[3]))
 
     def _body(self, text: str) -> tuple[dict, dict] | None:
         """The conditions and actions of one rule's IF/THEN lines (None: not just one
@@ -247,6 +303,12 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str) -> RuleSyntaxErr
 
 # ----------------------------------------------------------------------------- tree -> Plan
 
+def _shown(tok: Token) -> str:
+    """A number as quoted in a message: a very long one shortened."""
+    text = str(tok)
+    return text if len(text) <= 40 else f"{text[:20]}...{text[-8:]} ({len(text)} characters)"
+
+
 def _tokens(tree: Tree) -> list[Token]:
     return [c for c in tree.children if isinstance(c, Token)]
 
@@ -258,9 +320,11 @@ def _trees(tree: Tree) -> list[Tree]:
 class _Builder:
     """Turns the parse tree into rules, checking what the grammar cannot."""
 
-    def __init__(self, text, filename, domain, initial_mean, strength_bias) -> None:
+    def __init__(self, text, filename, domain, initial_mean, strength_bias,
+                 stat_bounds=False) -> None:
         self.text, self.filename, self.domain = text, filename, domain
         self.initial_mean, self.strength_bias = initial_mean, strength_bias
+        self.stat_bounds = stat_bounds
 
     def error(self, message: str, tok: Token, shift: int = 0) -> RuleSyntaxError:
         return RuleSyntaxError(message, filename=self.filename, line=tok.line,
@@ -303,9 +367,12 @@ class _Builder:
         return Rule(conditions, actions, stats, id=ident, parents=parents, born=born)
 
     def count(self, tok: Token, what: str) -> int:
-        if not _INT.match(tok) or int(tok) < 0:
+        if not _INT.match(tok) or tok.startswith("-") and tok.strip("-0"):
             raise self.error(f"{what} must be a whole number >= 0, found {tok}", tok)
-        return int(tok)
+        if not _count_ok(tok.lstrip("+-")):
+            raise self.error(f"{what} must be at most {MAX_COUNT} (2**53), found "
+                             f"{_shown(tok)}", tok)
+        return _int(tok)
 
     def header(self, tree: Tree) -> tuple[int, tuple[int, ...], int]:
         ident = self.count(tree.children[1], "a rule id")
@@ -361,14 +428,16 @@ class _Builder:
         where.update(enumerate(value_toks))
         return Members(tuple(values)), where
 
-    @staticmethod
-    def value(tree: Tree):
+    def value(self, tree: Tree):
         tok = tree.children[0]
         if tok.type == "INF":
             return INF
         if tok.type == "SYMBOL":
             return str(tok)
-        return int(tok) if _INT.match(tok) else float(tok)
+        if not math.isfinite(float(tok)):  # also bounds the digits of an integer for int()
+            raise self.error(f"number {_shown(tok)} is too large (at most about 1.8e308 in "
+                             f"magnitude)", tok)
+        return _int(tok) if _INT.match(tok) else float(tok)
 
     def stats(self, tree: Tree, actions: dict, into: dict) -> None:
         _, control_tok, *fields = tree.children
@@ -390,6 +459,12 @@ class _Builder:
                     raise self.error(f"{key} must be a finite number", num_tok)
                 if key == "var" and got[key] < 0:
                     raise self.error("var must not be negative", num_tok)
+                bound = STAT_BOUNDS[key]
+                if self.stat_bounds and abs(got[key]) > bound:
+                    limit = f"{bound:.0e}".replace("e+", "e")
+                    raise self.error(f"{key} must be at most {limit} in magnitude (learning "
+                                     f"from it would overflow), found {_shown(num_tok)}",
+                                     num_tok)
             else:
                 got[key] = self.count(num_tok, f"{key!r}")
         mean = got.pop("mean", self.initial_mean)
