@@ -277,3 +277,19 @@ def test_the_class_is_bound_to_one_environment() -> None:
     opts = cls.resolve({"env.sutton_barto_reward": "true"})
     assert opts["env.sutton_barto_reward"] is True and "sensors" not in opts
     assert cls.resolve(opts) == opts  # a resolved set resolves to itself (checkpoints)
+
+
+def test_an_unsupported_space_is_said_before_any_missing_option():
+    """Blackjack's Tuple observation cannot be mended by options: say that first, not
+    'set return_lo' and then 'set max_steps' on the way to it."""
+    with pytest.raises(DomainError) as info:
+        domains.make("gym:Blackjack-v1")
+    msg = str(info.value)
+    assert "observation space Tuple" in msg and "return" not in msg
+
+
+def test_samuels_own_environments_are_found_and_pointed_home():
+    with pytest.raises(DomainError) as info:
+        domains.make("gym:samuel/AUV-v0")
+    msg = str(info.value)
+    assert "Dict" in msg and "samuel train auv" in msg

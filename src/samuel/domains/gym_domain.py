@@ -54,7 +54,8 @@ Arguments (``--set KEY=VALUE``, or keywords of ``make``)
     (int, 1): use the sensor/control names and grids of ``TABLE`` for a known
     environment (0: everything automatic). ``sensors`` (str): a sensor spec file (TOML,
     format below). ``env.KEY``: passed to ``gymnasium.make`` as keyword ``KEY`` (a string
-    value is read as JSON when it parses, so ``env.sutton_barto_reward=true`` works).
+    value is read as JSON when it parses, so ``env.sutton_barto_reward=true`` works;
+    ``env.render_mode`` is refused: samuel's environments render nothing).
     Precedence: ``TABLE`` < the spec file's ``[payoff]`` < options.
 
 Sensor spec file (TOML)
@@ -91,7 +92,10 @@ Sensor spec file (TOML)
         settings = ["left", "right"]   # Discrete: names of settings 0..n-1
         # values = [-2.0, 0.0, 2.0]    # Box: the settings (or bins = 5)
 
-    Unknown keys are rejected naming the closest known one.
+    Unknown keys are rejected naming the closest known one. Every name (sensor, control,
+    setting, leaf, hierarchy node) must be one a plan file can hold: letters, digits, _
+    and -, starting with a letter or _, and not a keyword (IF THEN AND ANY INF RULE STATS).
+    Errors name the file and the table: ``spec.toml: sensor angle: bins must be ...``.
 """
 
 from __future__ import annotations
@@ -109,6 +113,7 @@ import numpy as np
 from samuel.cps.trace import FAILURE, SUCCESS, TIMEOUT
 from samuel.domains.base import Domain, Option
 from samuel.errors import DomainError, did_you_mean
+from samuel.lang.format import _name as _plan_name
 from samuel.lang.sensors import (
     Control,
     CyclicSensor,
@@ -173,6 +178,9 @@ _CONTROL_KEYS = ("name", "settings", "values", "bins")
 _PAYOFF_KEYS = {"lo": "return_lo", "hi": "return_hi", "success": "success",
                 "train_success": "train_success"}
 _TOP_KEYS = ("sensor", "control", "payoff")
+_SENSOR_KINDS = ("linear", "cyclic", "structured")
+MAX_SPEC_BYTES = 2**20
+"""The largest sensor spec file ``load_spec`` reads (a spec is a few hundred bytes)."""
 
 
 def _gym():
@@ -194,28 +202,174 @@ def _check_keys(where: str, table: dict, known: tuple[str, ...] | list[str]) -> 
                               f"(keys: {', '.join(known)})")
 
 
-def load_spec(path: str | Path) -> dict[str, Any]:
-    """Read and check a sensor spec file; errors name the file and the bad key."""
+def _entry(source: str, key: str, i: int, table: dict) -> str:
+    """How messages name the i-th ``[[key]]`` table of a spec: by its name when it has a
+    (checked) one, else by its place."""
+    name = table.get("name")
+    return f"{source}: {key} {name}" if isinstance(name, str) else f"{source}: [[{key}]] {i + 1}"
+
+
+def _check_name(value: Any, where: str, what: str) -> str:
+    """A name a plan file can hold (the rule of ``samuel.lang.format``), else DomainError."""
+    if not isinstance(value, str):
+        raise DomainError(f"{where}: {what} must be a string, got {value!r}")
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        return _plan_name(value, what)
+    except ValueError:
+        raise DomainError(f"{where}: {what} {value!r} cannot be written in a plan file: use "
+                          f"letters, digits, _ and -, starting with a letter or _, and not "
+                          f"a keyword (IF, THEN, AND, ANY, INF, RULE, STATS)") from None
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and \
+        math.isfinite(value)
+
+
+def _check_whole(value: Any, where: str, what: str, lo: int, hi: int | None = None) -> None:
+    """A whole number (2.0 too, as before) in lo .. hi, else DomainError."""
+    whole = isinstance(value, int) or isinstance(value, float) and value.is_integer()
+    if isinstance(value, bool) or not whole or value < lo or hi is not None and value > hi:
+        bound = f"{lo} .. {hi}" if hi is not None else f">= {lo}"
+        raise DomainError(f"{where}: {what} must be a whole number {bound}, got {value!r}")
+
+
+def _check_sensor_table(where: str, t: dict) -> None:
+    """The types and ranges of one [[sensor]] table (what needs the environment is
+    checked by ``GymDomain._build_sensors``)."""
+    if "index" in t:
+        _check_whole(t["index"], where, "index", 0)
+    if "kind" in t and t["kind"] not in _SENSOR_KINDS:
+        raise DomainError(f"{where}: kind must be linear, cyclic or structured, got "
+                          f"{t['kind']!r}")
+    if "bins" in t:
+        _check_whole(t["bins"], where, "bins", 1, 64)
+    for key in ("lo", "hi"):
+        if key in t and not _number(t[key]):
+            raise DomainError(f"{where}: {key} must be a finite number, got {t[key]!r}")
+    if "values" in t:
+        _grid(t["values"], where)
+    if "leaves" in t:
+        leaves = t["leaves"]
+        if not isinstance(leaves, list) or not leaves:
+            raise DomainError(f"{where}: leaves must be a non-empty list of names, got "
+                              f"{leaves!r}")
+        for leaf in leaves:
+            _check_name(leaf, where, "leaf")
+    if "hierarchy" in t:
+        tree = t["hierarchy"]
+        if not isinstance(tree, dict):
+            raise DomainError(f"{where}: hierarchy must be a table of node = [children], "
+                              f"got {tree!r}")
+        for node, kids in tree.items():
+            _check_name(node, where, "hierarchy node")
+            if not isinstance(kids, list) or not kids:
+                raise DomainError(f"{where}: hierarchy {node} must be a non-empty list of "
+                                  f"child names, got {kids!r}")
+            for kid in kids:
+                _check_name(kid, f"{where}: hierarchy {node}", "child")
+        cycle = _cycle(tree)
+        if cycle:
+            raise DomainError(f"{where}: hierarchy has a cycle: {' -> '.join(cycle)}")
+
+
+def _cycle(tree: dict[str, list[str]]) -> list[str] | None:
+    """A path node -> ... -> node of the hierarchy, or None when it is a DAG."""
+    done: set[str] = set()
+    for root in tree:
+        if root in done:
+            continue
+        path, on_path = [root], {root}
+        todo = [iter(tree.get(root, ()))]  # depth first, without recursion
+        while todo:
+            kid = next(todo[-1], None)
+            if kid is None:
+                todo.pop()
+                done.add(path[-1])
+                on_path.discard(path.pop())
+            elif kid in on_path:
+                return path[path.index(kid):] + [kid]
+            elif kid not in done:
+                path.append(kid)
+                on_path.add(kid)
+                todo.append(iter(tree.get(kid, ())))
+    return None
+
+
+def _check_control_table(where: str, t: dict) -> None:
+    """The types and ranges of one [[control]] table."""
+    if "settings" in t:
+        settings = t["settings"]
+        if not isinstance(settings, list) or not settings:
+            raise DomainError(f"{where}: settings must be a non-empty list of names, got "
+                              f"{settings!r}")
+        for v in settings:
+            if isinstance(v, str):
+                _check_name(v, where, "setting")
+            elif not _number(v):
+                raise DomainError(f"{where}: settings must be names or finite numbers, got "
+                                  f"{v!r}")
+        repeated = [str(v) for k, v in enumerate(settings) if v in settings[:k]]
+        if repeated:
+            raise DomainError(f"{where}: settings must be distinct, got {repeated[0]} "
+                              f"more than once")
+    if "values" in t:
+        values = _grid(t["values"], where)
+        if len(values) > 64:
+            raise DomainError(f"{where}: {len(values)} values (at most 64 settings)")
+    if "bins" in t:
+        _check_whole(t["bins"], where, "bins", 1, 64)
+
+
+def _size(n: int) -> str:
+    return f"{n // 2**20} MB" if n % 2**20 == 0 else f"{n} bytes"
+
+
+def _read_spec(path: str | Path) -> str:
+    try:
+        with open(path, "rb") as f:
+            data = f.read(MAX_SPEC_BYTES + 1)
     except OSError as e:
         raise DomainError(f"cannot read sensor spec {path}: {e.strerror or e}") from None
+    if len(data) > MAX_SPEC_BYTES:
+        raise DomainError(f"cannot read sensor spec {path}: larger than "
+                          f"{_size(MAX_SPEC_BYTES)}, too large for a sensor spec")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise DomainError(f"cannot read sensor spec {path}: not UTF-8 text (byte {e.start} "
+                          f"is {data[e.start]:#04x})") from None
+    return text[1:] if text.startswith("\ufeff") else text
+
+
+def load_spec(path: str | Path) -> dict[str, Any]:
+    """Read and check a sensor spec file; errors name the file, the table and the bad key."""
+    try:
+        data = tomllib.loads(_read_spec(path))
     except tomllib.TOMLDecodeError as e:
         raise DomainError(f"sensor spec {path}: {e}") from None
     _check_keys(str(path), data, _TOP_KEYS)
-    for key, known in (("sensor", _SENSOR_KEYS), ("control", _CONTROL_KEYS)):
+    for key, known, check in (("sensor", _SENSOR_KEYS, _check_sensor_table),
+                              ("control", _CONTROL_KEYS, _check_control_table)):
         entries = data.get(key, [])
         if not isinstance(entries, list) or not all(isinstance(t, dict) for t in entries):
             raise DomainError(f"{path}: {key} must be a list of tables ([[{key}]])")
         for i, t in enumerate(entries):
             _check_keys(f"{path}: [[{key}]] {i + 1}", t, known)
+            if "name" in t:
+                _check_name(t["name"], f"{path}: [[{key}]] {i + 1}", f"{key} name")
+            check(_entry(str(path), key, i, t), t)
     payoff = data.get("payoff", {})
     if not isinstance(payoff, dict):
         raise DomainError(f"{path}: payoff must be a table ([payoff])")
     _check_keys(f"{path}: [payoff]", payoff, list(_PAYOFF_KEYS))
     for k, v in payoff.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        if not _number(v):
             raise DomainError(f"{path}: [payoff] {k} must be a finite number, got {v!r}")
+    if "lo" in payoff and "hi" in payoff and not payoff["hi"] > payoff["lo"]:
+        how = "reversed" if payoff["hi"] < payoff["lo"] else "empty"
+        raise DomainError(f"{path}: [payoff] the return range is {how} (lo = {payoff['lo']}, "
+                          f"hi = {payoff['hi']}): hi must exceed lo")
     return data
 
 
@@ -322,6 +476,8 @@ class GymDomain(Domain):
     def for_env(env_id: str) -> type[GymDomain]:
         """The domain class of one environment id (an unknown id raises DomainError)."""
         gym = _gym()
+        if env_id.startswith("samuel/"):  # samuel's own: registered by importing it
+            import samuel.domains.gym_env  # noqa: F401
         try:
             spec = gym.spec(env_id)
         except Exception as e:  # gymnasium.error.Error subclasses, NameNotFound...
@@ -356,6 +512,10 @@ class GymDomain(Domain):
         for k in env_kw:
             if k == "env.":
                 raise DomainError("option env.KEY needs a KEY")
+            if k == "env.render_mode":
+                raise DomainError("option env.render_mode: samuel chooses the render mode "
+                                  "of its environments itself (they render nothing); "
+                                  "remove env.render_mode")
             options.pop(k)
         if sensors:
             spec = load_spec(sensors)
@@ -377,16 +537,22 @@ class GymDomain(Domain):
 
     def make_env(self, **extra: Any):
         """A fresh environment with this domain's ``env.*`` keywords."""
+        if self.env_id.startswith("samuel/"):  # samuel's own: registered by importing it
+            import samuel.domains.gym_env  # noqa: F401
         return _gym().make(self.env_id, **{**self.env_kwargs(), **extra})
 
     def setup(self) -> None:
         o = self.options
         self.return_lo, self.return_hi = float(o["return_lo"]), float(o["return_hi"])
-        if not self.return_hi > self.return_lo:
+        if self.return_hi < self.return_lo:
             raise DomainError(
-                f"{self.name}: no return range is declared (return_lo={self.return_lo}, "
-                f"return_hi={self.return_hi}): set both, e.g. --set return_lo=0 --set "
-                f"return_hi=500, or give them in the sensor spec's [payoff] table")
+                f"{self.name}: the return range is reversed (return_lo={self.return_lo} is "
+                f"above return_hi={self.return_hi}): return_hi must exceed return_lo "
+                f"(--set, or lo and hi in the sensor spec's [payoff] table)")
+        if self.return_hi == self.return_lo != 0:
+            raise DomainError(
+                f"{self.name}: the return range is empty (return_lo = return_hi = "
+                f"{self.return_lo}): return_hi must exceed return_lo")
         self.success = float(o["success"])
         self.train_success = float(o["train_success"])
         spec = load_spec(o["sensors"]) if o.get("sensors") else {}
@@ -403,20 +569,36 @@ class GymDomain(Domain):
             limit = int(o["max_steps"]) or (env.spec.max_episode_steps if env.spec else None)
         finally:
             env.close()
+        # what no option can mend first, then each missing option (one message, not three)
+        self._obs_layout()
+        self._check_action_space()
+        if not self.return_hi > self.return_lo:
+            raise DomainError(
+                f"{self.name}: no return range is declared (return_lo={self.return_lo}, "
+                f"return_hi={self.return_hi}): set both, e.g. --set return_lo=0 --set "
+                f"return_hi=500, or give them in the sensor spec's [payoff] table")
         if not limit:
             raise DomainError(f"{self.name} has no max_episode_steps: set --set max_steps=N")
         self.max_steps = int(limit)
         self.state_size = 0
+        source = str(o["sensors"]) if o.get("sensors") else ""
         sensor_specs = list(spec.get("sensor", row.get("sensors", ())))
         control_specs = list(spec.get("control", row.get("controls", ())))
-        self._build_sensors(sensor_specs)
-        self._build_controls(control_specs)
+        self._build_sensors(sensor_specs, source if "sensor" in spec else "")
+        self._build_controls(control_specs, source if "control" in spec else "")
         self._batches: dict[tuple[str, int], Any] = {}
 
     def params(self) -> np.ndarray:
         return np.zeros(0)
 
     # -- sensors ----------------------------------------------------------------------------
+
+    def _check_action_space(self) -> None:
+        gym = _gym()
+        sp = self.action_space
+        if not isinstance(sp, (gym.spaces.Discrete, gym.spaces.MultiDiscrete, gym.spaces.Box)):
+            raise DomainError(f"{self.name}: action space {sp} is not supported "
+                              f"(Box, Discrete or MultiDiscrete)")
 
     def _obs_layout(self):
         """(number of flattened dims, low, high, kind) of the observation space."""
@@ -436,8 +618,14 @@ class GymDomain(Domain):
         if isinstance(sp, gym.spaces.MultiBinary):
             n = int(np.prod(sp.shape))
             return n, np.zeros(n), np.ones(n), "binary"
+        own = ""
+        if self.env_id.startswith("samuel/"):
+            from samuel.domains.gym_env import ENV_IDS
+
+            name = next((k for k, v in ENV_IDS.items() if v == self.env_id), None)
+            own = f"; it is samuel's own domain: samuel train {name}" if name else ""
         raise DomainError(f"{self.name}: observation space {sp} is not supported "
-                          f"(Box, Discrete, MultiDiscrete or MultiBinary)")
+                          f"(Box, Discrete, MultiDiscrete or MultiBinary){own}")
 
     def _sample(self) -> np.ndarray:
         """Flattened observations of ``samples`` steps with uniformly random actions."""
@@ -460,9 +648,18 @@ class GymDomain(Domain):
             env.close()
         return np.array(rows)
 
-    def _build_sensors(self, specs: list[dict[str, Any]]) -> None:
+    def _where(self, source: str, key: str, i: int, table: dict) -> str:
+        """How messages name the i-th sensor or control table: in the spec file ``source``
+        (as ``load_spec`` does), or the domain's own (``TABLE``, or automatic)."""
+        if source:
+            return _entry(source, key, i, table)
+        return f"{self.name} {key}s {table.get('name', i + 1)}"
+
+    def _build_sensors(self, specs: list[dict[str, Any]], source: str = "") -> None:
+        """The sensors and their readers from the [[sensor]] tables (from the spec file
+        ``source``, already checked by ``load_spec``, or from ``TABLE``)."""
         n_dims, low, high, kind = self._obs_layout()
-        where = f"{self.name} sensors"
+        where = f"{source}: [[sensor]]" if source else f"{self.name} sensors"
         if kind == "binary":
             if n_dims > 62:
                 raise DomainError(f"{self.name}: MultiBinary observations of more than 62 "
@@ -480,42 +677,45 @@ class GymDomain(Domain):
         for i, sp in enumerate(specs):
             sp = dict(sp)
             _check_keys(f"{where} {i + 1}", sp, _SENSOR_KEYS)
+            at = self._where(source, "sensor", i, sp)
             dim = int(sp.get("index", i))
             if not 0 <= dim < n_dims:
-                raise DomainError(f"{where} {i + 1}: index {dim} is not an observation "
-                                  f"dimension (0 .. {n_dims - 1})")
+                raise DomainError(f"{at}: index {dim} is not an observation dimension of "
+                                  f"{self.name} (0 .. {n_dims - 1})")
             if dim in dims:
-                raise DomainError(f"{where} {i + 1}: dimension {dim} is sensed twice")
+                raise DomainError(f"{at}: dimension {dim} is sensed twice")
             name = str(sp.get("name", f"x{dim}"))
+            if not source:
+                at = f"{self.name} sensors {name}"
             skind = sp.get("kind", "linear")
-            if skind not in ("linear", "cyclic", "structured"):
-                raise DomainError(f"{where} {name}: kind must be linear, cyclic or "
-                                  f"structured, got {skind!r}")
+            if skind not in _SENSOR_KINDS:
+                raise DomainError(f"{at}: kind must be linear, cyclic or structured, got "
+                                  f"{skind!r}")
             bins = int(sp.get("bins", bins_default))
             if not 1 <= bins <= 64:
-                raise DomainError(f"{where} {name}: bins must be 1 .. 64")
+                raise DomainError(f"{at}: bins must be 1 .. 64")
             lo_b, hi_b = float(low[dim]), float(high[dim])
             if skind == "cyclic":
                 lo = float(sp.get("lo", lo_b))
                 hi = float(sp.get("hi", hi_b))
                 if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
-                    raise DomainError(f"{where} {name}: a cyclic sensor needs finite lo < hi")
+                    raise DomainError(f"{at}: a cyclic sensor needs finite lo < hi")
                 step = (hi - lo) / bins
                 values = tuple(_round(lo + k * step, 4) for k in range(bins))
                 if list(values) != sorted(set(values)):
-                    raise DomainError(f"{where} {name}: too many bins for lo .. hi")
+                    raise DomainError(f"{at}: too many bins for lo .. hi")
                 sensors.append(CyclicSensor(name, values))
                 readers.append(_Reader("cyclic", dim, np.array([lo, step, bins])))
                 dims.append(dim)
                 continue
             if "values" in sp:
-                values = _grid(sp["values"], f"{where} {name}")
+                values = _grid(sp["values"], at)
             elif kind == "discrete" and "lo" not in sp and "bins" not in sp:
                 values = tuple(int(v) for v in range(int(lo_b), int(hi_b) + 1))
             elif "lo" in sp or "hi" in sp:
                 lo, hi = float(sp.get("lo", lo_b)), float(sp.get("hi", hi_b))
                 if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
-                    raise DomainError(f"{where} {name}: needs finite lo <= hi")
+                    raise DomainError(f"{at}: needs finite lo <= hi")
                 values = _even(lo, hi, bins)
             elif math.isfinite(lo_b) and math.isfinite(hi_b) and hi_b - lo_b <= 1e6:
                 values = _even(lo_b, hi_b, bins)
@@ -528,10 +728,10 @@ class GymDomain(Domain):
                 leaves = sp.get("leaves")
                 hierarchy = sp.get("hierarchy", {})
                 if not isinstance(leaves, list) or len(leaves) != len(values):
-                    raise DomainError(f"{where} {name}: a structured sensor needs leaves, one "
+                    raise DomainError(f"{at}: a structured sensor needs leaves, one "
                                       f"per value ({len(values)})")
                 if not isinstance(hierarchy, dict):
-                    raise DomainError(f"{where} {name}: hierarchy must be a table")
+                    raise DomainError(f"{at}: hierarchy must be a table")
                 tree = {str(k): [str(c) for c in v] for k, v in hierarchy.items()}
                 if not tree:
                     tree = {"any": [str(x) for x in leaves]}
@@ -539,7 +739,7 @@ class GymDomain(Domain):
                 missing = [x for x in leaves if str(x) not in sensor.nodes]
                 inner = {p for p, _ in sensor.children}
                 if missing or any(str(x) in inner for x in leaves):
-                    raise DomainError(f"{where} {name}: every leaf must be a leaf of the "
+                    raise DomainError(f"{at}: every leaf must be a leaf of the "
                                       f"hierarchy (check {missing or leaves})")
                 nodes = np.array([sensor.index(str(x)) for x in leaves], dtype=np.int64)
                 sensors.append(sensor)
@@ -550,7 +750,8 @@ class GymDomain(Domain):
             dims.append(dim)
         names = [s.name for s in sensors]
         if len(set(names)) != len(names):
-            raise DomainError(f"{where}: sensor names must be distinct, got {names}")
+            raise DomainError(f"{source or where}: sensor names must be distinct, got "
+                              f"{names}")
         self.sensors = tuple(sensors)
         self._readers = tuple(readers)
         self.sensed_dims = tuple(dims)
@@ -584,10 +785,12 @@ class GymDomain(Domain):
 
     # -- controls ---------------------------------------------------------------------------
 
-    def _build_controls(self, specs: list[dict[str, Any]]) -> None:
+    def _build_controls(self, specs: list[dict[str, Any]], source: str = "") -> None:
+        """The controls from the [[control]] tables (from the spec file ``source``, already
+        checked by ``load_spec``, or from ``TABLE``)."""
         gym = _gym()
         sp = self.action_space
-        where = f"{self.name} controls"
+        where = f"{source}: [[control]]" if source else f"{self.name} controls"
         for i, t in enumerate(specs):
             _check_keys(f"{where} {i + 1}", t, _CONTROL_KEYS)
         if isinstance(sp, gym.spaces.Discrete):
@@ -600,45 +803,53 @@ class GymDomain(Domain):
             low = np.asarray(sp.low, dtype=float).ravel()
             high = np.asarray(sp.high, dtype=float).ravel()
             counts, starts, kind = [0] * low.size, [0] * low.size, "box"
-        else:
+        else:  # pragma: no cover - setup checked it (_check_action_space)
             raise DomainError(f"{self.name}: action space {sp} is not supported "
                               f"(Box, Discrete or MultiDiscrete)")
         n = len(counts)
         if specs and len(specs) != n:
-            raise DomainError(f"{where}: {len(specs)} control tables for {n} action "
-                              f"dimensions")
+            raise DomainError(f"{source or where}: {len(specs)} [[control]] tables for the "
+                              f"{n} action dimensions of {self.name}")
         specs = specs or [{} for _ in range(n)]
         controls, tables = [], []
         default_name = "action" if kind == "discrete" else None
         for i, t in enumerate(specs):
             name = str(t.get("name", default_name or f"a{i}"))
+            at = self._where(source, "control", i, t) if source else f"{where} {name}"
             if kind == "box":
                 if "values" in t:
-                    values = _grid(t["values"], f"{where} {name}")
+                    values = _grid(t["values"], at)
                 else:
                     if not (math.isfinite(low[i]) and math.isfinite(high[i])):
-                        raise DomainError(f"{where} {name}: unbounded Box action: list its "
+                        raise DomainError(f"{at}: unbounded Box action: list its "
                                           f"settings as values in a sensor spec file")
                     values = _even(low[i], high[i], int(t.get("bins",
                                                              self.options["action_bins"])))
-                controls.append(Control(name, values))
+                controls.append(self._control(at, name, values))
                 tables.append(np.asarray(values, dtype=float))
             else:
                 if "settings" in t:
                     names = t["settings"]
                     if not isinstance(names, list) or len(names) != counts[i]:
-                        raise DomainError(f"{where} {name}: settings must list {counts[i]} "
+                        raise DomainError(f"{at}: settings must list {counts[i]} "
                                           f"names")
                     settings = tuple(names)
                 else:
                     settings = tuple(range(starts[i], starts[i] + counts[i]))
                 if counts[i] > 64:
-                    raise DomainError(f"{where} {name}: {counts[i]} settings (at most 64)")
-                controls.append(Control(name, settings))
+                    raise DomainError(f"{at}: {counts[i]} settings (at most 64)")
+                controls.append(self._control(at, name, settings))
                 tables.append(np.arange(starts[i], starts[i] + counts[i]))
         self.controls = tuple(controls)
         self._action_kind = kind
         self._action_tables = tables
+
+    @staticmethod
+    def _control(at: str, name: str, settings: tuple) -> Control:
+        try:
+            return Control(name, settings)
+        except ValueError as e:  # settings not 1 to 64 or not distinct
+            raise DomainError(f"{at}: {str(e).removeprefix(f'control {name}: ')}") from None
 
     def env_actions(self, choice: np.ndarray) -> np.ndarray:
         """The batched environment actions (M, ...) for setting indices ``choice`` (M, C)."""

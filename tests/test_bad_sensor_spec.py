@@ -1,0 +1,182 @@
+"""Bad gym sensor spec files and domain options: one DomainError naming the file and the
+table or key that is wrong (exit status 2 from the CLI), never a Python traceback."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from samuel import domains
+from samuel.cli import main
+from samuel.domains.gym_domain import load_spec
+from samuel.errors import DomainError
+from samuel.lang.format import format_plan
+from samuel.lang.parse import parse_plan
+
+ENV = "gym:CartPole-v1"
+
+
+def spec_error(tmp_path, text: str | bytes) -> str:
+    """The message of making CartPole with the spec ``text``; it names the file."""
+    path = tmp_path / "SPEC.toml"
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
+    with pytest.raises(DomainError) as info:
+        domains.make(ENV, sensors=str(path))
+    message = str(info.value)
+    assert str(path) in message, message
+    return message.replace(str(path), "SPEC.toml")
+
+
+WRONG_TYPES = [
+    ('[[sensor]]\nname = "x0"\nindex = "abc"\n',
+     "SPEC.toml: sensor x0: index must be a whole number >= 0, got 'abc'"),
+    ('[[sensor]]\nname = "x0"\nindex = [1]\n',
+     "SPEC.toml: sensor x0: index must be a whole number >= 0, got [1]"),
+    ('[[sensor]]\nname = "x0"\nindex = -1\n',
+     "SPEC.toml: sensor x0: index must be a whole number >= 0, got -1"),
+    ('[[sensor]]\nname = "x0"\nbins = "x"\n',
+     "SPEC.toml: sensor x0: bins must be a whole number 1 .. 64, got 'x'"),
+    ('[[sensor]]\nname = "x0"\nbins = 2.5\n',
+     "SPEC.toml: sensor x0: bins must be a whole number 1 .. 64, got 2.5"),
+    ('[[sensor]]\nname = "x0"\nkind = "cyclic"\nlo = "a"\n',
+     "SPEC.toml: sensor x0: lo must be a finite number, got 'a'"),
+    ('[[sensor]]\nname = "x0"\nhi = inf\n',
+     "SPEC.toml: sensor x0: hi must be a finite number, got inf"),
+    ('[[sensor]]\nkind = "ring"\n',
+     "SPEC.toml: [[sensor]] 1: kind must be linear, cyclic or structured, got 'ring'"),
+    ('[[sensor]]\nname = "c"\nkind = "structured"\nvalues = [1, 2]\nleaves = ["a", "b"]\n'
+     'hierarchy = { any = 5 }\n',
+     "SPEC.toml: sensor c: hierarchy any must be a non-empty list of child names, got 5"),
+    ('[[sensor]]\nname = "c"\nkind = "structured"\nvalues = [1, 2]\nleaves = ["a", "b"]\n'
+     'hierarchy = 5\n',
+     "SPEC.toml: sensor c: hierarchy must be a table of node = [children], got 5"),
+    ('[[sensor]]\nname = "c"\nkind = "structured"\nvalues = [1, 2]\nleaves = ["a", "b"]\n'
+     'hierarchy = { any = ["x", "a"], x = ["y", "b"], y = ["x"] }\n',
+     "SPEC.toml: sensor c: hierarchy has a cycle: x -> y -> x"),
+    ('[[control]]\nname = "push"\nsettings = ["a", "a"]\n',
+     "SPEC.toml: control push: settings must be distinct, got a more than once"),
+    ('[[control]]\nname = "push"\nsettings = [true, false]\n',
+     "SPEC.toml: control push: settings must be names or finite numbers, got True"),
+    ('[[control]]\nname = "push"\nsettings = "ab"\n',
+     "SPEC.toml: control push: settings must be a non-empty list of names, got 'ab'"),
+]
+
+
+@pytest.mark.parametrize(("text", "message"), WRONG_TYPES)
+def test_a_wrong_type_or_value_is_named_with_file_and_entry(tmp_path, text, message):
+    assert spec_error(tmp_path, text) == message
+
+
+def test_a_binary_spec_file_is_not_utf8(tmp_path):
+    message = spec_error(tmp_path, b"[[sensor]]\nname = \"\xd0\x28\"\n")
+    assert message.startswith("cannot read sensor spec SPEC.toml: not UTF-8 text")
+
+
+def test_a_byte_order_mark_and_a_size_cap(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b'\xef\xbb\xbf[[sensor]]\nname = "angle"\nindex = 2\n')
+    assert load_spec(path)["sensor"][0]["name"] == "angle"
+    path.write_text("# padding\n" * 110_000)
+    with pytest.raises(DomainError, match=r"bom\.toml: larger than 1 MB"):
+        load_spec(path)
+
+
+UNWRITABLE = [
+    ('[[sensor]]\nname = "IF"\n', "sensor name 'IF'"),
+    ('[[sensor]]\nname = "a b"\n', "sensor name 'a b'"),
+    ('[[sensor]]\nname = ""\n', "sensor name ''"),
+    ('[[sensor]]\nname = "9lives"\n', "sensor name '9lives'"),
+    ('[[control]]\nname = "THEN"\nsettings = ["l", "r"]\n', "control name 'THEN'"),
+    ('[[control]]\nname = "push"\nsettings = ["ANY", "IF"]\n', "setting 'ANY'"),
+    ('[[control]]\nname = "push"\nsettings = ["l", "INF"]\n', "setting 'INF'"),
+    ('[[sensor]]\nname = "c"\nkind = "structured"\nvalues = [1, 2]\nleaves = ["a", "b c"]\n',
+     "leaf 'b c'"),
+    ('[[sensor]]\nname = "c"\nkind = "structured"\nvalues = [1, 2]\nleaves = ["a", "b"]\n'
+     'hierarchy = { AND = ["a", "b"] }\n', "hierarchy node 'AND'"),
+]
+
+
+@pytest.mark.parametrize(("text", "what"), UNWRITABLE)
+def test_names_a_plan_file_cannot_hold_are_refused(tmp_path, text, what):
+    message = spec_error(tmp_path, text)
+    assert re.match(r"SPEC\.toml: (\[\[(sensor|control)\]\] 1|sensor c|control push): ", message)
+    assert f"{what} cannot be written in a plan file" in message
+
+
+def test_a_name_that_is_not_a_string(tmp_path):
+    assert spec_error(tmp_path, '[[sensor]]\nname = 5\n') == \
+        "SPEC.toml: [[sensor]] 1: sensor name must be a string, got 5"
+    assert spec_error(tmp_path, '[[sensor]]\nname = "c"\nkind = "structured"\n'
+                                'values = [1, 2]\nleaves = [1, 2]\n') == \
+        "SPEC.toml: sensor c: leaf must be a string, got 1"
+
+
+def test_messages_that_need_the_environment_name_the_file_too(tmp_path):
+    assert spec_error(tmp_path, '[[sensor]]\nname = "x0"\nbins = 100\n') == \
+        "SPEC.toml: sensor x0: bins must be a whole number 1 .. 64, got 100"
+    assert spec_error(tmp_path, '[[sensor]]\nindex = 9\n') == \
+        "SPEC.toml: [[sensor]] 1: index 9 is not an observation dimension of " \
+        "gym:CartPole-v1 (0 .. 3)"
+    assert spec_error(tmp_path, '[[sensor]]\nname = "x0"\nkind = "cyclic"\nlo = 1\nhi = 0\n') \
+        == "SPEC.toml: sensor x0: a cyclic sensor needs finite lo < hi"
+    assert spec_error(tmp_path, '[[sensor]]\nname = "a"\nindex = 0\n'
+                                '[[sensor]]\nname = "a"\nindex = 1\n') == \
+        "SPEC.toml: sensor names must be distinct, got ['a', 'a']"
+    assert spec_error(tmp_path, '[[control]]\nname = "p"\n[[control]]\nname = "q"\n') == \
+        "SPEC.toml: 2 [[control]] tables for the 1 action dimensions of gym:CartPole-v1"
+    assert spec_error(tmp_path, '[[control]]\nname = "p"\nsettings = ["a", "b", "c"]\n') == \
+        "SPEC.toml: control p: settings must list 2 names"
+
+
+def test_good_names_still_write_and_read_back(tmp_path):
+    path = tmp_path / "ok.toml"
+    path.write_text('[[sensor]]\nname = "pole-angle_2"\nindex = 2\nvalues = [-0.1, 0.0, 0.1]\n'
+                    '[[sensor]]\nname = "x"\nindex = 0.0\nbins = 3.0\n'
+                    '[[control]]\nname = "_push"\nsettings = ["left-1", "right_2"]\n')
+    d = domains.make(ENV, sensors=str(path))
+    assert d.sensors[1].values == (-4.8, 0.0, 4.8)  # whole floats work as before
+    plan = parse_plan("IF pole-angle_2 is [0.0 .. 0.1] THEN _push is [right_2]\n", d)
+    assert parse_plan(format_plan(plan, d), d) == plan
+
+
+def test_a_reversed_return_range_says_so(tmp_path, capsys):
+    assert spec_error(tmp_path, "[payoff]\nlo = 500\nhi = 0\n") == \
+        "SPEC.toml: [payoff] the return range is reversed (lo = 500, hi = 0): hi must exceed lo"
+    with pytest.raises(DomainError, match=r"return range is reversed \(return_lo=600\.0 is "
+                                          r"above return_hi=500\.0\)"):
+        domains.make(ENV, return_lo=600)
+    with pytest.raises(DomainError, match=r"return range is empty"):
+        domains.make(ENV, return_lo=500)
+    with pytest.raises(DomainError, match="no return range is declared"):
+        domains.make("gym:FrozenLake-v1")
+    assert main(["train", ENV, "--set", "return_lo=600", "--generations", "1",
+                 "--population", "4", "--episodes", "2", "--workers", "1", "--quiet",
+                 "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "return range is reversed" in err and "no return range" not in err
+
+
+def test_env_render_mode_is_refused(tmp_path, capsys):
+    with pytest.raises(DomainError, match="option env.render_mode: samuel chooses"):
+        domains.make(ENV, **{"env.render_mode": "human"})
+    plan = tmp_path / "empty.plan"
+    plan.write_text("")
+    assert main(["eval", ENV, str(plan), "--set", "env.render_mode=human",
+                 "--episodes", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "env.render_mode" in err
+
+
+def test_the_cli_reports_a_bad_spec_in_one_message(tmp_path, capsys):
+    spec = tmp_path / "SPEC.toml"
+    spec.write_text('[[sensor]]\nname = "x0"\nindex = "abc"\n')
+    plan = tmp_path / "empty.plan"
+    plan.write_text("")
+    for how in (["--sensors", str(spec)], ["--set", f"sensors={spec}"]):
+        assert main(["eval", ENV, str(plan), *how, "--episodes", "2"]) == 2
+        assert capsys.readouterr().err == \
+            f"samuel: error: {spec}: sensor x0: index must be a whole number >= 0, got 'abc'\n"
