@@ -95,6 +95,59 @@ def test_pool_reruns_the_tasks_of_a_killed_worker(tmp_path: Path) -> None:
         backend.close()
 
 
+def _sigint_disposition(_task) -> str:
+    return repr(signal.getsignal(signal.SIGINT))
+
+
+def test_pool_workers_leave_ctrl_c_to_this_process() -> None:
+    """A Ctrl-C reaches the whole process group: the workers ignore it (no tracebacks of
+    theirs), this process keeps its KeyboardInterrupt."""
+    before = signal.getsignal(signal.SIGINT)
+    backend = PoolBackend(2)
+    try:
+        got = set(backend.map(_sigint_disposition, list(range(8))))
+    finally:
+        backend.close()
+    assert got == {repr(signal.SIG_IGN)}
+    assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_sigterm_stops_a_run_and_its_workers(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "samuel.cli", "train", "reach",
+                             "--generations", "100000", "--population", "8", "--episodes",
+                             "4", "--workers", "2", "--quiet", "--out", str(out)],
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "checkpoint.json").exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert (out / "checkpoint.json").exists()
+        workers = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
+                                 text=True).stdout.split()
+        assert workers
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 128 + signal.SIGTERM
+    assert err.strip().splitlines()[-1] == "samuel: terminated" and "Traceback" not in err
+    deadline = time.monotonic() + 30
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [w for w in workers if _running(w)]
+    assert not alive
+
+
+def _running(pid: str) -> bool:
+    try:
+        return "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
+    except OSError:  # gone
+        return False
+
+
 class _KillingPool(PoolBackend):
     """A pool whose second generation's evaluation has one worker SIGKILLed from outside
     while it runs (the learner evaluates through ``imap``)."""

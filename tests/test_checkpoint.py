@@ -226,6 +226,18 @@ def _broken(state: dict, how: str) -> str:
         state["generation"] = "seven"
     elif how == "bad domain":
         state["domain"] = "nowhere"
+    elif how == "negative generation":
+        state["generation"] = -5
+    elif how == "nan baseline":
+        state["baseline"] = "nan"
+    elif how == "stale next_id":
+        state["next_id"] = 0
+    elif how == "population size":
+        state["population"] = state["population"][:-1]
+    elif how == "bad history":
+        state["history"][0]["generation"] = [1, 2]
+    elif how == "nested":
+        return "[" * 100_000 + "]" * 100_000
     return json.dumps(state)
 
 
@@ -239,6 +251,12 @@ def _broken(state: dict, how: str) -> str:
     ("bad setting", ["damaged", "population"]),
     ("bad generation", ["damaged", "generation"]),
     ("bad domain", ["damaged", "nowhere"]),
+    ("negative generation", ["damaged", "generation must be >= 0"]),
+    ("nan baseline", ["damaged", "baseline must be a finite number"]),
+    ("stale next_id", ["damaged", "next_id 0 is not above"]),
+    ("population size", ["damaged", "settings.population"]),
+    ("bad history", ["damaged", "history.generation"]),
+    ("nested", ["damaged", "nested too deeply"]),
 ])
 def test_damaged_checkpoint_one_line_message(capsys, tmp_path, good_state, how, words):
     out = tmp_path / "run"
@@ -267,3 +285,10 @@ def test_resume_refuses_setup_flags(capsys, tmp_path, extra):
     code, _, err = run(capsys, "train", "--resume", str(tmp_path), *extra)
     line = assert_usage_error(code, err)
     assert "--resume" in line
+
+
+def test_checkpoint_that_is_a_folder(capsys, tmp_path):
+    (tmp_path / "checkpoint.json").mkdir()
+    code, _, err = run(capsys, "train", "--resume", str(tmp_path), "--workers", "1")
+    line = assert_usage_error(code, err)
+    assert "is a folder, not a file" in line and "checkpoint.json/checkpoint.json" not in line

@@ -290,6 +290,18 @@ def test_malformed_plan_file(capsys, bad_plan):
     (("eval", "reach", "x.plan", "--episodes", "many"), "--episodes"),
     (("frobnicate",), "frobnicate"),
     ((), "command"),
+    (("train", "reach", "--population", "-3"), ">= 2"),
+    (("train", "reach", "--workers", "-1"), ">= 1"),
+    (("train", "reach", "--seed", str(2**63)), "<= 9223372036854775807"),
+    (("eval", "reach", "x.plan", "--seed", str(2**63)), "<= 9223372036854775807"),
+    (("eval", "reach", "x.plan", "--episodes", "1000000000000000"), "<= 10000000"),
+    (("explain", "reach", "x.plan", "--episode", "99999999999999999999999"), "--episode"),
+    (("render", "reach", "x.plan", "--episode", "10000000"), "<= 9999999"),
+    (("reproduce", "table1", "--runs", "-1"), ">= 1"),
+    (("train", "reach", "--init-rules", ""), "empty"),
+    (("train", "--resume", ""), "empty"),
+    (("train", "reach", "--config", " "), "empty"),
+    (("eval", "reach", "x.plan", "--sensors", ""), "empty"),
 ])
 def test_bad_arguments(capsys, tmp_path, argv, word):
     code, _, err = run(capsys, *argv, *(["--out", str(tmp_path / "o")]
@@ -303,7 +315,39 @@ def test_train_out_is_a_file(capsys, tmp_path):
     target.write_text("")
     code, _, err = run(capsys, "train", "reach", "--generations", "0", "--population", "2",
                        "--episodes", "1", "--out", str(target), "--quiet")
-    assert_usage_error(code, err)
+    assert "it is a file, not a folder" in assert_usage_error(code, err)
+    code, _, err = run(capsys, "train", "reach", "--out", "")
+    assert "--out" in assert_usage_error(code, err)
+
+
+def test_huge_whole_number_option_is_out_of_range(capsys, good_plan):
+    code, _, err = run(capsys, "eval", "reach", str(good_plan), "--set", "size=" + "9" * 400)
+    line = assert_usage_error(code, err)
+    assert "size" in line and "out of range" in line
+
+
+def test_bench_checks_its_domain_options_first(capsys):
+    code, _, err = run(capsys, "bench", "--domain", "reach", "--set", "size=many")
+    assert "size" in assert_usage_error(code, err)
+
+
+def test_untested_run_says_so(capsys, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('domain = "reach"\n[learn]\ntest_episodes = 0\n')
+    code, out, err = run(capsys, "train", "--config", str(cfg), "--generations", "1",
+                         "--population", "4", "--episodes", "2", "--workers", "1",
+                         "--quiet", "--out", str(tmp_path / "o"))
+    assert code == 0, err
+    assert "not tested" in out and "-100%" not in out
+
+
+def test_resume_cannot_go_back(capsys, trained, tmp_path):
+    copy = tmp_path / "run"
+    shutil.copytree(trained, copy)
+    code, _, err = run(capsys, "train", "--resume", str(copy), "--generations", "0",
+                       "--workers", "1", "--quiet")
+    line = assert_usage_error(code, err)
+    assert "at least 3" in line and "or 2, as it was set up" in line
 
 
 @pytest.mark.parametrize("stats", ["var -1", "mean 1e999", "strength -1e999"])
@@ -323,3 +367,23 @@ def test_subprocess_exit_status_and_no_traceback(tmp_path):
     assert proc.stderr.startswith("samuel: error: ")
     assert "did you mean 'reach'" in proc.stderr
     assert proc.stdout == ""
+
+
+def test_resume_takes_the_runs_scheduler_unless_told_otherwise(monkeypatch, tmp_path,
+                                                                trained):
+    import samuel.run.backends as backends
+
+    copy = tmp_path / "run"
+    shutil.copytree(trained, copy)
+    cfg = copy / "config.toml"
+    cfg.write_text(cfg.read_text().replace("quiet =", 'scheduler = "tcp://127.0.0.1:1"\nquiet ='))
+    asked = []
+
+    def fake(workers=None, scheduler=None, backend=None):
+        asked.append((workers, scheduler, backend))
+        return backends.SerialBackend()
+
+    monkeypatch.setattr(backends, "make_backend", fake)
+    assert main(["train", "--resume", str(copy), "--quiet"]) == 0
+    assert main(["train", "--resume", str(copy), "--quiet", "--workers", "1"]) == 0
+    assert [a[1] for a in asked] == ["tcp://127.0.0.1:1", None]

@@ -131,6 +131,26 @@ def test_plot_bad_log_and_bad_extension(capsys, run_dir, tmp_path):
     (bad / "log.csv").write_text(",".join(LOG_FIELDS) + "\n")
     code, _, err = run(capsys, "plot", str(bad))
     usage_error(code, err)
+    (bad / "log.csv").write_bytes(b"\xff\xfe\x00garbage")
+    code, _, err = run(capsys, "plot", str(bad))
+    assert "not a training log" in usage_error(code, err)
+    code, _, err = run(capsys, "plot", str(bad / "log.csv"))
+    assert "a file, not a folder" in usage_error(code, err)
+
+
+def test_plot_skips_non_finite_figures(capsys, tmp_path):
+    run_dir = tmp_path / "r"
+    run_dir.mkdir()
+    header = ",".join(LOG_FIELDS)
+    cells = {"generation": "0", "success_rate": "nan", "mean_payoff": "inf",
+             "test_success": "-inf"}
+    row0 = ",".join(cells.get(k, "") for k in LOG_FIELDS)
+    row1 = ",".join({"generation": "1", "success_rate": "0.5", "mean_payoff": "0.4",
+                     "test_success": "0.5"}.get(k, "") for k in LOG_FIELDS)
+    (run_dir / "log.csv").write_text(f"{header}\n{row0}\n{row1}\n")
+    code, out, err = run(capsys, "plot", str(run_dir))
+    assert code == 0, err
+    assert (run_dir / "learning_curve.png").stat().st_size > 0
 
 
 # ------------------------------------------------------------------------------- record

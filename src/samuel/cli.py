@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import NoReturn
@@ -38,21 +39,39 @@ def _options(pairs: list[str]) -> dict[str, str]:
     return out
 
 
-def _nonneg(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {value}")
-    return value
+MAX_EPISODES = 10_000_000
+"""Most episodes one ``eval`` takes, and the highest episode number ``explain`` and
+``render`` reach: their seeds are made in one array."""
+MAX_SEED = 2**63 - 1
 
 
-def _positive(text: str) -> int:
-    value = _nonneg(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {value}")
-    return value
+def _count(minimum: int, maximum: int | None = None):
+    """An argparse type: a whole number in ``minimum`` .. ``maximum``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected a number >= {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"expected a number <= {maximum}, got {value}")
+        return value
+    return parse
+
+
+_nonneg = _count(0)
+_positive = _count(1)
+_seed = _count(0, MAX_SEED)
+_episodes = _count(1, MAX_EPISODES)
+_episode = _count(0, MAX_EPISODES - 1)
+
+
+def _given(text: str) -> str:
+    """An argparse type: a file, folder or address that is not the empty string."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a name, got an empty string")
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,24 +83,25 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="learn a plan in a domain")
     t.add_argument("domain", nargs="?",
                    help="the domain (optional when the --config file names one)")
-    t.add_argument("--config", metavar="FILE",
+    t.add_argument("--config", metavar="FILE", type=_given,
                    help="a TOML file of settings (samuel.run.config); flags override it")
-    t.add_argument("--resume", metavar="DIR",
+    t.add_argument("--resume", metavar="DIR", type=_given,
                    help="continue the run in DIR from its checkpoint (with --generations: "
                         "to that generation)")
     t.add_argument("--generations", type=_nonneg)
-    t.add_argument("--population", type=_positive)
+    t.add_argument("--population", type=_count(2))
     t.add_argument("--episodes", type=_positive)
-    t.add_argument("--seed", type=_nonneg, default=None, help="run seed (default 0)")
-    t.add_argument("--init-rules", metavar="FILE",
+    t.add_argument("--seed", type=_seed, default=None, help="run seed (default 0)")
+    t.add_argument("--init-rules", metavar="FILE", type=_given,
                    help="seed the population with this plan file (default: the domain's "
                         "shipped initial rules if it has any, else adaptive initialization)")
     t.add_argument("--adaptive", action="store_true",
                    help="start from the maximally general rule even if the domain ships rules")
-    t.add_argument("--out", metavar="DIR", help="run folder (default runs/DOMAIN-sSEED)")
+    t.add_argument("--out", metavar="DIR", type=_given,
+                   help="run folder (default runs/DOMAIN-sSEED)")
     t.add_argument("--workers", type=_positive, default=None,
                    help="evaluation processes (default: every core; 1 = serial)")
-    t.add_argument("--scheduler", metavar="ADDRESS",
+    t.add_argument("--scheduler", metavar="ADDRESS", type=_given,
                    help="evaluate on Dask: tcp://HOST:PORT of a running scheduler, or "
                         "'local' for a LocalCluster of --workers processes")
     t.add_argument("--backend", choices=BACKENDS, default=None,
@@ -90,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "domain (README)")
     t.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
                    help="a domain option, e.g. --set mines=50")
-    t.add_argument("--sensors", metavar="FILE",
+    t.add_argument("--sensors", metavar="FILE", type=_given,
                    help="gym:ENV_ID domains: a sensor spec file (TOML, see "
                         "samuel.domains.gym_domain); same as --set sensors=FILE")
     t.add_argument("--quiet", action="store_true",
@@ -100,20 +120,22 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("eval", help="test a plan with frozen strengths")
     e.add_argument("domain")
     e.add_argument("plan")
-    e.add_argument("--episodes", type=_positive, default=100)
-    e.add_argument("--seed", type=_nonneg, default=0)
+    e.add_argument("--episodes", type=_episodes, default=100)
+    e.add_argument("--seed", type=_seed, default=0)
     e.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
-    e.add_argument("--sensors", metavar="FILE", help="gym: domains: a sensor spec file")
+    e.add_argument("--sensors", metavar="FILE", type=_given,
+                   help="gym: domains: a sensor spec file")
     e.add_argument("--json", action="store_true", help="print one JSON object")
 
     r = sub.add_parser("reproduce", help="reproduce one of the paper's result tables")
     r.add_argument("table", choices=["table1", "table2"])
     r.add_argument("--runs", type=_positive)
     r.add_argument("--generations", type=_nonneg)
-    r.add_argument("--population", type=_positive)
+    r.add_argument("--population", type=_count(2))
     r.add_argument("--episodes", type=_positive)
-    r.add_argument("--seed", type=_nonneg, default=0)
-    r.add_argument("--out", metavar="DIR", help="output folder (default runs/TABLE)")
+    r.add_argument("--seed", type=_seed, default=0)
+    r.add_argument("--out", metavar="DIR", type=_given,
+                   help="output folder (default runs/TABLE)")
     r.add_argument("--quick", action="store_true",
                    help="a small budget that finishes in a few minutes")
     r.add_argument("--workers", type=_positive, default=None,
@@ -127,6 +149,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--domain", default="auv", help="domain to measure (default auv)")
     b.add_argument("--quick", action="store_true", help="fewer repeats")
     b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
+                   help="a domain option, as for 'samuel train'")
+    b.add_argument("--sensors", metavar="FILE", type=_given,
+                   help="gym: domains: a sensor spec file")
 
     s = sub.add_parser("show", help="check a plan file and print it in canonical form")
     s.add_argument("plan")
@@ -137,11 +163,14 @@ def build_parser() -> argparse.ArgumentParser:
     x = sub.add_parser("explain", help="take one decision of an episode apart")
     x.add_argument("domain")
     x.add_argument("plan")
-    x.add_argument("--seed", type=_nonneg, default=0,
+    x.add_argument("--seed", type=_seed, default=0,
                    help="episode seeds as in 'samuel eval --seed' (default 0)")
-    x.add_argument("--episode", type=_nonneg, default=0, help="episode number (default 0)")
+    x.add_argument("--episode", type=_episode, default=0,
+                    help="episode number (default 0)")
     x.add_argument("--step", type=_nonneg, default=0, help="decision number (default 0)")
     x.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
+    x.add_argument("--sensors", metavar="FILE", type=_given,
+                    help="gym: domains: a sensor spec file")
 
     pl = sub.add_parser("plot", help="draw the learning curve of a run folder")
     pl.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by 'samuel train'")
@@ -151,10 +180,13 @@ def build_parser() -> argparse.ArgumentParser:
     rd = sub.add_parser("render", help="draw one episode of a plan (frozen strengths)")
     rd.add_argument("domain")
     rd.add_argument("plan")
-    rd.add_argument("--seed", type=_nonneg, default=0,
+    rd.add_argument("--seed", type=_seed, default=0,
                     help="episode seeds as in 'samuel eval --seed' (default 0)")
-    rd.add_argument("--episode", type=_nonneg, default=0, help="episode number (default 0)")
+    rd.add_argument("--episode", type=_episode, default=0,
+                    help="episode number (default 0)")
     rd.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
+    rd.add_argument("--sensors", metavar="FILE", type=_given,
+                    help="gym: domains: a sensor spec file")
     rd.add_argument("--out", metavar="FILE.gif|FILE.png",
                     help="a still picture of the whole episode (.png) or an animation (.gif) "
                          "(default: PLAN's folder, PLANNAME_episodeE.png)")
@@ -193,6 +225,9 @@ def _train_config(args: argparse.Namespace):
 
 def _summary(out: Path, learner) -> None:
     success, payoff = learner.best_test
+    if success < 0:  # test_episodes 0: kept for its training payoff, never tested
+        print(f"best plan: {out / 'best.plan'} (not tested: test_episodes is 0)")
+        return
     print(f"best plan: {out / 'best.plan'} (test success {success:.0%}, payoff {payoff:.3f})")
 
 
@@ -246,12 +281,14 @@ def _resume(args: argparse.Namespace) -> int:
                           f"not {', '.join(given)}")
     out = Path(args.resume)
     saved = out / "config.toml"
-    workers, kind = args.workers, args.backend
+    workers, kind, scheduler = args.workers, args.backend, args.scheduler
     if saved.exists():  # as the run was started, unless said otherwise
         run = read_config(saved).run
+        if workers is None and kind is None and scheduler is None:
+            scheduler = run.get("scheduler")  # Dask again only if nothing else is asked
         workers = run.get("workers") if workers is None else workers
         kind = run.get("backend") if kind is None else kind
-    backend = make_backend(workers, args.scheduler, kind)
+    backend = make_backend(workers, scheduler, kind)
     try:
         with make_progress(args.quiet) as progress:
             learner = resume(out, args.generations, backend, (progress,))
@@ -345,8 +382,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from samuel import domains
     from samuel.run.bench import format_bench, run_bench
 
-    domains.domain_class(args.domain)  # an unknown domain: one clear error
-    result = run_bench(args.domain, quick=args.quick)
+    options = _options(args.options)
+    domains.make(args.domain, **options)  # an unknown domain or option: one clear error
+    result = run_bench(args.domain, quick=args.quick, options=options)
     print(json.dumps(result) if args.json else format_bench(result))
     return 0
 
@@ -376,6 +414,15 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised where this process is, so that ``finally`` blocks shut the workers
+    down (killed without it, a run left its pool's workers running, orphaned)."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated
+
+
 COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show": cmd_show,
             "reproduce": cmd_reproduce, "explain": cmd_explain, "bench": cmd_bench,
             "plot": cmd_plot, "render": cmd_render}
@@ -386,8 +433,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if getattr(args, "sensors", None):  # --sensors FILE is --set sensors=FILE
         args.options.append(f"sensors={args.sensors}")
+    old_term = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return COMMANDS[args.command](args)
+    except _Terminated:
+        print("samuel: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except EvaluationError as err:
         print(f"samuel: error: {err}", file=sys.stderr)
         return 1
@@ -396,11 +447,22 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     except OSError as err:
         where = f" {err.filename}" if getattr(err, "filename", None) else ""
-        print(f"samuel: error: cannot use{where}: {err.strerror or err}", file=sys.stderr)
+        why = err.strerror or str(err)
+        if isinstance(err, FileExistsError):  # mkdir where a file is
+            why = "it is a file, not a folder"
+        elif isinstance(err, NotADirectoryError):
+            why = "a part of the path is a file, not a folder"
+        print(f"samuel: error: cannot use{where}: {why}", file=sys.stderr)
         return EXIT_USAGE
+    except MemoryError:
+        print("samuel: error: out of memory (fewer episodes, a smaller population or fewer "
+              "workers need less)", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("samuel: interrupted", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
 
 
 if __name__ == "__main__":

@@ -50,6 +50,9 @@ class Option:
                 value = kind(raw)
                 if kind is int and value != raw:
                     raise TypeError
+        except OverflowError:  # 400 digits make an infinite float
+            raise DomainError(f"option {key}: {str(raw)[:24]}... is out of range "
+                              f"[{self.lo} .. {self.hi}]") from None
         except (TypeError, ValueError):
             raise DomainError(f"option {key}: expected {kind.__name__}, got {raw!r}") from None
         if not math.isfinite(value):

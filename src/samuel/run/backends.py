@@ -27,9 +27,11 @@ seeds, and the episodes of one plan stay together in one task.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import pickle
+import signal
 import threading
 from collections import deque
 from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
@@ -59,6 +61,27 @@ def one_blas_thread() -> None:
     0.8 s with one, beside a training run on the other core."""
     for key in _ONE_THREAD:
         os.environ.setdefault(key, "1")
+
+
+@contextlib.contextmanager
+def children_without_sigint() -> Iterator[None]:
+    """Worker processes started inside ignore SIGINT; this process does not, after.
+
+    A Ctrl-C at the terminal goes to the whole process group: workers that took it printed
+    their own KeyboardInterrupt tracebacks. A process started while SIGINT is ignored
+    keeps it ignored (Python installs its KeyboardInterrupt handler only over the default
+    disposition), so this process alone stops the run, and shuts its workers down after
+    the tasks they are running. The block lasts while the processes are started, a few
+    milliseconds; a signal mask would not do, as spawning resets it.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signal handlers belong to the main thread
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _chunks(tasks: Sequence[Any], size: int) -> list[list[Any]]:
@@ -122,8 +145,11 @@ class PoolBackend:
             # task: unpickling chunks and pickling results otherwise ran young
             # collections and, every few generations, a full one over the worker's
             # memos (0.07 s in a per-task trace, a quarter of its share)
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
-                                             initializer=raise_threshold)
+            with children_without_sigint():
+                self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
+                                                 initializer=raise_threshold)
+                for _ in range(self.workers):  # every worker starts now, inside the block
+                    self._pool.submit(int)
         return self._pool
 
     def worker_pids(self) -> list[int]:
@@ -425,8 +451,9 @@ class DaskBackend:
         if scheduler == "local":
             n = workers or os.cpu_count() or 1
             one_blas_thread()
-            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                         dashboard_address=None)
+            with children_without_sigint():
+                self._cluster = LocalCluster(n_workers=n, threads_per_worker=1,
+                                             processes=True, dashboard_address=None)
             self.client = Client(self._cluster)
         else:
             try:

@@ -118,13 +118,13 @@ def decision_rate(domain, n_rules: int, plans: int = 20, episodes: int = 20,
 
 
 def _seeded_learner(domain_name: str, population: int, episodes: int, generations: int,
-                    backend: Any = None):
+                    backend: Any = None, options: dict[str, Any] | None = None):
     """A learning run seeded with the domain's rules (if it ships any), no tests."""
     from samuel.lang.parse import load_plan
     from samuel.learn.loop import Learner, initial_population
     from samuel.learn.settings import LearnSettings
 
-    domain = domains.make(domain_name)
+    domain = domains.make(domain_name, **(options or {}))
     path = domain.initial_plan_path()
     seed_plan = load_plan(path, domain, initial_mean=domain.initial_mean()) if path else None
     settings = LearnSettings.for_domain(domain, population=population, episodes=episodes,
@@ -135,7 +135,7 @@ def _seeded_learner(domain_name: str, population: int, episodes: int, generation
 
 def generation_rate(domain_name: str, workers: int, generations: int = 4,
                     population: int = 100, episodes: int = 20,
-                    warmup: int = 20) -> dict[str, Any]:
+                    warmup: int = 20, options: dict[str, Any] | None = None) -> dict[str, Any]:
     """Median generations per second of the learning loop, seeded with the domain's rules.
 
     The first ``warmup`` generations are not timed: by then the plans have grown to the
@@ -147,7 +147,7 @@ def generation_rate(domain_name: str, workers: int, generations: int = 4,
     backend = make_backend(workers)
     try:
         learner = _seeded_learner(domain_name, population, episodes,
-                                  warmup + generations + 1, backend)
+                                  warmup + generations + 1, backend, options)
         for _ in range(max(warmup, 1)):  # start the workers, load kernels, grow the plans
             learner.step()
         times = []
@@ -162,7 +162,8 @@ def generation_rate(domain_name: str, workers: int, generations: int = 4,
 
 
 def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
-                   episodes: int = 20, warmup: int = 20) -> dict[str, Any]:
+                   episodes: int = 20, warmup: int = 20,
+                   options: dict[str, Any] | None = None) -> dict[str, Any]:
     """Time of a generation with 1 worker over its time with 2, on the same population:
     on the pool of processes (the default backend, ``median``) and on threads
     (``threads_median``).
@@ -193,7 +194,8 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
 
     from samuel.run.backends import PoolBackend, ThreadBackend
 
-    learner = _seeded_learner(domain_name, population, episodes, warmup + 2 * rounds + 4)
+    learner = _seeded_learner(domain_name, population, episodes, warmup + 2 * rounds + 4,
+                              options=options)
     for _ in range(warmup):
         learner.step()
     pool, threads = PoolBackend(2), ThreadBackend(2)
@@ -306,11 +308,11 @@ def _fresh_process(code: str, env: dict[str, str]) -> float:
     return time.perf_counter() - t
 
 
-def compile_times(domain_name: str) -> dict[str, float]:
+def compile_times(domain_name: str, options: dict[str, Any] | None = None) -> dict[str, float]:
     """Seconds for a new process to evaluate one plan: empty caches, then warm ones."""
     code = ("import numpy as np; from samuel import domains; "
             "from samuel.cps.evaluate import evaluate; from samuel.lang.rule import Plan, "
-            f"general_rule; d = domains.make({domain_name!r}); "
+            f"general_rule; d = domains.make({domain_name!r}, **{dict(options or {})!r}); "
             "evaluate(d, [Plan([general_rule([c.name for c in d.controls])])], "
             "np.arange(1, 3, dtype=np.uint64)[None])")
     with tempfile.TemporaryDirectory() as tmp:
@@ -320,14 +322,15 @@ def compile_times(domain_name: str) -> dict[str, float]:
     return {"cold": cold, "warm": warm}
 
 
-def eval_seconds(domain_name: str) -> float | None:
+def eval_seconds(domain_name: str, options: dict[str, Any] | None = None) -> float | None:
     """Wall time of ``samuel eval DOMAIN <its initial plan> --episodes 100`` (warm cache)."""
-    domain = domains.make(domain_name)
+    domain = domains.make(domain_name, **(options or {}))
     path = domain.initial_plan_path()
     if path is None:
         return None
     cmd = [sys.executable, "-m", "samuel.cli", "eval", domain_name, str(path),
-           "--episodes", "100", "--json"]
+           "--episodes", "100", "--json",
+           *(f"--set={k}={v}" for k, v in (options or {}).items())]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)  # warm the cache
     t = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
@@ -358,9 +361,10 @@ def peak_memory_mb() -> dict[str, float]:
     return {"self": own, "largest_child": children}
 
 
-def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
-    """Every figure, measured side by side in this run."""
-    domain = domains.make(domain_name)
+def run_bench(domain_name: str = "auv", quick: bool = False,
+              options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every figure, measured side by side in this run (``options``: the domain's)."""
+    domain = domains.make(domain_name, **(options or {}))
     repeats = 3 if quick else 5
     out: dict[str, Any] = {"domain": domain_name, "options": domain.options,
                            "cpu_count": os.cpu_count(),
@@ -371,10 +375,12 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
     for r in out["decision_steps_per_second"].values():
         r["of_bare_loop"] = r["median"] / out["bare_loop"]["median"]
     gens, warmup = (2, 3) if quick else (4, 20)
-    rates = {str(w): generation_rate(domain_name, w, generations=gens, warmup=warmup)
+    rates = {str(w): generation_rate(domain_name, w, generations=gens, warmup=warmup,
+                                     options=options)
              for w in (1, 2)}
     out["generations_per_second"] = rates
-    paired = paired_speedup(domain_name, rounds=2 if quick else 12, warmup=warmup)
+    paired = paired_speedup(domain_name, rounds=2 if quick else 12, warmup=warmup,
+                            options=options)
     out["speedup_2_workers"] = paired["median"]
     out["speedup_2_threads"] = paired["threads_median"]
     out["speedup_rounds"] = paired
@@ -382,8 +388,8 @@ def run_bench(domain_name: str = "auv", quick: bool = False) -> dict[str, Any]:
         out["speedup_protocol"] = (protocol_speedup(rounds=1, runs=2, generations=2,
                                                     population=20, episodes=5)
                                    if quick else protocol_speedup())
-    out["compile_seconds"] = compile_times(domain_name)
-    out["eval_seconds"] = eval_seconds(domain_name)
+    out["compile_seconds"] = compile_times(domain_name, options)
+    out["eval_seconds"] = eval_seconds(domain_name, options)
     out["peak_memory_mb"] = peak_memory_mb()
     return out
 

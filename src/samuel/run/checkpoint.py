@@ -180,6 +180,10 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
             raise ValueError("history must be a list of records")
         history = [{k: (_num(v, f"history.{k}") if isinstance(v, str) else v)
                     for k, v in r.items()} for r in history]
+        for r in history:
+            _int(r.get("generation"), "history.generation")
+            for k, v in r.items():
+                _num(v, f"history.{k}")
         best_test = state["best_test"]
         if not isinstance(best_test, list) or len(best_test) != 2:
             raise ValueError("best_test must be a pair of numbers")
@@ -193,14 +197,30 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
             raise ValueError("population must be a non-empty list of plans")
         read = PlanReader(domain)  # the plans share most rules: each body parsed once
         plans = [_plan(t, read, f"population[{i}]") for i, t in enumerate(population)]
+        if len(plans) != settings.population:
+            raise ValueError(f"population holds {len(plans)} plans, settings.population "
+                             f"is {settings.population}")
         best = state["best_plan"]
         best_plan = None if best is None else _plan(best, read, "best_plan")
+        generation = _int(state["generation"], "generation")
+        if generation < 0:
+            raise ValueError(f"generation must be >= 0, got {generation}")
+        baseline = _num(state["baseline"], "baseline")
+        if not math.isfinite(baseline):
+            raise ValueError(f"baseline must be a finite number, got {baseline}")
+        next_id = _int(state["next_id"], "next_id")
+        for i, plan in enumerate(plans):
+            ids = [r.id for r in plan.rules]
+            if len(set(ids)) != len(ids):
+                raise ValueError(f"population[{i}] holds two rules with one id")
+        top = max((r.id for plan in plans for r in plan.rules), default=0)
+        if next_id <= top:
+            raise ValueError(f"next_id {next_id} is not above the largest rule id, {top}")
         return Learner(domain, settings, plans, backend=backend, observers=observers,
-                       generation=_int(state["generation"], "generation"),
-                       baseline=_num(state["baseline"], "baseline"),
-                       next_id=_int(state["next_id"], "next_id"), history=history,
-                       best_plan=best_plan, best_test=best_test, best_score=best_score)
-    except (ValueError, TypeError, AttributeError, SamuelError) as e:
+                       generation=generation, baseline=baseline, next_id=next_id,
+                       history=history, best_plan=best_plan, best_test=best_test,
+                       best_score=best_score)
+    except (ValueError, TypeError, AttributeError, OverflowError, SamuelError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise CheckpointError(f"{where} is damaged: {msg}") from None
 
@@ -210,6 +230,8 @@ def load_checkpoint(path: str | PathLike[str], backend: Any = None,
     """Read a checkpoint file (or ``DIR/checkpoint.json``) back into a ``Learner``."""
     path = Path(path)
     if path.is_dir():
+        if path.name == FILENAME:
+            raise CheckpointError(f"checkpoint {path} is a folder, not a file")
         path = path / FILENAME
     try:
         text = path.read_text(encoding="utf-8")
@@ -222,8 +244,12 @@ def load_checkpoint(path: str | PathLike[str], backend: Any = None,
     try:
         state = json.loads(text)
     except json.JSONDecodeError as e:
-        raise CheckpointError(f"checkpoint {path} is damaged: not valid JSON ({e.msg} at "
+        raise CheckpointError(f"checkpoint {path} is damaged: not valid JSON ({e.msg}; "
                               f"line {e.lineno}, column {e.colno})") from None
+    except (RecursionError, ValueError) as e:  # nested too deep; a 4,300-digit number
+        why = "nested too deeply" if isinstance(e, RecursionError) else str(e)
+        raise CheckpointError(f"checkpoint {path} is damaged: not valid JSON "
+                              f"({why})") from None
     return learner_from_state(state, backend, observers, where=f"checkpoint {path}")
 
 

@@ -125,6 +125,8 @@ def parse_config(text: str, path: str = "<config>") -> ConfigFile:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not a valid TOML file: {e}") from None
+    except ValueError as e:  # a number of more than 4,300 digits
+        raise ConfigError(f"{path}: not a valid TOML file: {str(e).split(':')[0]}") from None
     cfg = ConfigFile(path)
     domain = data.get("domain") if isinstance(data.get("domain"), str) else None
     for key, value in data.items():

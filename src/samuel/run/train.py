@@ -99,8 +99,10 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
     g = learner.generation
     if generations is not None and generations != learner.settings.generations:
         if generations < g:
-            raise SamuelError(f"the run in {out} has done generations 0 .. {g - 1}: "
-                              f"generations must be at least {g} to continue it")
+            raise SamuelError(f"the run in {out} has done generations 0 .. {g - 1} of "
+                              f"{learner.settings.generations}: --generations must be at "
+                              f"least {g} to continue it (or {learner.settings.generations}, "
+                              f"as it was set up)")
         learner.settings = learner.settings.replace(generations=generations)
         saved = out / "config.toml"
         if saved.exists():

@@ -38,26 +38,31 @@ def _number(text: str | None) -> float:
     if text is None or not text.strip():
         return math.nan
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
         return math.nan
+    return value if math.isfinite(value) else math.nan  # inf: nothing to draw
 
 
 def read_log(run_dir: str | Path) -> RunLog:
     """Read ``RUN_DIR/log.csv`` (and the domain and seed from ``settings.json`` if there)."""
     run = Path(run_dir)
     if not run.is_dir():
-        raise SamuelError(f"{run} is not a run folder (no such directory)")
+        why = "a file, not a folder" if run.exists() else "no such folder"
+        raise SamuelError(f"{run} is not a run folder ({why})")
     path = run / "log.csv"
     if not path.is_file():
         raise SamuelError(f"{run} has no log.csv: not a run folder of 'samuel train'")
-    with open(path, newline="") as f:
-        reader = csv.DictReader(f)
-        missing = [k for k in REQUIRED if k not in (reader.fieldnames or [])]
-        if missing:
-            raise SamuelError(f"{path}: not a training log (no column "
-                              f"{', '.join(missing)})")
-        rows = list(reader)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            missing = [k for k in REQUIRED if k not in (reader.fieldnames or [])]
+            if missing:
+                raise SamuelError(f"{path}: not a training log (no column "
+                                  f"{', '.join(missing)})")
+            rows = list(reader)
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise SamuelError(f"{path}: not a training log ({e})") from None
     log = RunLog([], [], [], [])
     for i, row in enumerate(rows, start=2):
         g = _number(row["generation"])
