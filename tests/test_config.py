@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -195,10 +196,12 @@ def test_dump_reads_back_equal(tmp_path):
                                         clustering=False, baseline_sd=3.0),
                     workers=3, scheduler="local", backend="threads",
                     init_rules='odd "name"\\x.plan',
-                    adaptive=True, out="runs/x", quiet=True)
+                    adaptive=False, out="runs/x", quiet=True)
     path = write_config(tmp_path, cfg)
     assert path == tmp_path / "config.toml"
     assert resolve(read_config(path)) == cfg
+    adaptive = replace(cfg, init_rules=None, adaptive=True)
+    assert resolve(read_config(write_config(tmp_path, adaptive))) == adaptive
     text = path.read_text()
     assert "bid_bias = inf" in text and "psp_rate = 1e-05" in text
     assert tomllib.loads(text)["learn"]["baseline_sd"] == 3.0
@@ -236,3 +239,20 @@ def test_gym_options_with_strings_and_dotted_keys_read_back(tmp_path):
     path = write_config(tmp_path, cfg)
     assert '"env.max_episode_steps" = 200' in path.read_text()
     assert resolve(read_config(path)) == cfg
+
+
+def test_init_rules_and_adaptive_are_one_or_the_other(tmp_path):
+    with pytest.raises(ConfigError, match="contradict"):
+        resolve(None, domain="reach", init_rules="x.plan", adaptive=True)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('domain = "reach"\nadaptive = true\n')
+    with pytest.raises(ConfigError, match="contradict"):
+        resolve(read_config(cfg), init_rules="x.plan")
+    assert resolve(read_config(cfg)).adaptive
+
+
+def test_a_number_of_5000_digits_is_one_message(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('domain = "reach"\n[learn]\nseed = ' + "9" * 5000 + "\n")
+    with pytest.raises(ConfigError, match="not a valid TOML file"):
+        read_config(cfg)

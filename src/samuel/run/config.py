@@ -208,6 +208,10 @@ def resolve(file: ConfigFile | None, *, domain: str | None = None,
     if name is None:
         raise ConfigError("no domain: name one on the command line or as domain = \"...\" "
                           "in the config file")
+    if merged.get("init_rules") and merged.get("adaptive"):
+        raise ConfigError("init_rules (--init-rules) and adaptive (--adaptive) contradict "
+                          "each other: one seeds the population with a plan file, the other "
+                          "with the maximally general rule; give one of them")
     if file.options and domain is not None:  # the file's options, against the CLI's domain
         _check_options(file.path, name, file.options)
     from samuel import domains

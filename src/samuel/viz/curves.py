@@ -41,7 +41,8 @@ def plot_learning_curve(generations: Sequence[int], runs: Sequence[Sequence[floa
     ax.set_xlabel("generation")
     ax.set_ylabel(f"{ylabel} (%)")
     ax.set_ylim(0, 100)
-    ax.set_xlim(g.min() if len(g) else 0, g.max() if len(g) else 1)
+    lo = g.min() if len(g) else 0
+    ax.set_xlim(lo, max(g.max() if len(g) else 1, lo + 1))  # one generation: a width of 1
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     if title:
