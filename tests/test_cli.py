@@ -387,3 +387,12 @@ def test_resume_takes_the_runs_scheduler_unless_told_otherwise(monkeypatch, tmp_
     assert main(["train", "--resume", str(copy), "--quiet"]) == 0
     assert main(["train", "--resume", str(copy), "--quiet", "--workers", "1"]) == 0
     assert [a[1] for a in asked] == ["tcp://127.0.0.1:1", None]
+
+
+def test_show_gives_rules_without_stats_the_domains_starting_strength(capsys, tmp_path):
+    plan = tmp_path / "ev.plan"
+    plan.write_text("IF\nTHEN turn is [0]\n")
+    code, out, err = run(capsys, "show", str(plan), "--domain", "evasion")
+    assert code == 0, err
+    start = make("evasion").initial_mean()
+    assert f"mean {start!r}" in out and start != 0.5

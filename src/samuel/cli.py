@@ -78,7 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="samuel", description="Learn reactive IF-THEN rules with SAMUEL.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    sub.add_parser("domains", help="list the domains with their sensors and controls")
+    sub.add_parser("domains", help="list the domains with their sensors, controls and options")
 
     t = sub.add_parser("train", help="learn a plan in a domain")
     t.add_argument("domain", nargs="?",
@@ -88,9 +88,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--resume", metavar="DIR", type=_given,
                    help="continue the run in DIR from its checkpoint (with --generations: "
                         "to that generation)")
-    t.add_argument("--generations", type=_nonneg)
-    t.add_argument("--population", type=_count(2))
-    t.add_argument("--episodes", type=_positive)
+    t.add_argument("--generations", type=_nonneg, help="generations to run (default 100)")
+    t.add_argument("--population", type=_count(2), help="plans (default 100)")
+    t.add_argument("--episodes", type=_positive,
+                   help="episodes per evaluation of a plan (default 20)")
     t.add_argument("--seed", type=_seed, default=None, help="run seed (default 0)")
     t.add_argument("--init-rules", metavar="FILE", type=_given,
                    help="seed the population with this plan file (default: the domain's "
@@ -120,8 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("eval", help="test a plan with frozen strengths")
     e.add_argument("domain")
     e.add_argument("plan")
-    e.add_argument("--episodes", type=_episodes, default=100)
-    e.add_argument("--seed", type=_seed, default=0)
+    e.add_argument("--episodes", type=_episodes, default=100, help="episodes (default 100)")
+    e.add_argument("--seed", type=_seed, default=0, help="episode seeds (default 0)")
     e.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
     e.add_argument("--sensors", metavar="FILE", type=_given,
                    help="gym: domains: a sensor spec file")
@@ -331,7 +332,8 @@ def cmd_show(args: argparse.Namespace) -> int:
     from samuel.lang.parse import load_plan
 
     domain = domains.make(args.domain) if args.domain else None
-    plan = load_plan(args.plan, domain)
+    start = {"initial_mean": domain.initial_mean()} if domain is not None else {}
+    plan = load_plan(args.plan, domain, **start)  # rules without STATS: as train reads them
     if args.stats:
         from samuel.cps.explain import format_rule_stats, rule_stats
 

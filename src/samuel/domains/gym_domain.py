@@ -250,11 +250,7 @@ def _check_sensor_table(where: str, t: dict) -> None:
     if "values" in t:
         _grid(t["values"], where)
     if "leaves" in t:
-        leaves = t["leaves"]
-        if not isinstance(leaves, list) or not leaves:
-            raise DomainError(f"{where}: leaves must be a non-empty list of names, got "
-                              f"{leaves!r}")
-        for leaf in leaves:
+        for leaf in _nonempty_list(t, "leaves", where):
             _check_name(leaf, where, "leaf")
     if "hierarchy" in t:
         tree = t["hierarchy"]
@@ -296,13 +292,18 @@ def _cycle(tree: dict[str, list[str]]) -> list[str] | None:
     return None
 
 
+def _nonempty_list(t: dict, key: str, where: str) -> list:
+    """``t[key]``, which must be a non-empty list (its items are checked by the caller)."""
+    items = t[key]
+    if not isinstance(items, list) or not items:
+        raise DomainError(f"{where}: {key} must be a non-empty list of names, got {items!r}")
+    return items
+
+
 def _check_control_table(where: str, t: dict) -> None:
     """The types and ranges of one [[control]] table."""
     if "settings" in t:
-        settings = t["settings"]
-        if not isinstance(settings, list) or not settings:
-            raise DomainError(f"{where}: settings must be a non-empty list of names, got "
-                              f"{settings!r}")
+        settings = _nonempty_list(t, "settings", where)
         for v in settings:
             if isinstance(v, str):
                 _check_name(v, where, "setting")
