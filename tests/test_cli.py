@@ -396,3 +396,13 @@ def test_show_gives_rules_without_stats_the_domains_starting_strength(capsys, tm
     assert code == 0, err
     start = make("evasion").initial_mean()
     assert f"mean {start!r}" in out and start != 0.5
+
+
+def test_show_without_a_domain_says_it_checked_the_syntax_only(capsys, tmp_path):
+    plan = tmp_path / "p.plan"
+    plan.write_text("IF baering is [1 .. 3]\nTHEN move is [north]\n")  # no domain: unchecked
+    code, out, err = run(capsys, "show", str(plan))
+    assert code == 0 and "baering" in out
+    assert "syntax only" in err and "--domain" in err
+    code, _, err = run(capsys, "show", str(plan), "--domain", "reach")
+    assert "bearing" in assert_usage_error(code, err, lines=None)

@@ -219,3 +219,29 @@ def test_load_missing_file():
         load_plan("/nonexistent/dir/p.plan")
     assert "/nonexistent/dir/p.plan" in str(info.value)
     assert "\n" not in str(info.value)
+
+
+def test_a_repeated_rule_id_is_an_error_at_the_second():
+    from samuel.errors import RuleSyntaxError
+
+    text = ("RULE 4 born 0\nIF\nTHEN move is [north]\n\nIF\nTHEN move is ANY\n\n"
+            "RULE 4 born 0\nIF\nTHEN move is [east]\n")
+    with pytest.raises(RuleSyntaxError) as info:
+        parse_plan(text, filename="pasted.plan")
+    err = info.value
+    assert (err.line, err.column) == (8, 6) and "line 1" in str(err)
+    # a rule without a RULE line takes a fresh id, never a used one
+    plan = parse_plan("RULE 4 born 0\nIF\nTHEN move is [north]\n\nIF\nTHEN move is ANY\n")
+    assert [r.id for r in plan.rules] == [4, 5]
+
+
+def test_a_strength_alone_sets_the_mean_it_stands_for():
+    """Learning derives strength from mean and var: a STATS line that gives only a strength
+    must not leave the mean at the starting value, or the first update undoes it."""
+    plan = parse_plan("IF\nTHEN move is [north]\nSTATS move strength 0.99\n")
+    stats = plan.rules[0].stats["move"]
+    assert stats.mean == 0.99 and stats.var == 0.0 and stats.strength == 0.99
+    plan = parse_plan("IF\nTHEN move is [north]\nSTATS move var 0.04 strength 0.9\n",
+                      strength_bias=0.1)
+    stats = plan.rules[0].stats["move"]
+    assert stats.mean == pytest.approx(0.92) and stats.strength == 0.9

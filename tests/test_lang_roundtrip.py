@@ -133,7 +133,9 @@ def rules(draw, domain):
 @st.composite
 def plans(draw):
     domain = draw(domains())
-    return domain, Plan(draw(st.lists(rules(domain), max_size=5)))
+    # each rule of a plan has its own id (the parser refuses a repeated one)
+    return domain, Plan(draw(st.lists(rules(domain), max_size=5,
+                                      unique_by=lambda r: r.id)))
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -334,6 +334,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     domain = domains.make(args.domain) if args.domain else None
     start = {"initial_mean": domain.initial_mean()} if domain is not None else {}
     plan = load_plan(args.plan, domain, **start)  # rules without STATS: as train reads them
+    if domain is None:  # after the check, so that an error stays the only message
+        print("samuel: note: checked the syntax only; --domain D also checks the sensors, "
+              "values and starting strengths", file=sys.stderr)
     if args.stats:
         from samuel.cps.explain import format_rule_stats, rule_stats
 

@@ -175,6 +175,8 @@ class PlanReader:
             if rule is None:
                 return None
             rules.append(rule)
+        if len({r.id for r in rules}) != len(rules):
+            return None  # two rules with one id: parse_plan says where
         return Plan(rules)
 
     def _rule(self, lines: list[str]) -> Rule | None:
@@ -340,8 +342,18 @@ class _Builder:
     def plan(self, tree: Tree) -> Plan:
         rules: list[Rule] = []
         last_id = 0
+        lines: dict[int, int] = {}  # rule id: line of the rule that has it
         for node in tree.children:
             rule = self.rule(node, last_id + 1)
+            header = next((p for p in node.children if p.data == "header"), None)
+            if rule.id in lines and header is not None:  # a headless rule gets a fresh id
+                tok = header.children[1]
+                raise self.error(f"rule id {rule.id} is the id of the rule at line "
+                                 f"{lines[rule.id]} too: each rule of a plan needs its own "
+                                 f"(a pasted copy: give it a new id, or drop its RULE line)",
+                                 tok)
+            first = next(node.scan_values(lambda v: isinstance(v, Token)), None)
+            lines[rule.id] = first.line if first is not None else 0
             last_id = max(last_id, rule.id)
             rules.append(rule)
         return Plan(rules)
@@ -467,8 +479,14 @@ class _Builder:
                                      num_tok)
             else:
                 got[key] = self.count(num_tok, f"{key!r}")
-        mean = got.pop("mean", self.initial_mean)
         var = got.pop("var", 0.0)
+        if "mean" in got:
+            mean = got.pop("mean")
+        elif "strength" in got:  # a strength alone: the mean it stands for, so that
+            # learning, which derives strength from mean and var, starts from it too
+            mean = got["strength"] + self.strength_bias * math.sqrt(var)
+        else:
+            mean = self.initial_mean
         if "strength" not in got:  # as ControlStats.fresh, tolerating rounding below 0
             got["strength"] = mean - self.strength_bias * math.sqrt(max(var, 0.0))
         into[control] = ControlStats(mean=mean, var=var, **got)
