@@ -85,6 +85,11 @@ def test_domains_lists_reach_with_sensors(capsys, dom):
         assert re.search(rf"sensor\s+{sensor.name}\s+{sensor.kind}\b", out), sensor.name
     assert re.search(r"control\s+move\s+north east south west stay", out)
     assert "size=9" in out
+    # what a plan may write for each: ranges and steps, hierarchies, pattern lengths
+    assert "zone       structured 9 values: anywhere > border inside near; border > " in out
+    assert "bearing    cyclic     8 values: 1 .. 8 step 1 (wraps)" in out
+    assert "walls      pattern    16 values: strings of 4 of 0 1 #" in out
+    assert "asonar4    linear     22 values: 0 .. 200 step 10, INF (nothing sensed)" in out
 
 
 def test_command_line_gives_blas_one_thread_unless_set(monkeypatch, capsys):

@@ -136,7 +136,7 @@ def test_same_control_twice():
 def test_missing_then():
     text = "IF bearing is [2 .. 6]\n   turn is [-30]"
     err = error(text)
-    assert err.reason == "expected `AND` or `THEN`, found 'turn' (missing `AND`?)"
+    assert err.reason == "expected `AND` or `THEN`, found 'turn' (missing `THEN`?)"
     at(err, text, "turn", line=2)
 
 

@@ -9,6 +9,7 @@ reported in one message naming what is wrong, with exit status 2 and no tracebac
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import signal
@@ -194,6 +195,22 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _values_text(sensor) -> str:
+    """What a plan may write for ``sensor``: its range and step, its hierarchy's nodes
+    (``parent > children``) or its pattern length."""
+    if sensor.kind == "pattern":
+        return f"strings of {sensor.length} of 0 1 # (# = either)"
+    if sensor.kind == "structured":
+        return "; ".join(f"{parent} > {' '.join(kids)}" for parent, kids in sensor.children)
+    values = list(sensor.values)
+    steps = {b - a for a, b in itertools.pairwise(values)}
+    text = (f"{values[0]} .. {values[-1]} step {steps.pop()}" if len(steps) == 1
+            else " ".join(str(v) for v in values))
+    if getattr(sensor, "none_value", False):
+        text += ", INF (nothing sensed)"
+    return text + (" (wraps)" if sensor.kind == "cyclic" else "")
+
+
 def cmd_domains(args: argparse.Namespace) -> int:
     from samuel import domains
 
@@ -201,7 +218,8 @@ def cmd_domains(args: argparse.Namespace) -> int:
         d = domains.make(name)
         print(f"{name}: {d.summary}")
         for sensor in d.sensors:
-            print(f"  sensor  {sensor.name:<10} {sensor.kind:<10} {sensor.n_values} values")
+            print(f"  sensor  {sensor.name:<10} {sensor.kind:<10} {sensor.n_values} values: "
+                  f"{_values_text(sensor)}")
         for control in d.controls:
             settings = " ".join(str(v) for v in control.settings)
             print(f"  control {control.name:<10} {settings}")
@@ -444,6 +462,9 @@ def main(argv: list[str] | None = None) -> int:
     except _Terminated:
         print("samuel: terminated", file=sys.stderr)
         return 128 + signal.SIGTERM
+    except BrokenPipeError:  # the reader went away (samuel domains | head): no message
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except EvaluationError as err:
         print(f"samuel: error: {err}", file=sys.stderr)
         return 1

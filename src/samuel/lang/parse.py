@@ -287,7 +287,9 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str) -> RuleSyntaxErr
             if "MEAN" in expected:
                 message += did_you_mean(str(tok), _STAT_NAMES)
             elif "AND" in expected:
-                message += " (missing `AND`?)"
+                # after the conditions, a word on a line of its own mostly starts the
+                # actions
+                message += " (missing `THEN`?)" if "THEN" in expected else " (missing `AND`?)"
     elif isinstance(e, UnexpectedCharacters):
         message = f"unexpected character {e.char!r}"
         allowed = _accepts_before(text, e.pos_in_stream) or e.allowed

@@ -53,7 +53,8 @@ def sensor_named(sig: Signature, name: str) -> Sensor:
         if s.name == name:
             return s
     names = [s.name for s in sig.sensors]
-    raise Problem(f"unknown sensor {name!r}{did_you_mean(name, names)}")
+    hint = did_you_mean(name, names) or f" (the sensors: {', '.join(names)})"
+    raise Problem(f"unknown sensor {name!r}{hint}")
 
 
 def control_named(sig: Signature, name: str) -> Control:
@@ -61,7 +62,8 @@ def control_named(sig: Signature, name: str) -> Control:
         if c.name == name:
             return c
     names = [c.name for c in sig.controls]
-    raise Problem(f"unknown control {name!r}{did_you_mean(name, names)}")
+    hint = did_you_mean(name, names) or f" (the controls: {', '.join(names)})"
+    raise Problem(f"unknown control {name!r}{hint}")
 
 
 def _legal(sensor: Sensor | Control) -> str:
