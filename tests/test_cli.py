@@ -270,6 +270,18 @@ def test_unreadable_plan_files(capsys, tmp_path):
     for path in (binary, tmp_path):  # not UTF-8; a directory
         code, _, err = run(capsys, "show", str(path))
         assert_usage_error(code, err)
+    latin = tmp_path / "latin.plan"
+    latin.write_bytes(b"IF\nTHEN move is ANY\n# caf\xe9\n")
+    code, _, err = run(capsys, "show", str(latin))
+    assert "byte 0xe9 at line 3, column 6" in assert_usage_error(code, err)
+
+
+def test_eval_of_an_empty_plan_says_it_is_random(capsys, tmp_path):
+    empty = tmp_path / "empty.plan"
+    empty.write_text("# nothing yet\n")
+    code, out, err = run(capsys, "eval", "reach", str(empty), "--episodes", "5")
+    assert code == 0 and "success" in out
+    assert "has no rules" in err
 
 
 def test_malformed_plan_file(capsys, bad_plan):

@@ -148,3 +148,22 @@ def test_cli_show_stats(capsys, tmp_path):
                                         "matched", "born"]
         assert [int(row.split()[0]) for row in lines[1:]] == [1, 5, 2, 4, 3]
         assert lines[1].split()[1] == "0.8900"
+
+
+def test_rule_stats_count_a_two_control_rules_decisions_once(capsys, tmp_path):
+    from samuel.domains import make
+    from samuel.lang.parse import parse_plan
+
+    auv = make("auv")
+    text = ("IF range is [0 .. 500] AND bearing is [11 .. 1] AND asonar4 is [100 .. INF] "
+            "AND asonar3 is [100 .. INF] AND asonar5 is [100 .. INF]\n"
+            "THEN turn is [0] AND speed is [40]\n"
+            "STATS turn mean 0.9 var 0.01 strength 0.89 matched 120 active 80 fired 7\n"
+            "STATS speed mean 0.8 var 0.01 strength 0.79 matched 120 active 60 fired 5\n")
+    (row,) = rule_stats(parse_plan(text, auv), auv)
+    assert (row.matched, row.active, row.fired) == (120, 80, 7)
+    path = tmp_path / "two.plan"
+    path.write_text(text)
+    assert main(["show", str(path), "--domain", "auv", "--stats"]) == 0
+    out = capsys.readouterr().out
+    assert "THEN turn is [0] AND speed is [40]" in out  # the whole rule, not cut at 60

@@ -325,6 +325,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     domain = domains.make(args.domain, **_options(args.options))
     plan = load_plan(args.plan, domain, initial_mean=domain.initial_mean())
+    if not plan.rules:
+        print(f"samuel: note: {args.plan} has no rules: every setting is drawn at random",
+              file=sys.stderr)
     seeds = episode_seeds(args.seed, 0, 0, args.episodes, stream=9)[None]
     trace = evaluate(domain, [plan], seeds, learn=False, record=False)[0]
     result = {
@@ -358,7 +361,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     if args.stats:
         from samuel.cps.explain import format_rule_stats, rule_stats
 
-        sys.stdout.write(format_rule_stats(rule_stats(plan, domain)))
+        sys.stdout.write(format_rule_stats(rule_stats(plan, domain, width=None)))
         return 0
     sys.stdout.write(format_plan(plan, domain))
     return 0

@@ -228,8 +228,9 @@ def rule_stats(plan: Plan, domain: Signature | None = None,
     """The plan's rules, strongest first (ties: most fired, then most active, then id).
 
     strength is the rule's overall strength (mean over its controls); mean and sd average
-    the per-control payoff mean and standard deviation; fired is the most over its controls
-    (episodes credited), active and matched are summed over its controls.
+    the per-control payoff mean and standard deviation; fired, active and matched are the
+    most over its controls (each control counts the same decisions again: a sum would count
+    a two-control rule's twice). ``width`` cuts the rule's text (None: whole).
     """
     rows = []
     for r in plan.rules:
@@ -238,7 +239,8 @@ def rule_stats(plan: Plan, domain: Signature | None = None,
         rows.append(RuleStat(
             id=r.id, strength=r.strength(), mean=sum(s.mean for s in st) / n,
             sd=sum(math.sqrt(max(s.var, 0.0)) for s in st) / n, fired=r.fired(),
-            active=sum(s.active for s in st), matched=sum(s.matched for s in st),
+            active=max((s.active for s in st), default=0),
+            matched=max((s.matched for s in st), default=0),
             born=r.born, text=rule_text(r, domain, width)))
     rows.sort(key=lambda s: (-s.strength, -s.fired, -s.active, s.id))
     return rows

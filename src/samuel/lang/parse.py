@@ -108,8 +108,11 @@ def load_plan(path: str | PathLike[str], domain: semantics.Signature | None = No
                           f"{_size(MAX_PLAN_BYTES)}, too large for a plan file")
     try:
         text = data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise SamuelError(f"cannot read plan file {path}: not UTF-8 text") from None
+    except UnicodeDecodeError as e:  # where: an editor's other encoding, in a comment
+        line = data.count(b"\n", 0, e.start) + 1
+        column = e.start - (data.rfind(b"\n", 0, e.start) + 1) + 1
+        raise SamuelError(f"cannot read plan file {path}: not UTF-8 text (byte "
+                          f"{data[e.start]:#04x} at line {line}, column {column})") from None
     kw.setdefault("filename", str(path))
     kw.setdefault("stat_bounds", True)
     return parse_plan(text, domain, **kw)
