@@ -121,6 +121,7 @@ from samuel.lang.sensors import (
     PatternSensor,
     StructuredSensor,
 )
+from samuel.textfile import read_text
 
 PREFIX = "gym:"
 
@@ -181,6 +182,12 @@ _TOP_KEYS = ("sensor", "control", "payoff")
 _SENSOR_KINDS = ("linear", "cyclic", "structured")
 MAX_SPEC_BYTES = 2**20
 """The largest sensor spec file ``load_spec`` reads (a spec is a few hundred bytes)."""
+
+
+def _register_own(env_id: str) -> None:
+    """samuel's own environments (``samuel/...``) are registered by importing them."""
+    if env_id.startswith("samuel/"):
+        import samuel.domains.gym_env  # noqa: F401
 
 
 def _gym():
@@ -322,31 +329,10 @@ def _check_control_table(where: str, t: dict) -> None:
         _check_whole(t["bins"], where, "bins", 1, 64)
 
 
-def _size(n: int) -> str:
-    return f"{n // 2**20} MB" if n % 2**20 == 0 else f"{n} bytes"
-
-
-def _read_spec(path: str | Path) -> str:
-    try:
-        with open(path, "rb") as f:
-            data = f.read(MAX_SPEC_BYTES + 1)
-    except OSError as e:
-        raise DomainError(f"cannot read sensor spec {path}: {e.strerror or e}") from None
-    if len(data) > MAX_SPEC_BYTES:
-        raise DomainError(f"cannot read sensor spec {path}: larger than "
-                          f"{_size(MAX_SPEC_BYTES)}, too large for a sensor spec")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise DomainError(f"cannot read sensor spec {path}: not UTF-8 text (byte {e.start} "
-                          f"is {data[e.start]:#04x})") from None
-    return text[1:] if text.startswith("\ufeff") else text
-
-
 def load_spec(path: str | Path) -> dict[str, Any]:
     """Read and check a sensor spec file; errors name the file, the table and the bad key."""
     try:
-        data = tomllib.loads(_read_spec(path))
+        data = tomllib.loads(read_text(path, MAX_SPEC_BYTES, "sensor spec", DomainError))
     except tomllib.TOMLDecodeError as e:
         raise DomainError(f"sensor spec {path}: {e}") from None
     _check_keys(str(path), data, _TOP_KEYS)
@@ -477,8 +463,7 @@ class GymDomain(Domain):
     def for_env(env_id: str) -> type[GymDomain]:
         """The domain class of one environment id (an unknown id raises DomainError)."""
         gym = _gym()
-        if env_id.startswith("samuel/"):  # samuel's own: registered by importing it
-            import samuel.domains.gym_env  # noqa: F401
+        _register_own(env_id)
         try:
             spec = gym.spec(env_id)
         except Exception as e:  # gymnasium.error.Error subclasses, NameNotFound...
@@ -538,8 +523,7 @@ class GymDomain(Domain):
 
     def make_env(self, **extra: Any):
         """A fresh environment with this domain's ``env.*`` keywords."""
-        if self.env_id.startswith("samuel/"):  # samuel's own: registered by importing it
-            import samuel.domains.gym_env  # noqa: F401
+        _register_own(self.env_id)
         return _gym().make(self.env_id, **{**self.env_kwargs(), **extra})
 
     def setup(self) -> None:

@@ -17,10 +17,12 @@ from os import PathLike
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from samuel.errors import RuleSyntaxError, SamuelError, did_you_mean
+from samuel.errors import RuleSyntaxError, did_you_mean
 from samuel.lang import semantics
 from samuel.lang.rule import ANY, ControlStats, Members, Pattern, Plan, Range, Rule
 from samuel.lang.sensors import INF
+from samuel.textfile import read_text
+from samuel.textfile import size_text as _size  # noqa: F401 - parse._size, as before
 
 _INT = re.compile(r"[+-]?[0-9]+\Z")
 _FLOAT_STATS = ("mean", "var", "strength")
@@ -89,30 +91,12 @@ def parse_plan(text: str, domain: semantics.Signature | None = None, *,
                     stat_bounds).plan(tree)
 
 
-def _size(n: int) -> str:
-    return f"{n // 2**20} MB" if n % 2**20 == 0 else f"{n} bytes"
-
-
 def load_plan(path: str | PathLike[str], domain: semantics.Signature | None = None,
               **kw) -> Plan:
     """Read and parse a plan file, statistics within ``STAT_BOUNDS``; an unreadable
     file, or one larger than ``MAX_PLAN_BYTES`` (only that much and one byte more is
     read), raises ``SamuelError``."""
-    try:
-        with open(path, "rb") as f:
-            data = f.read(MAX_PLAN_BYTES + 1)
-    except OSError as e:
-        raise SamuelError(f"cannot read plan file {path}: {e.strerror or e}") from None
-    if len(data) > MAX_PLAN_BYTES:
-        raise SamuelError(f"cannot read plan file {path}: larger than "
-                          f"{_size(MAX_PLAN_BYTES)}, too large for a plan file")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as e:  # where: an editor's other encoding, in a comment
-        line = data.count(b"\n", 0, e.start) + 1
-        column = e.start - (data.rfind(b"\n", 0, e.start) + 1) + 1
-        raise SamuelError(f"cannot read plan file {path}: not UTF-8 text (byte "
-                          f"{data[e.start]:#04x} at line {line}, column {column})") from None
+    text = read_text(path, MAX_PLAN_BYTES, "plan file")
     kw.setdefault("filename", str(path))
     kw.setdefault("stat_bounds", True)
     return parse_plan(text, domain, **kw)

@@ -1,0 +1,39 @@
+"""Reading a small text file that people write (a plan file, a sensor spec).
+
+At most ``limit`` bytes and one more are read, so ``/dev/zero`` or a wrong path to a huge
+file fails at once; the text must be UTF-8 (a byte that is not names its line and column,
+as an editor's other encoding in a comment does); a leading byte-order mark, which some
+Windows editors save, is dropped. Every failure is one ``error`` naming the file.
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+
+from samuel.errors import SamuelError
+
+
+def size_text(n: int) -> str:
+    """``n`` bytes as a message says it: whole megabytes as MB."""
+    return f"{n // 2**20} MB" if n % 2**20 == 0 else f"{n} bytes"
+
+
+def read_text(path: str | PathLike[str], limit: int, what: str,
+              error: type[SamuelError] = SamuelError) -> str:
+    """The text of ``path``, a ``what`` ("plan file") of at most ``limit`` bytes."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read(limit + 1)
+    except OSError as e:
+        raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
+    if len(data) > limit:
+        raise error(f"cannot read {what} {path}: larger than {size_text(limit)}, too large "
+                    f"for a {what}")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        column = e.start - (data.rfind(b"\n", 0, e.start) + 1) + 1
+        raise error(f"cannot read {what} {path}: not UTF-8 text (byte {data[e.start]:#04x} "
+                    f"at line {line}, column {column})") from None
+    return text.removeprefix("\ufeff")
