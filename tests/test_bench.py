@@ -59,11 +59,11 @@ def test_bare_loop_runs_whole_episodes_and_repeats_itself():
     assert len(_VALUES) == 13  # the 13 sensors
     steps = _episodes(50, 64, 3, _VALUES)
     assert steps == _episodes(50, 64, 3, _VALUES)  # seeded: the same plan and fields
-    assert 50 <= steps <= 50 * 80  # every episode takes a step and ends by the time limit
+    assert 50 <= steps <= 50 * 160  # every episode takes a step and ends by the time limit
     assert steps != _episodes(50, 64, 4, _VALUES)
     r = bare_rate(episodes=20, repeats=2)
     assert r["median"] > 0 and len(r["runs"]) == 2 and r["rules"] == 64
-    assert 1 <= r["mean_episode_steps"] <= 80
+    assert 1 <= r["mean_episode_steps"] <= 160
 
 
 def test_protocol_speedup_runs_the_main_job_both_ways_with_the_same_results():

@@ -191,15 +191,15 @@ def test_collision_ends_with_partial_payoff(exact):
 
 
 def test_fast_auv_does_not_jump_over_a_mine(exact):
-    # speed is units per tick: tick end points (0, 40) and (0, 80) are both > 10 from the
-    # mine; the path is not
-    st = placed(exact, mines=[(3.0, 30.0)])
+    # speed is units per decision, half in each tick: the start (0, 0) and the tick end
+    # points (0, 20) and (0, 40) are all > 10 from the mine; the path is not
+    st = placed(exact, mines=[(3.0, 10.0)])
     assert math.hypot(3.0, 10.0) > 10.0
     assert A.world_step(exact.params(), st, act(exact, 0, 40), rng()) == FAILURE
     # the same move beside it is safe
-    st = placed(exact, mines=[(14.0, 30.0)])
+    st = placed(exact, mines=[(14.0, 10.0)])
     assert A.world_step(exact.params(), st, act(exact, 0, 40), rng()) == RUNNING
-    assert st[A.S_Y] == pytest.approx(80.0)  # two ticks of 40
+    assert st[A.S_Y] == pytest.approx(40.0)  # two ticks of 20
 
 
 def _naive_step(dom, st, action) -> int:
@@ -234,7 +234,7 @@ _NEAR = hs.tuples(hs.floats(-60.0, 60.0), hs.floats(-20.0, 110.0))
        x=hs.floats(-300.0, 300.0))
 def test_collisions_equal_checking_every_mine(mines, heading, turn, speed, x):
     """The world step skips mines out of a tick's reach; it ends episodes exactly as the
-    check of every mine and image does (mines near the path, a 145-wide tile)."""
+    check of every mine and image does (mines near the path, a 128-wide tile)."""
     dom = A.AUVDomain(mines=6, noise=0.0)
     st = placed(dom, x=x, heading=heading, goal=(x + 40.0, 120.0),
                 mines=[(x + mx, my) for mx, my in mines])
@@ -287,7 +287,7 @@ _AROUND = hs.tuples(hs.floats(-80.0, 80.0), hs.floats(0.0, 230.0))
 @given(mines=hs.lists(_AROUND, min_size=1, max_size=8), heading=hs.floats(-180.0, 180.0))
 def test_sonar_equals_entering_every_mine(mines, heading):
     """world_sense skips the mines its cone tests rule out; the readings are those of
-    entering every mine and image (exact sensors, a 145-wide tile)."""
+    entering every mine and image (exact sensors, a 128-wide tile)."""
     dom = A.AUVDomain(mines=8, noise=0.0)
     st = placed(dom, x=3.0, heading=heading, mines=[_mine_at(heading, a, d) for a, d in mines])
     got = sense(dom, st)[A.R_SONAR: A.R_SONAR + A.N_CELLS]
@@ -408,7 +408,7 @@ def test_reference_plan_parses_and_beats_the_initial_rules():
 
 
 def test_calibration_band():
-    """The initial rules succeed rarely (11 % at 1000 episodes), a random walk never, the
+    """The initial rules succeed rarely (7 to 10 % at 1000 episodes), a random walk never, the
     reference plan mostly, also with drifting mines."""
     dom = make("auv")
     path = dom.initial_plan_path()

@@ -18,7 +18,7 @@ Description
     on the left (bearing 6..10) gives ``turn 30``, and an object dead ahead gives ``turn 30``
     (swerve left).
 
-    The mine field is a band across the field, ``field_w`` = 145 units wide, and it repeats
+    The mine field is a band across the field, ``field_w`` = 128 units wide, and it repeats
     sideways: the world is an endless strip of copies of that one tile holding ``mines``
     mines (the AUV's ``x`` is not folded, the mines' are, both for sonar and for collision).
     So there is no way round the band, and ``mines`` sets the density of the field, which is
@@ -66,9 +66,9 @@ Sensors (in this order; a reading is the index of its value)
 
 Controls
     ``turn``: -30..30 step 5 (13), degrees of heading change per tick, positive = left.
-    ``speed``: 0..40 step 5 (9), units moved per tick, so 2 x speed per decision
-    (``speed_scale`` 2: speed 40 covers 80 units a decision). Both take effect at once;
-    the AUV can stop, and turns on the spot at speed 0.
+    ``speed``: 0..40 step 5 (9), units moved per decision (half of it in each tick;
+    ``speed_scale`` 1). Both take effect at once; the AUV can stop, and turns on the
+    spot at speed 0.
 
 Payoff
     1.0 on success; otherwise 50 / (50 + range), the TRUE range to the goal where the AUV
@@ -77,57 +77,63 @@ Payoff
 
 Starting state
     AUV at (0, 0), heading 90 (up the field), speed 20, last turn 0, time 0. Mines uniform
-    in the tile x in [-72.5, 72.5), y in [100, 1400]. Goal uniform in x in [-65, 65], y
+    in the tile x in [-64, 64), y in [100, 1400]. Goal uniform in x in [-65, 65], y
     in [1430, 1490] (so 1430..1492 from the start, within the range sensor's 1500;
     redrawn if farther than 1500, which this geometry never is), beyond the band.
 
 Episode end
     Each decision is two ticks; in each tick the mines drift (option ``drift``: each
     moves drift/2 in a fresh random direction), then the heading changes by ``turn`` and
-    the AUV moves ``speed`` along the new heading. The segment it moves along is checked
+    the AUV moves ``speed``/2 along the new heading. The segment it moves along is checked
     against every mine (collision radius 10) and the goal (radius 50), so a fast AUV
     never jumps over a mine; the first contact along the segment ends the episode there:
 
     - SUCCESS (1): within 50 units of the goal;
     - FAILURE (2): within 10 units of a mine's centre (a drifting mine that moves onto a
       stopped AUV counts);
-    - TIMEOUT (3): ``time`` reaches ``steps`` = 80 decisions (fuel). ``max_steps`` is
+    - TIMEOUT (3): ``time`` reaches ``steps`` = 160 decisions (fuel). ``max_steps`` is
       ``steps + 2`` so the runner's own cap never bites first.
 
 Arguments (``--set KEY=VALUE``)
     ``mines`` (int, 25, 0..500): mines per field tile (the paper's 25; 50 doubles the
               density). ``state_size`` grows with it.
-    ``drift`` (float, 0.0, 0..50): the mines' random-walk speed, units per decision:
-              each tick each mine moves drift/2 in a fresh uniformly random direction
-              (the paper's "drifting mines" are 7).
+    ``drift`` (float, 0.0, 0..50): the mines' random-walk speed, units per decision,
+              the unit of the AUV's ``speed``: each tick each mine moves drift/2 in a
+              fresh uniformly random direction (the paper's "drifting mines" are 7, a
+              mine as fast as the AUV at speed 7).
     ``noise`` (float, 1.0, 0..5): scale of every noise level below (sds and
               probabilities); 0 = exact sensors (used by tests).
 
 Parameters chosen (SPEC leaves them open; ``CHOSEN``)
-    ``field_w`` 145, ``band_y0`` 100, ``band_y1`` 1400, ``radius`` 10, ``steps`` 80,
-    ``speed_scale`` 2 (speed = units per tick), ``drift_ticks`` 1 (drift applied per tick)
+    ``field_w`` 128, ``band_y0`` 100, ``band_y1`` 1400, ``radius`` 10, ``steps`` 160,
+    ``speed_scale`` 1 (speed = units per decision), ``drift_ticks`` 1 (drift per tick)
     and the noise levels were calibrated together (see Calibration). Why these values:
 
     - collision radius 10: SPEC's "about 10 units" (combined size of AUV and mine);
     - rendezvous radius 50, sonar range 200, range 0..1500: the paper;
-    - speed = units per tick, two ticks per decision (80 units a decision at speed 40,
-      so the sonar's 200 is 2.5 decisions at full speed): the paper's units are arbitrary.
-      The AUV outruns a drifting mine even at its crawl (speed 5 = 10 units a decision,
-      mines 7), and the naive initial rules, at random speeds averaging 40 units a
-      decision, swerve further into water their one sonar cell has not seen (at 130 x
-      1100 and one unit a decision per speed unit they made 7.7 %; with two, 4.7 %);
+    - speed = units per decision (40 units a decision at speed 40, so the sonar's 200
+      is 5 decisions at full speed): the paper's units are arbitrary, and this is the
+      plain reading of "speed ... between 0 and 40". It makes the mines' "speed of
+      seven units" the AUV's own unit: a drifting mine moves as far in a decision as the
+      AUV at speed 7. (Until 2026-12-18 speed was units per tick, 80 units a decision
+      at speed 40, with the drift still 7 units a decision: mines at half the AUV's
+      speed 7. That world, 145 wide and 80 decisions, gave the initial rules 10.6 / 0.4
+      / 8.9 / 0.1 % in the four conditions below; this one gives 7 to 10 / 0 / 4 / 0,
+      nearer the paper's 8 / 1 / 1 / 0. docs/learning.md, "Speed in units per
+      decision", has the measurements of both.);
     - band 100..1400: "a few hundred units ahead" is not possible as deep as this, but
       the initial rules' success depends on how many mines lie across their path, and a
       deep band lets the density be lower for the same 8-10 %; the goal stays 30..90
       beyond the band and inside the range sensor's 1500;
-    - tile width 145 (repeating): brings the initial rules to 10.6 % (140: 9.2 %,
-      150: 13.8 %) with the band above. Repeating it sideways keeps learned plans from
-      simply going round a narrow band;
+    - tile width 128 (repeating): brings the initial rules to 8.6 % over the 4,000
+      episodes of ``calibrate(1000, seed=S)``, S = 0..3 (6.8, 9.8, 8.9, 8.9 %; width 125:
+      6.9 %, 130: 11.0 %) with the band above. Repeating it sideways keeps learned plans
+      from simply going round a narrow band;
     - goal 1430..1490 up the field, x within [-65, 65]: always beyond the band, at most
       1492 away, inside the range sensor's 1500;
-    - steps 80: a direct course at middle speed (20, i.e. 40 units a decision) needs at
-      most 38 decisions, so there is 110 % room to spare; careful plans crawl near mines
-      and use it (the reference plan times out in 11 % of the 50-mine episodes);
+    - steps 160: a direct course at middle speed (20 units a decision) needs at most 75
+      decisions, so there is 113 % room to spare; careful plans crawl near mines and use
+      it (the reference plan times out in 13 % of the 50-mine episodes);
     - two ticks per decision, ``turn`` per tick: gives ``last-turn`` its -60..60 range;
     - start speed 20 (middle speed): only the ``speed`` sensor's first reading;
     - sonar: a cell sees a mine whose disc overlaps its 10-degree sector, so the centre
@@ -141,56 +147,56 @@ Parameters chosen (SPEC leaves them open; ``CHOSEN``)
       moves the initial rules (at 180..200 wide tiles, ghost 0.05, miss 0.15 or pos_sd
       30 change them by at most 3 points), so the noise stays small and the field does
       the calibrating;
-    - drift: "random walks at a speed of seven units" = 7 units per decision step, in a
-      fresh random direction every tick (3.5 units a tick). A fresh direction only once
-      a decision (7 units at once) is also a reading; it is harsher (rms displacement 7
-      instead of 4.9 per decision): the earlier reference plan fell from 57 % to 40 %
-      at 25 drifting mines in the old geometry.
+    - drift: "random walks at a speed of seven units" = 7 units per decision step (the
+      AUV's speed unit), in a fresh random direction every tick (3.5 units a tick). A
+      fresh direction only once a decision (7 units at once) is also a reading; it is
+      harsher (rms displacement 7 instead of 4.9 per decision): an earlier reference
+      plan fell from 57 % to 40 % at 25 drifting mines in an older geometry.
 
 Calibration
     ``python -m samuel.domains.auv`` (``calibrate()``: 1000 episodes per row, seeds
-    ``episode_seeds(0, 0, 0, 1000)``, frozen strengths, 25 mines unless said; about 0.1 s
-    for 1000 episodes of the initial rules, 0.2..0.5 s of the reference plan):
+    ``episode_seeds(0, 0, 0, 1000)``, frozen strengths, 25 mines unless said):
 
     ==============  ===========  =======  ======  ======  ======
     plan            condition    success  mine    fuel    payoff
     ==============  ===========  =======  ======  ======  ======
-    initial rules   25 mines       0.106   0.894   0.000   0.161
-    initial rules   50 mines       0.004   0.996   0.000   0.046
-    initial rules   25 drifting    0.089   0.911   0.000   0.143
-    initial rules   50 drifting    0.001   0.999   0.000   0.043
-    random walk     25 mines       0.000   0.798   0.202   0.036
-    random walk     50 mines       0.000   0.846   0.154   0.035
-    random walk     25 drifting    0.000   0.815   0.185   0.036
-    random walk     50 drifting    0.000   0.876   0.124   0.036
-    reference plan  25 mines       0.916   0.074   0.010   0.923
-    reference plan  50 mines       0.517   0.371   0.112   0.563
-    reference plan  25 drifting    0.768   0.224   0.008   0.790
-    reference plan  50 drifting    0.273   0.687   0.040   0.326
+    initial rules   25 mines       0.068   0.932   0.000   0.125
+    initial rules   50 mines       0.000   1.000   0.000   0.041
+    initial rules   25 drifting    0.039   0.961   0.000   0.094
+    initial rules   50 drifting    0.000   1.000   0.000   0.040
+    random walk     25 mines       0.000   0.768   0.232   0.035
+    random walk     50 mines       0.000   0.781   0.219   0.034
+    random walk     25 drifting    0.000   0.779   0.221   0.035
+    random walk     50 drifting    0.000   0.813   0.187   0.035
+    reference plan  25 mines       0.956   0.040   0.004   0.960
+    reference plan  50 mines       0.603   0.269   0.128   0.644
+    reference plan  25 drifting    0.733   0.265   0.002   0.755
+    reference plan  50 drifting    0.176   0.800   0.024   0.231
     ==============  ===========  =======  ======  ======  ======
 
     ("mine" = collision, "fuel" = time-out; "drifting" = ``drift=7``.) Over other seeds
-    (1, 2, 3) the initial rules score 11.0, 13.0 and 10.7 % at 25 mines and the reference
-    plan 88.9, 91.5 and 89.7 %; the random walk never succeeds (it dithers near the
+    (1, 2, 3) the initial rules score 9.8, 8.9 and 8.9 % at 25 mines and the reference
+    plan 95.8, 96.0 and 96.1 %; the random walk never succeeds (it dithers near the
     start: the goal is ~1450 away).
 
     Paper (Table 1): initial rules 8 % / 1 % (50 mines) / 1 % (25 drifting) / 0 % (50
-    drifting); learned 96 / 46 / 91 / 41 %. The initial rules die on mines (about 89 % of
+    drifting); learned 96 / 46 / 91 / 41 %. The initial rules die on mines (about 93 % of
     episodes): they only look at the centre cell, swerve 60 degrees per decision (left
     only) into water the sonar has not seen, and fly at random speed. The random walk
     never gets near the goal. ``REFERENCE_PLAN`` (``plans/auv_reference.plan``: gentle
     turns away from the nearer side, slow near mines, fast in clear water; rule strengths
-    fix the priorities; thresholds hill-climbed over all four conditions) shows what a
-    reactive plan can reach. It is NOT up to the paper's learned plan under drift: at
-    the density where the initial rules make ~8 %, a plan must crawl close past mines,
-    and a random-walking mine closes that margin. Lower densities (wider tiles) let a
-    plan keep 95 % with 25 drifting mines (tile 200, old speed units: 98.5 / 78 / 95 /
-    54 %) but the initial rules then succeed 39 %, and none of sonar noise, ghosts,
-    misses, position noise or speed per decision pulls them back to 8 % without pulling
-    good plans down as much. Nor does a shorter time limit: the initial rules reach the
-    goal quickly or die on a mine, so they keep 37 to 38 % at tile 200 with 60 or 50
-    decisions, while the reference plan falls from 95 to 94 and 77 % (500 episodes,
-    ``calibrate(500, cfg={"field_w": 200, "steps": 60})``).
+    fix the priorities; thresholds hill-climbed over all four conditions in the earlier
+    world of speed per tick, not re-tuned since) shows what a reactive plan can reach. It
+    is NOT up to the paper's learned plan under drift: at the density where the initial
+    rules make ~8 %, a plan must crawl close past mines, and a random-walking mine closes
+    that margin. Lower densities (wider tiles) let a plan keep 95 % with 25 drifting
+    mines (measured in the world of speed per tick: tile 200, 98.5 / 78 / 95 / 54 %) but
+    the initial rules then succeed 39 %, and none of sonar noise, ghosts, misses,
+    position noise or speed per decision pulls them back to 8 % without pulling good
+    plans down as much. Nor does a shorter time limit: the initial rules reach the goal
+    quickly or die on a mine, so they kept 37 to 38 % at tile 200 with 60 or 50
+    decisions, while the reference plan fell from 95 to 94 and 77 % (500 episodes,
+    ``calibrate(500, cfg={"speed_scale": 2, "field_w": 200, "steps": 60})``).
 
 State layout (float64[11 + 2 * mines])
     ``[x, y, heading, speed, last_turn, time, gx, gy, gex, gey, n_mines, m1x, m1y, ...]``:
@@ -258,7 +264,7 @@ SPEED_SETTINGS = grid(0, 40, 5)
 # -- chosen parameters (see the docstring's "Parameters chosen") ------------------------------
 
 CHOSEN: dict[str, float] = {
-    "steps": 80,  # decision (fuel) limit
+    "steps": 160,  # decision (fuel) limit
     "radius": 10.0,  # collision radius of a mine (SPEC: about 10)
     "goal_radius": 50.0,  # rendezvous radius (paper)
     "sonar_range": 200.0,  # sonar maximum range (paper: 0..200)
@@ -267,7 +273,7 @@ CHOSEN: dict[str, float] = {
     "sonar_sd": 5.0,  # sd of a sonar return's range
     "miss": 0.05,  # probability that a cell misses a mine it covers
     "ghost": 0.01,  # probability per cell and decision of a ghost return
-    "field_w": 145.0,  # width of the mine-field tile; the field repeats sideways
+    "field_w": 128.0,  # width of the mine-field tile; the field repeats sideways
     "band_y0": 100.0,  # the mine band runs from y0 ...
     "band_y1": 1400.0,  # ... to y1
     "goal_w": 130.0,  # goal x uniform in [-w/2, w/2]
@@ -275,7 +281,7 @@ CHOSEN: dict[str, float] = {
     "goal_y1": 1490.0,
     "max_range": 1500.0,  # goal within this distance of the start (redrawn otherwise)
     "start_speed": 20.0,  # speed at the start
-    "speed_scale": 2.0,  # units moved per decision per unit of speed (speed is per tick)
+    "speed_scale": 1.0,  # units moved per decision per unit of speed
     "drift_ticks": 1.0,  # 1: drift/TICKS per tick, fresh direction; 0: one step per decision
 }
 

@@ -10,7 +10,7 @@ of what a plain numba loop does on the machine at that hour (``samuel bench``'s
 
 What samuel's loop does beyond it: gaussian noise, misses and ghosts on every sensor, bids
 per setting for two controls, random tie-breaks, the step log, profit-sharing credit,
-and segment-against-disc collision tests. Like samuel's, its mine field (145 wide)
+and segment-against-disc collision tests. Like samuel's, its mine field (128 wide)
 repeats sideways, so episodes end as often on mines as samuel's do.
 """
 
@@ -25,9 +25,11 @@ import numpy as np
 from numba import njit
 
 N_MINES = 25
-FIELD_W = 145.0
+FIELD_W = 128.0
 """Width of the mine field's tile, which repeats sideways (samuel's AUV: ``field_w``)."""
-_VALUES = np.array([22] * 7 + [16, 12, 9, 13, 81, 12], dtype=np.int64)
+STEPS = 160
+"""The time limit in decisions (samuel's AUV: ``steps``); speed is units per decision."""
+_VALUES = np.array([22] * 7 + [16, 12, 9, 13, 161, 12], dtype=np.int64)
 """Values per sensor: 7 sonar cells (0..200 step 10, and none), range, bearing, speed,
 last turn, time, heading."""
 
@@ -66,7 +68,7 @@ def _episodes(n_episodes: int, n_rules: int, seed: int, values: np.ndarray) -> i
         gx = (np.random.random() - 0.5) * 130.0
         gy = 1430.0 + np.random.random() * 60.0
         x, y, h, v, last = 0.0, 0.0, 90.0, 20.0, 0.0
-        for t in range(80):
+        for t in range(STEPS):
             for c in range(7):
                 reading[c] = 21
             for i in range(N_MINES):
@@ -102,8 +104,8 @@ def _episodes(n_episodes: int, n_rules: int, seed: int, values: np.ndarray) -> i
             v = speed[best]
             h += last
             rad = math.radians(h)
-            x += 2.0 * v * math.cos(rad)
-            y += 2.0 * v * math.sin(rad)
+            x += v * math.cos(rad)
+            y += v * math.sin(rad)
             steps += 1
             if (gx - x) ** 2 + (gy - y) ** 2 <= 2500.0:
                 break
