@@ -31,6 +31,26 @@ def test_table1_writes_the_paper_layout(tmp_path) -> None:
     assert summary["protocol"]["runs"] == 2
 
 
+def test_table1_tests_the_drifting_mines_at_the_protocols_drift(tmp_path, monkeypatch):
+    """``Protocol.drift`` (``--drift``) sets the drifting environments' mine speed and
+    nothing else; the table says it."""
+    seen: list[dict] = []
+    real = table1.success_in
+
+    def spy(plan_text, options, episodes, seed, key):
+        seen.append(dict(options))
+        return real(plan_text, options, episodes, seed, key)
+
+    monkeypatch.setattr(table1, "success_in", spy)
+    from dataclasses import replace
+    table1.reproduce(replace(TINY1, drift=3.5), tmp_path, verbose=False)
+    assert {o.get("drift") for o in seen} == {None, 3.5}
+    assert sum(o.get("drift") == 3.5 for o in seen) == len(seen) // 2  # 2 of 4 rows
+    assert "drifting mines at speed 3.5" in (tmp_path / "table1.md").read_text()
+    assert json.loads((tmp_path / "table1.json").read_text())["protocol"]["drift"] == 3.5
+    assert [o for _, o in table1.ENVIRONMENTS][2] == {"mines": 25, "drift": 7.0}
+
+
 def test_table1_does_not_depend_on_the_backend(tmp_path) -> None:
     from samuel.run.backends import PoolBackend
 

@@ -68,6 +68,20 @@ _episodes = _count(1, MAX_EPISODES)
 _episode = _count(0, MAX_EPISODES - 1)
 
 
+def _real(minimum: float, maximum: float):
+    """An argparse type: a finite number in ``minimum`` .. ``maximum``."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not minimum <= value <= maximum:  # NaN fails too
+            raise argparse.ArgumentTypeError(
+                f"expected a number in {minimum:g} .. {maximum:g}, got {text}")
+        return value
+    return parse
+
+
 def _given(text: str) -> str:
     """An argparse type: a file, folder or address that is not the empty string."""
     if not text.strip():
@@ -140,6 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default runs/TABLE)")
     r.add_argument("--quick", action="store_true",
                    help="a small budget that finishes in a few minutes")
+    r.add_argument("--drift", type=_real(0.0, 50.0), default=None,
+                   help="table1: the drifting mines' speed, the AUV's drift option "
+                        "(default 7, the paper's)")
     r.add_argument("--workers", type=_positive, default=None,
                    help="runs in parallel (default: every core)")
     r.add_argument("--backend", choices=BACKENDS, default=None,
@@ -389,6 +406,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     protocol = experiment.QUICK if args.quick else experiment.Protocol()
     changes = {k: getattr(args, k) for k in ("runs", "generations", "population", "episodes")
                if getattr(args, k) is not None}
+    if args.drift is not None:
+        if args.table != "table1":
+            raise SamuelError("--drift is an option of table1 only")
+        changes["drift"] = args.drift
     protocol = replace(protocol, seed=args.seed, **changes)
     out = Path(args.out) if args.out else Path("runs") / args.table
     n_tasks = protocol.runs * (len(experiment.ROWS) if hasattr(experiment, "ROWS") else 1)

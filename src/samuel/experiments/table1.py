@@ -4,9 +4,9 @@ Protocol (paper section 3.1): each run seeds the population with the paper's ini
 and learns on 25-mine fields; every ``test_interval`` generations the extracted plan is
 tested on ``test_episodes`` fresh episodes (the learning curve). Afterwards the initial
 rules and each run's best plan are tested, strengths frozen, on 25 mines, 50 mines, 25
-drifting and 50 drifting mines (drift 7). The table gives mean and spread over runs; the
-best plan of the whole experiment is tested on fresh episodes and saved too
-(``champion``).
+drifting and 50 drifting mines (drift 7, or ``Protocol.drift``). The table gives mean
+and spread over runs; the best plan of the whole experiment is tested on fresh episodes
+and saved too (``champion``).
 
 Runs are independent and run in parallel over the backend's workers; every run's seed is
 derived from (seed, run), so the results do not depend on the number of workers.
@@ -30,12 +30,22 @@ from samuel.lang.parse import load_plan, parse_plan
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
 
-ENVIRONMENTS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("25 mines", {"mines": 25}),
-    ("50 mines", {"mines": 50}),
-    ("25 drifting mines", {"mines": 25, "drift": 7}),
-    ("50 drifting mines", {"mines": 50, "drift": 7}),
-)
+PAPER_DRIFT = 7.0
+"""The paper's drifting mines: "random walks at a speed of seven units" (the AUV's
+``drift`` option, units per decision)."""
+
+
+def environments(drift: float = PAPER_DRIFT) -> tuple[tuple[str, dict[str, Any]], ...]:
+    """The four test environments, the drifting ones at ``drift``."""
+    return (
+        ("25 mines", {"mines": 25}),
+        ("50 mines", {"mines": 50}),
+        ("25 drifting mines", {"mines": 25, "drift": drift}),
+        ("50 drifting mines", {"mines": 50, "drift": drift}),
+    )
+
+
+ENVIRONMENTS = environments()
 PAPER = {"25 mines": (8, 96), "50 mines": (1, 46), "25 drifting mines": (1, 91),
          "50 drifting mines": (0, 41)}
 """The paper's Table 1, percent: (initial rules, learned)."""
@@ -54,6 +64,8 @@ class Protocol:
     seed: int = 0
     test_interval: int = 10
     test_episodes: int = 100
+    drift: float = PAPER_DRIFT
+    """The drifting environments' mine speed (a reading of the paper's units to try)."""
 
 
 QUICK = Protocol(runs=2, generations=20, population=40, episodes=10, test_interval=5)
@@ -95,7 +107,7 @@ def run_one(task: tuple[Protocol, int, bool]) -> dict[str, Any]:
     best = format_plan(learner.best_plan, domain)
     initial_text = format_plan(initial, domain)
     tests = {"learned": {}, "initial": {}}
-    for k, (name, options) in enumerate(ENVIRONMENTS):
+    for k, (name, options) in enumerate(environments(protocol.drift)):
         tests["learned"][name] = success_in(best, options, protocol.test_episodes, seed, k)
         tests["initial"][name] = success_in(initial_text, options, protocol.test_episodes,
                                             seed, k)
@@ -132,7 +144,7 @@ def summarize(protocol: Protocol, results: list[dict[str, Any]], wall: float,
               best_of_experiment: dict[str, float]) -> dict[str, Any]:
     results = sorted(results, key=lambda r: r["run"])
     table = {}
-    for name, _ in ENVIRONMENTS:
+    for name, _ in environments(protocol.drift):
         table[name] = {
             "initial": _stats([r["tests"]["initial"][name] for r in results]),
             "learned": _stats([r["tests"]["learned"][name] for r in results]),
@@ -158,7 +170,8 @@ def markdown(summary: dict[str, Any]) -> str:
         "# Table 1. Trained with 25 mines; varied testing",
         "",
         f"{p['runs']} runs x {p['generations']} generations, population {p['population']}, "
-        f"{p['episodes']} episodes per evaluation; each test {p['test_episodes']} episodes. "
+        f"{p['episodes']} episodes per evaluation; each test {p['test_episodes']} episodes; "
+        f"drifting mines at speed {p.get('drift', PAPER_DRIFT):g}. "
         "Mean ± sd over runs; paper in brackets.",
         "",
         "| test environment | before learning (initial rules) | learned with 25-mine "
@@ -187,7 +200,7 @@ def reproduce(protocol: Protocol, out: Path, backend: Any = None,
     best = champion(results)
     best_tests = {name: success_in(best["best_plan"], options, protocol.test_episodes,
                                    run_seed(protocol.seed, 10_000), k)
-                  for k, (name, options) in enumerate(ENVIRONMENTS)}
+                  for k, (name, options) in enumerate(environments(protocol.drift))}
     summary = summarize(protocol, results, time.perf_counter() - start, best_tests)
     out.mkdir(parents=True, exist_ok=True)
     domain = domains.make("auv")
@@ -198,7 +211,7 @@ def reproduce(protocol: Protocol, out: Path, backend: Any = None,
         (run_dir / "best.plan").write_text(r["best_plan"])
     # the initial rules' level (the extracted plan at generation 0 already has the
     # strengths of one evaluation, best of the population: ``Learner.extract``)
-    initial = summary["table"][ENVIRONMENTS[0][0]]["initial"]["mean"]  # 25 mines
+    initial = summary["table"]["25 mines"]["initial"]["mean"]
     plot_learning_curve(summary["curve"]["generations"], summary["curve"]["runs"],
                         out / "learning_curve.png", initial=initial,
                         title="AUV navigation, 25 mines (Table 1 protocol)")
