@@ -144,9 +144,9 @@ Parameters chosen (SPEC leaves them open; ``CHOSEN``)
     - ``sonar_sd`` 5 (half a sonar bin), ``miss`` 0.05, ``ghost`` 0.01: "a small
       probability" of missing a mine and of a ghost; a mine is missed for a whole step
       only if every cell that covers it misses. More noise lowers every plan and hardly
-      moves the initial rules (at 180..200 wide tiles, ghost 0.05, miss 0.15 or pos_sd
-      30 change them by at most 3 points), so the noise stays small and the field does
-      the calibrating;
+      moves the initial rules (in the world of speed per tick, at 180..200 wide tiles,
+      ghost 0.05, miss 0.15 or pos_sd 30 changed them by at most 3 points), so the
+      noise stays small and the field does the calibrating;
     - drift: "random walks at a speed of seven units" = 7 units per decision step (the
       AUV's speed unit), in a fresh random direction every tick (3.5 units a tick). A
       fresh direction only once a decision (7 units at once) is also a reading; it is
