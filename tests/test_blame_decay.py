@@ -54,7 +54,7 @@ def test_credit_decayed_moves_each_rule_by_its_age() -> None:
 AUV_PLAN = """\
 IF time is [0 .. 0]
 THEN turn is [0]
-IF time is [1 .. 80]
+IF time is [1 .. 160]
 THEN turn is [0]
 IF
 THEN speed is [40]

@@ -34,7 +34,7 @@ class CompiledPlans:
 
     ``cond`` is ragged over the sensors: sensor s's values are rows ``offset[s]`` to
     ``offset[s] + n_values - 1`` (N rows in all), so a plan's table holds each sensor's
-    own values, not S times the largest sensor's (AUV: 285 rows, not 12 x 81).
+    own values, not S times the largest sensor's (AUV: 365 rows, not 12 x 161).
     """
 
     cond: np.ndarray  # uint8 (P, N, R)

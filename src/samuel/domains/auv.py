@@ -190,7 +190,7 @@ Calibration
     is NOT up to the paper's learned plan under drift: at the density where the initial
     rules make ~8 %, a plan must crawl close past mines, and a random-walking mine closes
     that margin. Lower densities (wider tiles) let a plan keep 95 % with 25 drifting
-    mines (measured in the world of speed per tick: tile 200, 98.5 / 78 / 95 / 54 %) but
+    mines (measured in a world before speed per tick: tile 200, 98.5 / 78 / 95 / 54 %) but
     the initial rules then succeed 39 %, and none of sonar noise, ghosts, misses,
     position noise or speed per decision pulls them back to 8 % without pulling good
     plans down as much. Nor does a shorter time limit: the initial rules reach the goal
@@ -203,7 +203,7 @@ State layout (float64[11 + 2 * mines])
     AUV position, heading (degrees CCW from +x), speed, heading change over the last
     decision, decisions taken, true goal, estimated goal (per-episode error), number of
     mines, then the mines' centres (``S_MINES + 2 i``, ``+1``). Mine x is folded into the
-    tile only where it is used, so drifting mines may leave [-72.5, 72.5).
+    tile only where it is used, so drifting mines may leave [-64, 64).
 
 Params layout (float64[22])
     ``[mines, drift, steps, noise, radius, goal_radius, sonar_range, pos_sd, goal_sd,
