@@ -29,7 +29,7 @@ FIELD_W = 128.0
 """Width of the mine field's tile, which repeats sideways (samuel's AUV: ``field_w``)."""
 STEPS = 160
 """The time limit in decisions (samuel's AUV: ``steps``); speed is units per decision."""
-_VALUES = np.array([22] * 7 + [16, 12, 9, 13, 161, 12], dtype=np.int64)
+_VALUES = np.array([22] * 7 + [16, 12, 9, 13, STEPS + 1, 12], dtype=np.int64)
 """Values per sensor: 7 sonar cells (0..200 step 10, and none), range, bearing, speed,
 last turn, time, heading."""
 
