@@ -1,0 +1,107 @@
+"""Hill-climb a plan's numbers in one AUV condition: how far a reactive plan can go there.
+
+The measurement of docs/learning.md, "What this world allows among drifting mines": every
+number in the plan's IF/THEN lines (sensor bounds, turn and speed settings) is moved by one
+or two steps in turn (10 units for a sonar or last-turn bound, 1 for a bearing, 5 for a
+setting); a move is kept when it raises the success rate, strengths frozen, on a fixed set
+of ``--episodes`` episodes by more than a quarter point, for up to ``--rounds`` rounds. Then
+the plan found is scored on 1,000 fresh episodes without drift and at ``--drift`` and
+written to ``--out``. Score it further with ``samuel eval auv OUT --episodes 1000``.
+Usage: ``python bench/hill_reference.py [--plan P] [--drift 7] [--mines 25]
+[--episodes 1500] [--rounds 6] [--out hill.plan]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+
+import numpy as np
+
+from samuel.cps.evaluate import evaluate
+from samuel.cps.rng import episode_seeds
+from samuel.domains.auv import SUCCESS, AUVDomain
+from samuel.errors import SamuelError
+from samuel.lang.parse import parse_plan
+
+REFERENCE = Path(__file__).resolve().parents[1] / "src/samuel/plans/auv_reference.plan"
+
+
+def slots_of(lines: list[str]) -> list[tuple[int, int, int, int]]:
+    """(line, start, end, step) of every number in the rule lines, sensor names' digits aside."""
+    out = []
+    for i, line in enumerate(lines):
+        if not line.startswith("IF"):
+            continue
+        then = line.index("THEN")
+        for m in re.finditer(r"-?\d+", line):
+            head = line[:m.start()]
+            if head.endswith("asonar"):
+                continue
+            sensor = head.split("AND")[-1]
+            step = 5 if m.start() > then else 1 if "bearing" in sensor else 10
+            out.append((i, m.start(), m.end(), step))
+    return out
+
+
+def render(lines: list[str], slots, values: list[int]) -> str:
+    """The plan text with each slot's number replaced by its value."""
+    out = list(lines)
+    pairs = sorted(zip(slots, values, strict=True), key=lambda t: (-t[0][0], -t[0][1]))
+    for (i, a, b, _), v in pairs:
+        out[i] = out[i][:a] + str(v) + out[i][b:]
+    return "\n".join(out)
+
+
+def success(domain: AUVDomain, texts: list[str], seeds: np.ndarray) -> list[float]:
+    """Success rate of each plan text on ``seeds`` (strengths frozen); -1 for an illegal one."""
+    plans, legal = [], []
+    for text in texts:
+        try:
+            plans.append(parse_plan(text, domain))
+            legal.append(True)
+        except SamuelError:
+            legal.append(False)
+    traces = iter(evaluate(domain, plans, np.repeat(seeds[None], len(plans), axis=0),
+                           learn=False, record=False) if plans else [])
+    return [float((next(traces).status == SUCCESS).mean()) if ok else -1.0 for ok in legal]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--plan", default=str(REFERENCE))
+    ap.add_argument("--drift", type=float, default=7.0)
+    ap.add_argument("--mines", type=int, default=25)
+    ap.add_argument("--episodes", type=int, default=1500)
+    ap.add_argument("--rounds", type=int, default=6)
+    ap.add_argument("--out", default="hill.plan")
+    args = ap.parse_args()
+    domain = AUVDomain(drift=args.drift, mines=args.mines)
+    lines = Path(args.plan).read_text().split("\n")
+    slots = slots_of(lines)
+    values = [int(lines[i][a:b]) for i, a, b, _ in slots]
+    seeds = episode_seeds(11, 0, 0, args.episodes)
+    best = success(domain, [render(lines, slots, values)], seeds)[0]
+    print(f"start {best:.4f} ({len(slots)} numbers)", flush=True)
+    for rnd in range(args.rounds):
+        improved = False
+        for k, (_, _, _, step) in enumerate(slots):
+            cands = [values[:k] + [values[k] + d * step] + values[k + 1:] for d in (-2, -1, 1, 2)]
+            scores = success(domain, [render(lines, slots, v) for v in cands], seeds)
+            j = int(np.argmax(scores))
+            if scores[j] > best + 0.0025:
+                best, values, improved = scores[j], cands[j], True
+        print(f"round {rnd}: {best:.4f} on its own episodes", flush=True)
+        if not improved:
+            break
+    text = render(lines, slots, values)
+    Path(args.out).write_text(text)
+    fresh = episode_seeds(424242, 0, 0, 1000)
+    for drift in sorted({0.0, args.drift}):
+        d = AUVDomain(drift=drift, mines=args.mines)
+        print(f"fresh, drift {drift}: {success(d, [text], fresh)[0]:.3f}")
+
+
+if __name__ == "__main__":
+    main()
