@@ -1,14 +1,15 @@
-"""Hill-climb a plan's numbers in one AUV condition: how far a reactive plan can go there.
+"""Hill-climb a plan's numbers in AUV conditions: how far a reactive plan can go there.
 
 The measurement of docs/learning.md, "What this world allows among drifting mines": every
 number in the plan's IF/THEN lines (sensor bounds, turn and speed settings) is moved by one
 or two steps in turn (10 units for a sonar or last-turn bound, 1 for a bearing, 5 for a
 setting); a move is kept when it raises the success rate, strengths frozen, on a fixed set
-of ``--episodes`` episodes by more than a quarter point, for up to ``--rounds`` rounds. Then
-the plan found is scored on 1,000 fresh episodes without drift and at ``--drift`` and
-written to ``--out``. Score it further with ``samuel eval auv OUT --episodes 1000``.
-Usage: ``python bench/hill_reference.py [--plan P] [--drift 7] [--mines 25]
-[--episodes 1500] [--rounds 6] [--out hill.plan]``.
+of ``--episodes`` episodes by more than a quarter point, for up to ``--rounds`` rounds. With
+``--table1`` the success is the mean over Table 1's four conditions (25 / 50 mines, fixed
+and drifting at ``--drift``), ``--episodes`` each. Then the plan found is scored on 1,000
+fresh episodes per condition and written to ``--out``. Score it further with ``samuel eval
+auv OUT --episodes 1000``. Usage: ``python bench/hill_reference.py [--plan P] [--drift 7]
+[--mines 25] [--table1] [--episodes 1500] [--rounds 6] [--out hill.plan]``.
 """
 
 from __future__ import annotations
@@ -54,8 +55,15 @@ def render(lines: list[str], slots, values: list[int]) -> str:
     return "\n".join(out)
 
 
-def success(domain: AUVDomain, texts: list[str], seeds: np.ndarray) -> list[float]:
-    """Success rate of each plan text on ``seeds`` (strengths frozen); -1 for an illegal one."""
+def success(domains: list[AUVDomain], texts: list[str], seeds: np.ndarray) -> list[float]:
+    """Mean over ``domains`` of each plan text's success on ``seeds`` (strengths frozen);
+    -1 for an illegal text."""
+    rates = np.mean([_success(d, texts, seeds) for d in domains], axis=0)
+    return [float(r) for r in rates]
+
+
+def _success(domain: AUVDomain, texts: list[str], seeds: np.ndarray) -> list[float]:
+    """Success rate of each plan text in one condition; -1 for an illegal one."""
     plans, legal = [], []
     for text in texts:
         try:
@@ -73,22 +81,26 @@ def main() -> None:
     ap.add_argument("--plan", default=str(REFERENCE))
     ap.add_argument("--drift", type=float, default=7.0)
     ap.add_argument("--mines", type=int, default=25)
+    ap.add_argument("--table1", action="store_true",
+                    help="the mean over Table 1's four conditions, not one condition")
     ap.add_argument("--episodes", type=int, default=1500)
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--out", default="hill.plan")
     args = ap.parse_args()
-    domain = AUVDomain(drift=args.drift, mines=args.mines)
+    conditions = ([(25, 0.0), (50, 0.0), (25, args.drift), (50, args.drift)] if args.table1
+                  else [(args.mines, args.drift)])
+    domains = [AUVDomain(mines=m, drift=d) for m, d in conditions]
     lines = Path(args.plan).read_text().split("\n")
     slots = slots_of(lines)
     values = [int(lines[i][a:b]) for i, a, b, _ in slots]
     seeds = episode_seeds(11, 0, 0, args.episodes)
-    best = success(domain, [render(lines, slots, values)], seeds)[0]
+    best = success(domains, [render(lines, slots, values)], seeds)[0]
     print(f"start {best:.4f} ({len(slots)} numbers)", flush=True)
     for rnd in range(args.rounds):
         improved = False
         for k, (_, _, _, step) in enumerate(slots):
             cands = [values[:k] + [values[k] + d * step] + values[k + 1:] for d in (-2, -1, 1, 2)]
-            scores = success(domain, [render(lines, slots, v) for v in cands], seeds)
+            scores = success(domains, [render(lines, slots, v) for v in cands], seeds)
             j = int(np.argmax(scores))
             if scores[j] > best + 0.0025:
                 best, values, improved = scores[j], cands[j], True
@@ -98,9 +110,10 @@ def main() -> None:
     text = render(lines, slots, values)
     Path(args.out).write_text(text)
     fresh = episode_seeds(424242, 0, 0, 1000)
-    for drift in sorted({0.0, args.drift}):
-        d = AUVDomain(drift=drift, mines=args.mines)
-        print(f"fresh, drift {drift}: {success(d, [text], fresh)[0]:.3f}")
+    shown = conditions if args.table1 else sorted({(args.mines, 0.0), (args.mines, args.drift)})
+    for mines, drift in shown:
+        rate = success([AUVDomain(mines=mines, drift=drift)], [text], fresh)[0]
+        print(f"fresh, {mines} mines, drift {drift}: {rate:.3f}")
 
 
 if __name__ == "__main__":

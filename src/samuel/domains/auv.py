@@ -168,15 +168,15 @@ Calibration
     random walk     50 mines       0.000   0.781   0.219   0.034
     random walk     25 drifting    0.000   0.779   0.221   0.035
     random walk     50 drifting    0.000   0.813   0.187   0.035
-    reference plan  25 mines       0.956   0.040   0.004   0.960
-    reference plan  50 mines       0.603   0.269   0.128   0.644
-    reference plan  25 drifting    0.733   0.265   0.002   0.755
-    reference plan  50 drifting    0.176   0.800   0.024   0.231
+    reference plan  25 mines       0.989   0.003   0.008   0.990
+    reference plan  50 mines       0.761   0.109   0.130   0.790
+    reference plan  25 drifting    0.774   0.225   0.001   0.792
+    reference plan  50 drifting    0.238   0.712   0.050   0.296
     ==============  ===========  =======  ======  ======  ======
 
     ("mine" = collision, "fuel" = time-out; "drifting" = ``drift=7``.) Over other seeds
     (1, 2, 3) the initial rules score 9.8, 8.9 and 8.9 % at 25 mines and the reference
-    plan 95.8, 96.0 and 96.1 %; the random walk never succeeds (it dithers near the
+    plan 98.2, 98.5 and 98.6 %; the random walk never succeeds (it dithers near the
     start: the goal is ~1450 away).
 
     Paper (Table 1): initial rules 8 % / 1 % (50 mines) / 1 % (25 drifting) / 0 % (50
@@ -185,9 +185,11 @@ Calibration
     only) into water the sonar has not seen, and fly at random speed. The random walk
     never gets near the goal. ``REFERENCE_PLAN`` (``plans/auv_reference.plan``: gentle
     turns away from the nearer side, slow near mines, fast in clear water; rule strengths
-    fix the priorities; thresholds hill-climbed over all four conditions in the earlier
-    world of speed per tick, not re-tuned since) shows what a reactive plan can reach. It
-    is NOT up to the paper's learned plan under drift: at the density where the initial
+    fix the priorities; thresholds hill-climbed over all four conditions, again in this
+    world on 600 episodes of each, ``python bench/hill_reference.py --table1 --episodes
+    600``; before, 0.956 / 0.603 / 0.733 / 0.176 here) shows what a reactive plan can
+    reach. It is NOT up to the paper's learned plan under drift (hill-climbed among
+    drifting mines alone it makes 0.83 there, docs/learning.md): at the density where the initial
     rules make ~8 %, a plan must crawl close past mines, and a random-walking mine closes
     that margin. Lower densities (wider tiles) let a plan keep 95 % with 25 drifting
     mines (measured in a world before speed per tick: tile 200, 98.5 / 78 / 95 / 54 %) but
