@@ -189,9 +189,9 @@ Calibration
     world on 600 episodes of each, ``python bench/hill_reference.py --table1 --episodes
     600``; before, 0.956 / 0.603 / 0.733 / 0.176 here) shows what a reactive plan can
     reach. It is NOT up to the paper's learned plan under drift (hill-climbed among
-    drifting mines alone it makes 0.83 there, docs/learning.md): at the density where the initial
-    rules make ~8 %, a plan must crawl close past mines, and a random-walking mine closes
-    that margin. Lower densities (wider tiles) let a plan keep 95 % with 25 drifting
+    drifting mines alone it makes 0.83 there, docs/learning.md): at the density where the
+    initial rules make ~8 %, a plan must crawl close past mines, and a random-walking mine
+    closes that margin. Lower densities (wider tiles) let a plan keep 95 % with 25 drifting
     mines (measured in a world before speed per tick: tile 200, 98.5 / 78 / 95 / 54 %) but
     the initial rules then succeed 39 %, and none of sonar noise, ghosts, misses,
     position noise or speed per decision pulls them back to 8 % without pulling good
