@@ -87,10 +87,16 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--out", default="hill.plan")
     args = ap.parse_args()
+    if args.episodes < 1 or args.rounds < 0:
+        ap.error("--episodes must be >= 1 and --rounds >= 0")
     conditions = ([(25, 0.0), (50, 0.0), (25, args.drift), (50, args.drift)] if args.table1
                   else [(args.mines, args.drift)])
-    domains = [AUVDomain(mines=m, drift=d) for m, d in conditions]
-    lines = Path(args.plan).read_text().split("\n")
+    try:
+        domains = [AUVDomain(mines=m, drift=d) for m, d in conditions]
+        lines = Path(args.plan).read_text().split("\n")
+        parse_plan("\n".join(lines), domains[0], filename=args.plan)
+    except (SamuelError, OSError) as e:
+        ap.error(str(e))
     slots = slots_of(lines)
     values = [int(lines[i][a:b]) for i, a, b, _ in slots]
     seeds = episode_seeds(11, 0, 0, args.episodes)
