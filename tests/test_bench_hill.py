@@ -10,6 +10,8 @@ import numpy as np
 
 from samuel.cps.rng import episode_seeds
 from samuel.domains.auv import AUVDomain
+from samuel.lang.format import format_plan
+from samuel.lang.parse import parse_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -25,7 +27,7 @@ def _hill():
 def test_slots_are_the_rule_numbers_and_render_puts_them_back():
     hill = _hill()
     lines = hill.REFERENCE.read_text().split("\n")
-    slots = hill.slots_of(lines)
+    slots = hill.slots_of(lines, AUVDomain())
     rule_lines = [ln for ln in lines if ln.startswith("IF")]
     # every number of a rule line except the digit of a sensor name (asonar1..7)
     expected = sum(len(re.findall(r"-?\d+", re.sub(r"asonar\d", "asonar", ln)))
@@ -40,6 +42,20 @@ def test_slots_are_the_rule_numbers_and_render_puts_them_back():
     changed = [i for i, (x, y) in enumerate(zip(lines, out, strict=True)) if x != y]
     assert changed == [slots[k][0]]
     assert slots[k][3] == 5  # a setting moves by the controls' step
+
+
+def test_slots_in_format_plan_layout_skip_headers_stats_and_comments():
+    hill = _hill()
+    dom = AUVDomain()
+    text = format_plan(parse_plan(hill.REFERENCE.read_text(), dom))
+    lines = (text + "# a comment with 12 and 30\n").split("\n")
+    slots = hill.slots_of(lines, dom)
+    assert len(slots) == len(hill.slots_of(hill.REFERENCE.read_text().split("\n"), dom))
+    for i, _, _, step in slots:
+        assert not lines[i].startswith(("RULE", "STATS", "#"))
+        assert step in (1, 5, 10)  # bearing, the controls, sonar and last-turn grids
+    values = [int(lines[i][a:b]) for i, a, b, _ in slots]
+    assert parse_plan(hill.render(lines, slots, values), dom).rules  # still a legal plan
 
 
 def test_success_scores_legal_plans_and_flags_illegal_ones():

@@ -181,24 +181,24 @@ Calibration
 
     Paper (Table 1): initial rules 8 % / 1 % (50 mines) / 1 % (25 drifting) / 0 % (50
     drifting); learned 96 / 46 / 91 / 41 %. The initial rules die on mines (about 93 % of
-    episodes): they only look at the centre cell, swerve 60 degrees per decision (left
-    only) into water the sonar has not seen, and fly at random speed. The random walk
-    never gets near the goal. ``REFERENCE_PLAN`` (``plans/auv_reference.plan``: gentle
-    turns away from the nearer side, slow near mines, fast in clear water; rule strengths
-    fix the priorities; thresholds hill-climbed over all four conditions, again in this
-    world on 600 episodes of each, ``python bench/hill_reference.py --table1 --episodes
-    600``; before, 0.956 / 0.603 / 0.733 / 0.176 here) shows what a reactive plan can
-    reach. It is NOT up to the paper's learned plan under drift (hill-climbed among
-    drifting mines alone it makes 0.83 there, docs/learning.md): at the density where the
-    initial rules make ~8 %, a plan must crawl close past mines, and a random-walking mine
-    closes that margin. Lower densities (wider tiles) let a plan keep 95 % with 25 drifting
-    mines (measured in a world before speed per tick: tile 200, 98.5 / 78 / 95 / 54 %) but
-    the initial rules then succeed 39 %, and none of sonar noise, ghosts, misses,
-    position noise or speed per decision pulls them back to 8 % without pulling good
-    plans down as much. Nor does a shorter time limit: the initial rules reach the goal
-    quickly or die on a mine, so they kept 37 to 38 % at tile 200 with 60 or 50
-    decisions, while the reference plan fell from 95 to 94 and 77 % (500 episodes,
-    ``calibrate(500, cfg={"speed_scale": 2, "field_w": 200, "steps": 60})``).
+    episodes): they only look at the centre cell, swerve 60 degrees per decision (left only)
+    into water the sonar has not seen, and fly at random speed. The random walk never gets
+    near the goal. ``REFERENCE_PLAN`` (``plans/auv_reference.plan``: gentle turns away from
+    the nearer side, slow near mines, fast in clear water; rule strengths fix the
+    priorities; thresholds, turns and speeds hill-climbed over all four conditions, again in
+    this world on 600 episodes of each, ``python bench/hill_reference.py --table1 --episodes
+    600``; before, 0.956 / 0.603 / 0.733 / 0.176 here) shows what a reactive plan can reach.
+    It is NOT up to the paper's learned plan under drift (hill-climbed among drifting mines
+    alone it makes 0.83 there, docs/learning.md): at the density where the initial rules
+    make ~8 %, a plan must crawl close past mines, and a random-walking mine closes that
+    margin. Lower densities (wider tiles) let a plan keep 95 % with 25 drifting mines
+    (measured in a world before speed per tick: tile 200, 98.5 / 78 / 95 / 54 %) but the
+    initial rules then succeed 39 %, and none of sonar noise, ghosts, misses, position noise
+    or speed per decision pulls them back to 8 % without pulling good plans down as much.
+    Nor does a shorter time limit: the initial rules reach the goal quickly or die on a
+    mine, so they kept 37 to 38 % at tile 200 with 60 or 50 decisions, while the reference
+    plan fell from 95 to 94 and 77 % (500 episodes, ``calibrate(500, cfg={"speed_scale": 2,
+    "field_w": 200, "steps": 60})``).
 
 State layout (float64[11 + 2 * mines])
     ``[x, y, heading, speed, last_turn, time, gx, gy, gex, gey, n_mines, m1x, m1y, ...]``:
