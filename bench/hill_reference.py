@@ -26,7 +26,7 @@ import numpy as np
 
 from samuel.cps.evaluate import evaluate
 from samuel.cps.rng import episode_seeds
-from samuel.domains.auv import SUCCESS, AUVDomain
+from samuel.domains.auv import AUVDomain
 from samuel.errors import SamuelError
 from samuel.lang.parse import parse_plan
 
@@ -102,7 +102,7 @@ def _success(domain: AUVDomain, texts: list[str], seeds: np.ndarray) -> list[flo
             legal.append(False)
     traces = iter(evaluate(domain, plans, np.repeat(seeds[None], len(plans), axis=0),
                            learn=False, record=False) if plans else [])
-    return [float((next(traces).status == SUCCESS).mean()) if ok else -1.0 for ok in legal]
+    return [next(traces).success_rate() if ok else -1.0 for ok in legal]
 
 
 def main() -> None:

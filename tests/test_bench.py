@@ -53,6 +53,15 @@ def test_machine_gauge_times_the_loop_alone_and_two_at_once():
     assert g["two_cores"] == 2.0 * g["alone"] / max(g["two_at_once"])
 
 
+def test_bare_loop_has_the_auvs_tile_and_time_limit():
+    """The yardstick's field and fuel are literals (numba's cache would not see a change in
+    another module), so they are checked against the AUV's chosen parameters here."""
+    from samuel.domains.auv import CHOSEN
+    from samuel.run.bareloop import FIELD_W, STEPS
+    assert FIELD_W == CHOSEN["field_w"] and STEPS == CHOSEN["steps"]
+    assert CHOSEN["speed_scale"] == 1.0  # the bare loop moves speed units per decision
+
+
 def test_bare_loop_runs_whole_episodes_and_repeats_itself():
     from samuel.run.bareloop import _VALUES, _episodes, bare_rate
 
