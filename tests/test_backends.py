@@ -556,3 +556,12 @@ def test_tasks_taper_only_when_workers_take_several(name: str) -> None:
         assert backend.sizes == [12, 12]  # one task per worker: equal halves
     else:
         assert len(backend.sizes) == 8 and backend.sizes[0] > backend.sizes[-1]
+
+
+def test_make_backend_refuses_absurd_worker_counts():
+    from samuel.errors import SamuelError
+    from samuel.run.backends import MAX_WORKERS, make_backend
+
+    for n in (0, MAX_WORKERS + 1):
+        with pytest.raises(SamuelError, match="out of range"):
+            make_backend(n)

@@ -134,6 +134,7 @@ def test_a_domains_learn_defaults_apply_unless_given():
     ('seed = "3"', ["seed", "int"]),
     ("seed = 3\n[learn]\nseed = 4", ["seed", "twice"]),
     ("workers = 0", ["workers", "range"]),
+    ("workers = 5000", ["workers", "1 to 1024"]),
     ("workers = true", ["workers", "integer"]),
     ('backend = "thread"', ["backend", "'thread'", "'threads'"]),
     ("backend = 2", ["backend", "string"]),

@@ -48,6 +48,16 @@ def at(err: RuleSyntaxError, text: str, fragment: str, line: int = 1) -> None:
     assert shown[2] == "    " + " " * (column - 1) + "^"
 
 
+def test_control_byte_is_shown_printable_under_its_caret():
+    text = "IF asonar1 is [\x01 .. 10] THEN turn is [0]"
+    err = error(text)
+    shown = str(err).splitlines()
+    assert "'\\x01'" in shown[0]  # the message names it, escaped
+    assert shown[1] == "    " + text.replace("\x01", "\ufffd")
+    assert shown[1].isprintable()
+    assert shown[2] == "    " + " " * text.index("\x01") + "^"
+
+
 def test_unknown_sensor_suggests_the_closest():
     text = "IF bearing is [1 .. 2] AND asonar44 is [10 .. 20] THEN turn is [0]"
     err = error(text)

@@ -153,6 +153,25 @@ def test_plot_skips_non_finite_figures(capsys, tmp_path):
     assert (run_dir / "learning_curve.png").stat().st_size > 0
 
 
+@pytest.mark.parametrize("column, value, words", [
+    ("generation", "1e20", "not a generation number"),
+    ("generation", "2.5", "not a generation number"),
+    ("generation", "-1", "not a generation number"),
+    ("generation", "", "not a generation number"),
+    ("success_rate", "abc", "success_rate 'abc' is not a number"),
+    ("test_success", "x", "test_success 'x' is not a number"),
+])
+def test_plot_damaged_cell_is_one_line_error(capsys, tmp_path, column, value, words):
+    run_dir = tmp_path / "r"
+    run_dir.mkdir()
+    cells = {"generation": "0", "success_rate": "0.5", "mean_payoff": "0.4", column: value}
+    row = ",".join(cells.get(k, "") for k in LOG_FIELDS)
+    (run_dir / "log.csv").write_text(",".join(LOG_FIELDS) + f"\n{row}\n")
+    code, _, err = run(capsys, "plot", str(run_dir))
+    line = usage_error(code, err)
+    assert "line 2" in line and words in line, line
+
+
 # ------------------------------------------------------------------------------- record
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from samuel.errors import EvaluationError, SamuelError
-from samuel.run.backends import BACKENDS, one_blas_thread
+from samuel.run.backends import BACKENDS, MAX_WORKERS, one_blas_thread
 
 EXIT_USAGE = 2
 
@@ -44,6 +44,8 @@ MAX_EPISODES = 10_000_000
 """Most episodes one ``eval`` takes, and the highest episode number ``explain`` and
 ``render`` reach: their seeds are made in one array."""
 MAX_SEED = 2**63 - 1
+MAX_RUNS = 10_000
+"""Most runs one ``reproduce`` takes (the paper's tables have 10)."""
 
 
 def _count(minimum: int, maximum: int | None = None):
@@ -66,6 +68,7 @@ _positive = _count(1)
 _seed = _count(0, MAX_SEED)
 _episodes = _count(1, MAX_EPISODES)
 _episode = _count(0, MAX_EPISODES - 1)
+_workers = _count(1, MAX_WORKERS)
 
 
 def _real(minimum: float, maximum: float):
@@ -115,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start from the maximally general rule even if the domain ships rules")
     t.add_argument("--out", metavar="DIR", type=_given,
                    help="run folder (default runs/DOMAIN-sSEED)")
-    t.add_argument("--workers", type=_positive, default=None,
+    t.add_argument("--workers", type=_workers, default=None,
                    help="evaluation processes (default: every core; 1 = serial)")
     t.add_argument("--scheduler", metavar="ADDRESS", type=_given,
                    help="evaluate on Dask: tcp://HOST:PORT of a running scheduler, or "
@@ -145,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("reproduce", help="reproduce one of the paper's result tables")
     r.add_argument("table", choices=["table1", "table2"])
-    r.add_argument("--runs", type=_positive)
+    r.add_argument("--runs", type=_count(1, MAX_RUNS))
     r.add_argument("--generations", type=_nonneg)
     r.add_argument("--population", type=_count(2))
     r.add_argument("--episodes", type=_positive)
@@ -157,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--drift", type=_real(0.0, 50.0), default=None,
                    help="table1: the drifting mines' speed, the AUV's drift option "
                         "(default 7, the paper's)")
-    r.add_argument("--workers", type=_positive, default=None,
+    r.add_argument("--workers", type=_workers, default=None,
                    help="runs in parallel (default: every core)")
     r.add_argument("--backend", choices=BACKENDS, default=None,
                    help="the runs side by side in a 'pool' of processes (the default, "

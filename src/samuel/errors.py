@@ -34,7 +34,10 @@ class RuleSyntaxError(SamuelError, ValueError):
             if source is not None:
                 lines = source.splitlines()
                 if 1 <= line <= len(lines):
-                    shown = lines[line - 1].expandtabs(1)
+                    # a control byte would reach the terminal raw: one printable
+                    # stand-in each keeps the caret under its column
+                    shown = "".join(c if c.isprintable() else "\ufffd"
+                                    for c in lines[line - 1].expandtabs(1))
                     caret = " " * max((column or 1) - 1, 0) + "^"
                     text += f"\n    {shown}\n    {caret}"
         else:

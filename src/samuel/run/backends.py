@@ -495,6 +495,8 @@ class _DaskResults(_Submitted):
 
 
 BACKENDS = ("pool", "threads")
+MAX_WORKERS = 1024
+"""Most workers a backend takes: a pool starts that many processes at once."""
 """What ``--backend`` chooses among for more than one worker (the pool: the default)."""
 
 
@@ -505,6 +507,8 @@ def make_backend(workers: int | None = None, scheduler: str | None = None,
     A scheduler selects Dask; otherwise one worker means serial, more (or ``None``: every
     core) a process pool, or threads with ``backend="threads"``.
     """
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise SamuelError(f"workers={workers} is out of range (1 to {MAX_WORKERS})")
     if backend is not None and backend not in BACKENDS:
         raise SamuelError(f"unknown backend {backend!r}: choose one of {', '.join(BACKENDS)}")
     if scheduler:

@@ -92,8 +92,11 @@ def _check_run_key(where: str, key: str, value: Any) -> None:
     if not ok:
         name = {str: "a string", int: "an integer", bool: "true or false"}[want]
         raise ConfigError(f"{where}: {key} must be {name}, got {_kind(value)} ({value!r})")
-    if key == "workers" and value < 1:
-        raise ConfigError(f"{where}: workers={value} is out of range (at least 1)")
+    if key == "workers":
+        from samuel.run.backends import MAX_WORKERS
+        if not 1 <= value <= MAX_WORKERS:
+            raise ConfigError(f"{where}: workers={value} is out of range "
+                              f"(1 to {MAX_WORKERS})")
     if want is str and not value.strip():
         raise ConfigError(f"{where}: {key} must not be empty")
     if key == "backend":

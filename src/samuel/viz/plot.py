@@ -20,6 +20,8 @@ from samuel.errors import SamuelError
 FORMATS = (".png", ".svg")
 DEFAULT_NAME = "learning_curve.png"
 REQUIRED = ("generation", "success_rate", "mean_payoff", "test_success")
+_MAX_GENERATION = 10**9
+"""Far beyond any run (settings allow 10**6 generations); a bigger one is a damaged log."""
 
 
 @dataclass
@@ -34,13 +36,14 @@ class RunLog:
     seed: int | None = None
 
 
-def _number(text: str | None) -> float:
+def _number(text: str | None, where: str, column: str) -> float:
+    """A log cell as a number; an empty cell (no test that generation) is NaN, a gap."""
     if text is None or not text.strip():
         return math.nan
     try:
         value = float(text)
     except ValueError:
-        return math.nan
+        raise SamuelError(f"{where}: {column} {text!r} is not a number") from None
     return value if math.isfinite(value) else math.nan  # inf: nothing to draw
 
 
@@ -65,14 +68,15 @@ def read_log(run_dir: str | Path) -> RunLog:
         raise SamuelError(f"{path}: not a training log ({e})") from None
     log = RunLog([], [], [], [])
     for i, row in enumerate(rows, start=2):
-        g = _number(row["generation"])
-        if math.isnan(g):
-            raise SamuelError(f"{path}, line {i}: generation {row['generation']!r} is not a "
-                              f"number")
+        where = f"{path}, line {i}"
+        g = _number(row["generation"], where, "generation")
+        if not 0 <= g <= _MAX_GENERATION or g != int(g):
+            raise SamuelError(f"{where}: generation {row['generation']!r} is not a "
+                              f"generation number (a whole number from 0 to {_MAX_GENERATION})")
         log.generation.append(int(g))
-        log.success_rate.append(_number(row["success_rate"]))
-        log.mean_payoff.append(_number(row["mean_payoff"]))
-        log.test_success.append(_number(row["test_success"]))
+        log.success_rate.append(_number(row["success_rate"], where, "success_rate"))
+        log.mean_payoff.append(_number(row["mean_payoff"], where, "mean_payoff"))
+        log.test_success.append(_number(row["test_success"], where, "test_success"))
     if not log.generation:
         raise SamuelError(f"{path} has no generations yet")
     settings = run / "settings.json"
