@@ -228,6 +228,8 @@ def _broken(state: dict, how: str) -> str:
         state["domain"] = "nowhere"
     elif how == "negative generation":
         state["generation"] = -5
+    elif how == "huge generation":
+        state["generation"] = 10**30
     elif how == "nan baseline":
         state["baseline"] = "nan"
     elif how == "stale next_id":
@@ -251,7 +253,8 @@ def _broken(state: dict, how: str) -> str:
     ("bad setting", ["damaged", "population"]),
     ("bad generation", ["damaged", "generation"]),
     ("bad domain", ["damaged", "nowhere"]),
-    ("negative generation", ["damaged", "generation must be >= 0"]),
+    ("negative generation", ["damaged", "generation -5 is out of range"]),
+    ("huge generation", ["damaged", "generation 1000000000000000000000000000000 is out"]),
     ("nan baseline", ["damaged", "baseline must be a finite number"]),
     ("stale next_id", ["damaged", "next_id 0 is not above"]),
     ("population size", ["damaged", "settings.population"]),

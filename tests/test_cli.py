@@ -304,6 +304,7 @@ def test_malformed_plan_file(capsys, bad_plan):
     (("train", "reach", "--generations", "-1"), "--generations"),
     (("train", "reach", "--episodes", "0"), "--episodes"),
     (("train", "reach", "--bogus"), "--bogus"),
+    (("eval", "reach", "x.plan", "--bogus"), "see 'samuel eval --help'"),
     (("eval", "reach", "x.plan", "--episodes", "many"), "--episodes"),
     (("frobnicate",), "frobnicate"),
     ((), "command"),

@@ -26,8 +26,8 @@ EXIT_USAGE = 2
 class _Parser(argparse.ArgumentParser):
     """argparse that reports a usage error as one line, exit status 2."""
 
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USAGE, f"samuel: error: {message} (see '{self.prog} --help')\n")
+    def error(self, message: str, prog: str | None = None) -> NoReturn:
+        self.exit(EXIT_USAGE, f"samuel: error: {message} (see '{prog or self.prog} --help')\n")
 
 
 def _options(pairs: list[str]) -> dict[str, str]:
@@ -480,7 +480,10 @@ COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show"
 
 def main(argv: list[str] | None = None) -> int:
     one_blas_thread()  # before numpy loads: see samuel.run.backends
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # named with the subcommand's help, where its options are listed
+        parser.error(f"unrecognized arguments: {' '.join(extra)}", f"samuel {args.command}")
     if getattr(args, "sensors", None):  # --sensors FILE is --set sensors=FILE
         args.options.append(f"sensors={args.sensors}")
     old_term = signal.signal(signal.SIGTERM, _on_sigterm)

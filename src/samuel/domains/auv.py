@@ -546,7 +546,7 @@ class AUVDomain(Domain):
     payoff_range = (0.0, 1.0)
     success_label = "rendezvous"
     initial_plan = "auv_initial.plan"
-    learn_defaults = {"specialize_sensors": 0.05, "blame_decay": 0.3}  # docs/learning.md
+    learn_defaults = {"specialize_sensors": 0.02, "blame_decay": 0.3}  # docs/learning.md
     OPTIONS = {
         "mines": Option(25, "mines per field tile (the paper's density: 25; 50 doubles it)",
                         0, 500),

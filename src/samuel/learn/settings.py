@@ -59,8 +59,8 @@ class LearnSettings:
 
     ``specialize_sensors`` (SPEC is silent; the paper's "for each sensor" is 1): the
     probability that SPECIALIZE narrows each sensor's condition. Below 1 a new rule narrows
-    only some sensors, e.g. none or one of the AUV's twelve at 0.05, instead of all of
-    them; a rule narrowed on every sensor seldom matches again, and GENERALIZE hardly ever
+    only some sensors (at the AUV's 0.02, none of its twelve in four rules of five) instead
+    of all of them; a rule narrowed on every sensor seldom matches again, and GENERALIZE hardly ever
     widens it, since some rule nearly always matches fully. Domains that gain set their own
     value (``Domain.learn_defaults``; ``docs/learning.md`` has the measurements).
 

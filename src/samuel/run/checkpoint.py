@@ -203,8 +203,9 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
         best = state["best_plan"]
         best_plan = None if best is None else _plan(best, read, "best_plan")
         generation = _int(state["generation"], "generation")
-        if generation < 0:
-            raise ValueError(f"generation must be >= 0, got {generation}")
+        if not 0 <= generation <= settings.generations + 1:  # +1: saved after the last
+            raise ValueError(f"generation {generation} is out of range (0 to "
+                             f"settings.generations + 1 = {settings.generations + 1})")
         baseline = _num(state["baseline"], "baseline")
         if not math.isfinite(baseline):
             raise ValueError(f"baseline must be a finite number, got {baseline}")
