@@ -230,6 +230,8 @@ def _broken(state: dict, how: str) -> str:
         state["generation"] = -5
     elif how == "huge generation":
         state["generation"] = 10**30
+    elif how == "generation past the bound":
+        state["generation"] = 1_000_002  # one past the last a run of 10**6 generations saves
     elif how == "nan baseline":
         state["baseline"] = "nan"
     elif how == "stale next_id":
@@ -255,6 +257,7 @@ def _broken(state: dict, how: str) -> str:
     ("bad domain", ["damaged", "nowhere"]),
     ("negative generation", ["damaged", "generation -5 is out of range"]),
     ("huge generation", ["damaged", "generation 1000000000000000000000000000000 is out"]),
+    ("generation past the bound", ["damaged", "generation 1000002 is out of range"]),
     ("nan baseline", ["damaged", "baseline must be a finite number"]),
     ("stale next_id", ["damaged", "next_id 0 is not above"]),
     ("population size", ["damaged", "settings.population"]),

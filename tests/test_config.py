@@ -100,8 +100,8 @@ def test_a_domains_learn_defaults_apply_unless_given():
     from samuel.domains.auv import AUVDomain
     from samuel.domains.reach import ReachDomain
 
-    assert AUVDomain.learn_defaults["specialize_sensors"] < 1.0
-    assert AUVDomain.learn_defaults["blame_decay"] < 1.0
+    # the measured values (docs/learning.md): Table 1 and 2 were run with these
+    assert AUVDomain.learn_defaults == {"specialize_sensors": 0.02, "blame_decay": 0.3}
     assert not ReachDomain.learn_defaults
     auv = resolve(parse_config(""), domain="auv").learn
     assert auv == LearnSettings(**AUVDomain.learn_defaults)

@@ -58,6 +58,16 @@ def test_control_byte_is_shown_printable_under_its_caret():
     assert shown[2] == "    " + " " * text.index("\x01") + "^"
 
 
+@pytest.mark.parametrize("byte", ["\x0b", "\x0c", "\x1c", "\x85", "\u2028"])
+def test_line_breaks_the_lexer_does_not_count_keep_the_caret(byte):
+    text = f"IF asonar1 is [{byte} .. 10] THEN turn is [0]"
+    err = error(text)
+    shown = str(err).splitlines()
+    assert err.line == 1
+    assert shown[1] == "    " + text.replace(byte, "\ufffd")  # the whole line, not cut
+    assert shown[2] == "    " + " " * (err.column - 1) + "^"
+
+
 def test_unknown_sensor_suggests_the_closest():
     text = "IF bearing is [1 .. 2] AND asonar44 is [10 .. 20] THEN turn is [0]"
     err = error(text)

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from samuel.errors import EvaluationError, SamuelError
-from samuel.run.backends import BACKENDS, MAX_WORKERS, one_blas_thread
+from samuel.run.backends import BACKENDS, MAX_WORKERS, default_workers, one_blas_thread
 
 EXIT_USAGE = 2
 
@@ -416,7 +416,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     protocol = replace(protocol, seed=args.seed, **changes)
     out = Path(args.out) if args.out else Path("runs") / args.table
     n_tasks = protocol.runs * (len(experiment.ROWS) if hasattr(experiment, "ROWS") else 1)
-    workers = min(args.workers or (os.cpu_count() or 1), n_tasks)
+    workers = min(args.workers or default_workers(), n_tasks)
     backend = make_backend(workers, backend=args.backend)
     try:
         summary = experiment.reproduce(protocol, out, backend, verbose=not args.quiet)

@@ -32,7 +32,9 @@ class RuleSyntaxError(SamuelError, ValueError):
             where = f"{filename}:{line}:{column or 1}"
             text = f"{where}: {message}"
             if source is not None:
-                lines = source.splitlines()
+                # the lexer counts lines at "\n" only; splitlines() also splits at
+                # \x0b, \x0c, \x1c.. and would put the caret past a cut line
+                lines = [t.removesuffix("\r") for t in source.split("\n")]
                 if 1 <= line <= len(lines):
                     # a control byte would reach the terminal raw: one printable
                     # stand-in each keeps the caret under its column

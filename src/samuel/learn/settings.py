@@ -13,10 +13,13 @@ from typing import Any
 
 from samuel.errors import ConfigError, did_you_mean
 
+MAX_GENERATIONS = 1_000_000
+"""Most generations a run takes (``generations``)."""
+
 _BOUNDS: dict[str, tuple[float, float]] = {
     "population": (2, 100000),
     "episodes": (1, 100000),
-    "generations": (0, 1000000),
+    "generations": (0, MAX_GENERATIONS),
     "max_rules": (1, 4096),
     "delete_trigger": (1, 4096),
     "delete_strength": (0.0, 1.0),
@@ -60,9 +63,10 @@ class LearnSettings:
     ``specialize_sensors`` (SPEC is silent; the paper's "for each sensor" is 1): the
     probability that SPECIALIZE narrows each sensor's condition. Below 1 a new rule narrows
     only some sensors (at the AUV's 0.02, none of its twelve in four rules of five) instead
-    of all of them; a rule narrowed on every sensor seldom matches again, and GENERALIZE hardly ever
-    widens it, since some rule nearly always matches fully. Domains that gain set their own
-    value (``Domain.learn_defaults``; ``docs/learning.md`` has the measurements).
+    of all of them; a rule narrowed on every sensor seldom matches again, and GENERALIZE
+    hardly ever widens it, since some rule nearly always matches fully. Domains that gain
+    set their own value (``Domain.learn_defaults``; ``docs/learning.md`` has the
+    measurements).
 
     ``delete_strength`` is a fraction of the domain's payoff range: a rule whose strength
     lies below ``lo + delete_strength * (hi - lo)`` is weak.

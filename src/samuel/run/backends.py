@@ -495,9 +495,15 @@ class _DaskResults(_Submitted):
 
 
 BACKENDS = ("pool", "threads")
-MAX_WORKERS = 1024
-"""Most workers a backend takes: a pool starts that many processes at once."""
 """What ``--backend`` chooses among for more than one worker (the pool: the default)."""
+MAX_WORKERS = 1024
+"""Most workers a backend takes, asked for or by default: a pool starts that many processes
+at once."""
+
+
+def default_workers() -> int:
+    """Every core, up to ``MAX_WORKERS``."""
+    return min(os.cpu_count() or 1, MAX_WORKERS)
 
 
 def make_backend(workers: int | None = None, scheduler: str | None = None,
@@ -516,7 +522,7 @@ def make_backend(workers: int | None = None, scheduler: str | None = None,
             raise SamuelError("--backend threads runs in this process: it takes no "
                               "--scheduler")
         return DaskBackend(scheduler, workers)
-    n = workers if workers is not None else (os.cpu_count() or 1)
+    n = workers if workers is not None else default_workers()
     if n <= 1:
         return SerialBackend()
     return ThreadBackend(n) if backend == "threads" else PoolBackend(n)

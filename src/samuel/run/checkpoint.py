@@ -40,7 +40,7 @@ from samuel.lang.format import format_plan, format_plans
 from samuel.lang.parse import PlanReader
 from samuel.lang.rule import Plan
 from samuel.learn.loop import Learner
-from samuel.learn.settings import LearnSettings
+from samuel.learn.settings import MAX_GENERATIONS, LearnSettings
 
 FORMAT = "samuel-checkpoint"
 VERSION = 1
@@ -203,9 +203,9 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
         best = state["best_plan"]
         best_plan = None if best is None else _plan(best, read, "best_plan")
         generation = _int(state["generation"], "generation")
-        if not 0 <= generation <= settings.generations + 1:  # +1: saved after the last
+        if not 0 <= generation <= MAX_GENERATIONS + 1:  # +1: saved after the last
             raise ValueError(f"generation {generation} is out of range (0 to "
-                             f"settings.generations + 1 = {settings.generations + 1})")
+                             f"{MAX_GENERATIONS + 1})")
         baseline = _num(state["baseline"], "baseline")
         if not math.isfinite(baseline):
             raise ValueError(f"baseline must be a finite number, got {baseline}")

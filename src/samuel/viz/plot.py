@@ -16,12 +16,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from samuel.errors import SamuelError
+from samuel.learn.settings import MAX_GENERATIONS
 
 FORMATS = (".png", ".svg")
 DEFAULT_NAME = "learning_curve.png"
 REQUIRED = ("generation", "success_rate", "mean_payoff", "test_success")
-_MAX_GENERATION = 10**9
-"""Far beyond any run (settings allow 10**6 generations); a bigger one is a damaged log."""
+_MAX_GENERATION = MAX_GENERATIONS + 1
+"""The last generation a run can log (one after its last, once extended: ``Learner.run``
+counts from 0); a bigger one is a damaged log."""
 
 
 @dataclass
