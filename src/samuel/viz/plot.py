@@ -22,8 +22,8 @@ FORMATS = (".png", ".svg")
 DEFAULT_NAME = "learning_curve.png"
 REQUIRED = ("generation", "success_rate", "mean_payoff", "test_success")
 _MAX_GENERATION = MAX_GENERATIONS + 1
-"""The last generation a run can log (one after its last, once extended: ``Learner.run``
-counts from 0); a bigger one is a damaged log."""
+"""The bound a checkpoint's generation has too (``samuel.run.checkpoint``): a bigger
+generation is a damaged log."""
 
 
 @dataclass
