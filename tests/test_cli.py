@@ -326,6 +326,8 @@ def test_malformed_plan_file(capsys, bad_plan):
     (("train", "--resume", ""), "empty"),
     (("train", "reach", "--config", " "), "empty"),
     (("eval", "reach", "x.plan", "--sensors", ""), "empty"),
+    (("plot", "runs/x", "--out", ""), "empty"),
+    (("render", "reach", "x.plan", "--out", " "), "empty"),
 ])
 def test_bad_arguments(capsys, tmp_path, argv, word):
     code, _, err = run(capsys, *argv, *(["--out", str(tmp_path / "o")]

@@ -196,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     pl = sub.add_parser("plot", help="draw the learning curve of a run folder")
     pl.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by 'samuel train'")
-    pl.add_argument("--out", metavar="FILE",
+    pl.add_argument("--out", metavar="FILE", type=_given,
                     help="PNG or SVG by the extension (default RUN_DIR/learning_curve.png)")
 
     rd = sub.add_parser("render", help="draw one episode of a plan (frozen strengths)")
@@ -209,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
     rd.add_argument("--sensors", metavar="FILE", type=_given,
                     help="gym: domains: a sensor spec file")
-    rd.add_argument("--out", metavar="FILE.gif|FILE.png",
+    rd.add_argument("--out", metavar="FILE.gif|FILE.png", type=_given,
                     help="a still picture of the whole episode (.png) or an animation (.gif) "
                          "(default: PLAN's folder, PLANNAME_episodeE.png)")
     return p
