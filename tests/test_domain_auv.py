@@ -353,6 +353,29 @@ def test_drift_moves_mines():
     assert np.array_equal(st[A.S_MINES:], before[A.S_MINES:])
 
 
+def test_drift_has_no_direction():
+    """A drifting mine walks in no preferred direction: not up the field, not sideways,
+    not towards the AUV (which stops at the origin)."""
+    n = 100
+    dom = make("auv", mines=n, drift=7.0, noise=0.0)
+    rs = np.random.default_rng(8)
+    st = placed(dom, mines=list(zip(rs.uniform(-60, 60, n).tolist(),
+                                    rs.uniform(300, 1300, n).tolist(), strict=True)))
+    r = rng(9)
+    moves, towards = [], []
+    for _ in range(200):
+        before = st[A.S_MINES:].reshape(-1, 2).copy()
+        A.world_step(dom.params(), st, act(dom, 0, 0), r)
+        move = st[A.S_MINES:].reshape(-1, 2) - before
+        moves.append(move)
+        towards.append(-(move * before).sum(axis=1) / np.hypot(*before.T))
+    d = np.concatenate(moves)  # 20,000 moves; per axis sd 3.5, so the mean's se is 0.025
+    assert np.all(np.abs(d.mean(axis=0)) < 0.15)
+    assert abs(np.mean(towards)) < 0.15  # the component along the line to the AUV
+    counts = np.histogram(np.arctan2(d[:, 1], d[:, 0]), bins=8, range=(-np.pi, np.pi))[0]
+    assert np.all(np.abs(counts - len(d) / 8) < 0.1 * len(d) / 8)
+
+
 def test_reset_and_determinism():
     dom = make("auv")
     p = dom.params()
