@@ -172,6 +172,19 @@ def test_plot_damaged_cell_is_one_line_error(capsys, tmp_path, column, value, wo
     assert "line 2" in line and words in line, line
 
 
+@pytest.mark.parametrize("generations", [("0", "1", "1"), ("0", "2", "1")])
+def test_plot_log_whose_generations_do_not_rise_is_one_line_error(capsys, tmp_path,
+                                                                  generations):
+    run_dir = tmp_path / "r"
+    run_dir.mkdir()
+    rows = [",".join({"generation": g, "success_rate": "0.5", "mean_payoff": "0.4"}.get(k, "")
+                     for k in LOG_FIELDS) for g in generations]
+    (run_dir / "log.csv").write_text(",".join(LOG_FIELDS) + "\n" + "\n".join(rows) + "\n")
+    code, _, err = run(capsys, "plot", str(run_dir))
+    line = usage_error(code, err)
+    assert "line 4" in line and f"after generation {generations[1]}" in line, line
+
+
 # ------------------------------------------------------------------------------- record
 
 

@@ -75,6 +75,10 @@ def read_log(run_dir: str | Path) -> RunLog:
         if not 0 <= g <= _MAX_GENERATION or g != int(g):
             raise SamuelError(f"{where}: generation {row['generation']!r} is not a "
                               f"generation number (a whole number from 0 to {_MAX_GENERATION})")
+        if log.generation and g <= log.generation[-1]:
+            raise SamuelError(f"{where}: generation {int(g)} after generation "
+                              f"{log.generation[-1]}: a training log's generations rise "
+                              "line by line")
         log.generation.append(int(g))
         log.success_rate.append(_number(row["success_rate"], where, "success_rate"))
         log.mean_payoff.append(_number(row["mean_payoff"], where, "mean_payoff"))
