@@ -107,7 +107,10 @@ def test_statistics_whose_credit_arithmetic_overflows_are_rejected(tmp_path, key
     assert str(err).startswith(f"{path}:4:") and f"{key} must be at most" in err.reason
     with pytest.raises(RuleSyntaxError, match=f"{key} must be at most"):
         parse_plan(text, stat_bounds=True)
-    # plain parse_plan (checkpoints, in-memory plans) still takes any finite number
+    with pytest.raises(RuleSyntaxError, match=f"{key} must be at most"):
+        PlanReader(stat_bounds=True)(text, "t.plan")  # as a checkpoint reads it
+    # plain parse_plan (in-memory plans) still takes any finite number
+    assert PlanReader()(text) == parse_plan(text)
     assert parse_plan(text).rules[0].stats["turn"].values()[:3] == \
         tuple(float(values[k]) for k in ("mean", "var", "strength"))
     # the audit's line: the first number too large is the one reported

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -220,6 +221,9 @@ def _broken(state: dict, how: str) -> str:
         del state[how.removeprefix("missing ")]
     elif how == "bad plan":
         state["population"][0] = "IF bearing is [1 .. 99] THEN move is [north]\n"
+    elif how == "overflowing statistic":  # finite, but credit arithmetic on it overflows
+        state["population"][0] = re.sub(r" mean \S+", " mean 1e300",
+                                        state["population"][0], count=1)
     elif how == "bad setting":
         state["settings"]["population"] = 1
     elif how == "bad generation":
@@ -252,6 +256,7 @@ def _broken(state: dict, how: str) -> str:
     ("missing baseline", ["damaged", "'baseline'"]),
     ("missing population", ["damaged", "'population'"]),
     ("bad plan", ["damaged", "population[0]", "99"]),
+    ("overflowing statistic", ["damaged", "population[0]", "mean must be at most 1e100"]),
     ("bad setting", ["damaged", "population"]),
     ("bad generation", ["damaged", "generation"]),
     ("bad domain", ["damaged", "nowhere"]),

@@ -139,20 +139,24 @@ class PlanReader:
     lark's lexer and parser take nine tenths of ``parse_plan``'s time. A text in any other
     layout, or one with an error, is read by ``parse_plan`` whole, so the result and any
     error are always ``parse_plan``'s. A 60-generation AUV checkpoint (100 plans, 8,098
-    rules, 1,126 distinct bodies) loads in 2.6 s instead of 14.8 s.
+    rules, 1,126 distinct bodies) loads in 2.6 s instead of 14.8 s. ``stat_bounds`` as
+    in ``parse_plan`` (a checkpoint sets it).
     """
 
     def __init__(self, domain: semantics.Signature | None = None, *,
-                 initial_mean: float = 0.5, strength_bias: float = 0.1) -> None:
+                 initial_mean: float = 0.5, strength_bias: float = 0.1,
+                 stat_bounds: bool = False) -> None:
         self.domain = domain
         self.initial_mean, self.strength_bias = initial_mean, strength_bias
+        self.stat_bounds = stat_bounds
         self._bodies: dict[str, tuple[dict, dict] | None] = {}
 
     def __call__(self, text: str, filename: str = "<plan>") -> Plan:
         plan = self._canonical(text) if text.endswith("\n") else None
         if plan is None:
             plan = parse_plan(text, self.domain, filename=filename,
-                              initial_mean=self.initial_mean, strength_bias=self.strength_bias)
+                              initial_mean=self.initial_mean, strength_bias=self.strength_bias,
+                              stat_bounds=self.stat_bounds)
         return plan
 
     def _canonical(self, text: str) -> Plan | None:
@@ -188,6 +192,10 @@ class PlanReader:
             if not all(map(math.isfinite, (mean, var, strength))) or var < 0 or \
                     not all(map(_count_ok, m.groups()[4:])):
                 return None
+            if self.stat_bounds and (abs(mean) > STAT_BOUNDS["mean"] or abs(var) >
+                                     STAT_BOUNDS["var"] or
+                                     abs(strength) > STAT_BOUNDS["strength"]):
+                return None  # parse_plan names the number
             stats[m[1]] = ControlStats(mean, var, strength, _int(m[5]), _int(m[6]), _int(m[7]))
         _fill_stats(actions, stats, self.initial_mean, self.strength_bias)
         numbers = [head[1], head[3], *(head[2].split() if head[2] else ())]

@@ -195,7 +195,8 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
         population = state["population"]
         if not isinstance(population, list) or not population:
             raise ValueError("population must be a non-empty list of plans")
-        read = PlanReader(domain)  # the plans share most rules: each body parsed once
+        read = PlanReader(domain, stat_bounds=True)  # the plans share most rules: each
+        # body parsed once; statistics learning could not update are damage
         plans = [_plan(t, read, f"population[{i}]") for i, t in enumerate(population)]
         if len(plans) != settings.population:
             raise ValueError(f"population holds {len(plans)} plans, settings.population "
