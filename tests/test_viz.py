@@ -183,6 +183,12 @@ def test_plot_log_whose_generations_do_not_rise_is_one_line_error(capsys, tmp_pa
     code, _, err = run(capsys, "plot", str(run_dir))
     line = usage_error(code, err)
     assert "line 4" in line and f"after generation {generations[1]}" in line, line
+    # the csv reader skips a blank line: the line named is still the file's own
+    (run_dir / "log.csv").write_text(",".join(LOG_FIELDS) + "\n" + rows[0] + "\n\n"
+                                     + "\n".join(rows[1:]) + "\n")
+    code, _, err = run(capsys, "plot", str(run_dir))
+    line = usage_error(code, err)
+    assert "line 5" in line and f"after generation {generations[1]}" in line, line
 
 
 # ------------------------------------------------------------------------------- record

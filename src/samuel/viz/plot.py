@@ -65,11 +65,12 @@ def read_log(run_dir: str | Path) -> RunLog:
             if missing:
                 raise SamuelError(f"{path}: not a training log (no column "
                                   f"{', '.join(missing)})")
-            rows = list(reader)
+            rows = [(reader.line_num, row) for row in reader]  # the line a row ends on:
+            # the reader skips blank lines, and a quoted cell may span lines
     except (UnicodeDecodeError, csv.Error) as e:
         raise SamuelError(f"{path}: not a training log ({e})") from None
     log = RunLog([], [], [], [])
-    for i, row in enumerate(rows, start=2):
+    for i, row in rows:
         where = f"{path}, line {i}"
         g = _number(row["generation"], where, "generation")
         if not 0 <= g <= _MAX_GENERATION or g != int(g):
