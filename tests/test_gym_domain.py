@@ -293,3 +293,28 @@ def test_samuels_own_environments_are_found_and_pointed_home():
         domains.make("gym:samuel/AUV-v0")
     msg = str(info.value)
     assert "Dict" in msg and "samuel train auv" in msg
+
+
+def test_a_run_given_relative_paths_resumes_and_reruns_from_any_folder(tmp_path, capsys,
+                                                                       monkeypatch) -> None:
+    """The run's config.toml keeps the sensor spec and the seed rules as absolute paths:
+    ``--resume DIR`` and ``--config DIR/config.toml`` work from another folder."""
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "s.toml").write_text('[[sensor]]\nname = "angle"\nindex = 2\n'
+                                 'values = [-0.1, 0.0, 0.1]\n')
+    (work / "seed.plan").write_text("IF angle is [-0.1 .. 0.0]\nTHEN push is [left]\n")
+    monkeypatch.chdir(work)
+    flags = ["--population", "4", "--episodes", "2", "--workers", "1", "--quiet"]
+    assert main(["train", "gym:CartPole-v1", "--sensors", "s.toml", "--init-rules",
+                 "seed.plan", "--generations", "1", "--out", "run", *flags]) == 0
+    saved = (work / "run" / "config.toml").read_text()
+    assert str(work / "s.toml") in saved and str(work / "seed.plan") in saved
+    monkeypatch.chdir(tmp_path)
+    assert main(["train", "--resume", str(work / "run"), "--generations", "2",
+                 "--quiet"]) == 0
+    assert main(["train", "--config", str(work / "run" / "config.toml"), "--out",
+                 str(tmp_path / "again"), "--generations", "2", "--quiet"]) == 0
+    assert (tmp_path / "again" / "best.plan").read_text() == \
+        (work / "run" / "best.plan").read_text()
+    capsys.readouterr()

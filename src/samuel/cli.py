@@ -283,6 +283,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.resume:
         return _resume(args)
     cfg = _train_config(args)
+    if cfg.init_rules:  # absolute in the run's config.toml, so it reads from any folder
+        cfg = replace(cfg, init_rules=os.path.abspath(cfg.init_rules))
     domain = domains.make(cfg.domain, **cfg.options)
     seed_plan = None
     if cfg.init_rules:

@@ -102,6 +102,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import tomllib
 from dataclasses import dataclass
 from functools import cache
@@ -509,8 +510,9 @@ class GymDomain(Domain):
                 if key in spec.get("payoff", {}) and opt not in options:
                     options[opt] = float(spec["payoff"][key])
         out: dict[str, Any] = super().resolve(options)
-        if sensors:  # only when given, so the usual options stay all numbers
-            out["sensors"] = str(sensors)
+        if sensors:  # only when given, so the usual options stay all numbers; absolute,
+            # so a run's config.toml and checkpoint read it from any folder
+            out["sensors"] = os.path.abspath(sensors)
         out.update(env_kw)
         return out
 

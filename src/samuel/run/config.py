@@ -25,7 +25,8 @@ Layout (every key optional; command-line flags override the file)::
 ``seed``, ``generations``, ``population`` and ``episodes`` are learning settings too: they
 may be given at the top level (like their flags) or in ``[learn]``, not both. A run folder
 keeps the resolved configuration as ``config.toml`` in this layout (every option and setting
-spelt out), and ``--config DIR/config.toml`` gives the same run again.
+spelt out, ``init_rules`` and a ``sensors`` spec file as absolute paths), and ``--config
+DIR/config.toml`` gives the same run again, from any folder.
 
 Strict: an unknown key, a wrong type or a value out of range is one ``ConfigError`` naming
 the file and the key, with the closest valid key for a misspelling.
