@@ -424,6 +424,27 @@ def test_show_gives_rules_without_stats_the_domains_starting_strength(capsys, tm
     assert f"mean {start!r}" in out and start != 0.5
 
 
+def test_show_takes_the_domain_options_and_sensor_spec(capsys, tmp_path):
+    """A plan learned with --sensors (or options) is checked against that same domain."""
+    spec = tmp_path / "s.toml"
+    spec.write_text('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.1, 0.0, 0.1]\n')
+    plan = tmp_path / "p.plan"
+    plan.write_text("IF angle is [0.0 .. 0.1]\nTHEN push is [right]\n")
+    code, _, err = run(capsys, "show", str(plan), "--domain", "gym:CartPole-v1")
+    assert "angle" in assert_usage_error(code, err, lines=None)  # not a default sensor
+    code, out, err = run(capsys, "show", str(plan), "--domain", "gym:CartPole-v1",
+                         "--sensors", str(spec))
+    assert code == 0 and "angle is [0.0 .. 0.1]" in out, err
+    mines = tmp_path / "m.plan"
+    mines.write_text("IF\nTHEN turn is [0]\n")
+    code, out, err = run(capsys, "show", str(mines), "--domain", "auv", "--set", "mines=50")
+    assert code == 0, err
+    code, _, err = run(capsys, "show", str(mines), "--domain", "auv", "--set", "mines=-5")
+    assert "mines" in assert_usage_error(code, err)
+    code, _, err = run(capsys, "show", str(mines), "--set", "mines=50")
+    assert "--domain" in assert_usage_error(code, err)
+
+
 def test_show_without_a_domain_says_it_checked_the_syntax_only(capsys, tmp_path):
     plan = tmp_path / "p.plan"
     plan.write_text("IF baering is [1 .. 3]\nTHEN move is [north]\n")  # no domain: unchecked

@@ -181,6 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--domain", help="check the plan against this domain")
     s.add_argument("--stats", action="store_true",
                    help="a table of the rules ranked by strength and use, not the plan")
+    s.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
+                   help="a domain option (with --domain)")
+    s.add_argument("--sensors", metavar="FILE", type=_given,
+                   help="gym: domains: a sensor spec file (with --domain)")
 
     x = sub.add_parser("explain", help="take one decision of an episode apart")
     x.add_argument("domain")
@@ -374,7 +378,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     from samuel.lang.format import format_plan
     from samuel.lang.parse import load_plan
 
-    domain = domains.make(args.domain) if args.domain else None
+    if args.options and not args.domain:
+        raise SamuelError("--set and --sensors are domain options: give --domain D too")
+    domain = domains.make(args.domain, **_options(args.options)) if args.domain else None
     start = {"initial_mean": domain.initial_mean()} if domain is not None else {}
     plan = load_plan(args.plan, domain, **start)  # rules without STATS: as train reads them
     if domain is None:  # after the check, so that an error stays the only message
