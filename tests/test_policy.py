@@ -69,6 +69,10 @@ def test_explain_is_the_cps_decision() -> None:
         assert list(action) == list(ex.action)  # explain does not advance the generator
         assert d.controls[0].settings[int(action[0])] == cb.choice
     assert "match set" in str(ex)
+    # the text names rules by their RULE ids, as samuel explain and the plan file do
+    assert ex.ids == [r.id for r in plan.rules] and ex.ids != list(range(len(plan.rules)))
+    assert f"(rule {plan.rules[cb.winner].id})" in str(ex)
+    assert "rules [" + ", ".join(str(plan.rules[i].id) for i in ex.match_set) + "]" in str(ex)
 
 
 def test_ties_are_broken_at_random_with_the_policy_seed() -> None:
@@ -95,6 +99,7 @@ def test_a_plan_no_rule_of_names_a_control_draws_uniformly() -> None:
     assert draws == set(range(5))
     ex = policy.explain(obs)
     assert ex.controls[0].winner == -1 and ex.controls[0].candidates == []
+    assert "(drawn at random)" in str(ex)
 
 
 def test_rollouts_through_gymnasium_match_evaluate() -> None:

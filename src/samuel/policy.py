@@ -71,14 +71,23 @@ class Explanation:
     """What ``policy(obs)`` returns next for this observation."""
     rules: list[str]
     """The plan's rules as text, indexed like ``scores``."""
+    ids: list[int] = field(default_factory=list)
+    """Each rule's ``RULE`` id in the plan file, indexed like ``scores``."""
 
     def __str__(self) -> str:
+        """The rules named by their ``RULE`` ids, as ``samuel explain`` and the plan file
+        name them (the fields hold plan indices)."""
+        def rule(i: int) -> str:
+            return str(self.ids[i]) if i < len(self.ids) else f"#{i}"
+
+        match = "[" + ", ".join(rule(i) for i in self.match_set) + "]"
         lines = ["readings: " + ", ".join(f"{k}={v}" for k, v in self.readings.items()),
                  f"match set ({'full' if self.full_match else 'partial'} match, score "
-                 f"{int(self.scores.max()) if len(self.scores) else 0}): {self.match_set}"]
+                 f"{int(self.scores.max()) if len(self.scores) else 0}): rules {match}"]
         for cb in self.controls:
             bids = ", ".join(f"{k}: {v:.4f}" for k, v in cb.bids.items()) or "none"
-            lines.append(f"{cb.control}: bids {{{bids}}} -> {cb.choice} (rule {cb.winner})")
+            who = f"rule {rule(cb.winner)}" if cb.winner >= 0 else "drawn at random"
+            lines.append(f"{cb.control}: bids {{{bids}}} -> {cb.choice} ({who})")
         return "\n".join(lines)
 
 
@@ -196,7 +205,8 @@ class Policy:
             match_set=[int(r) for r in np.flatnonzero(scores == best)] if n_r else [],
             full_match=bool(n_r) and best == len(d.sensors), controls=controls,
             action=self._action(choice),
-            rules=[format_rule(r, d) for r in self.plan.rules])
+            rules=[format_rule(r, d) for r in self.plan.rules],
+            ids=[r.id for r in self.plan.rules])
 
 
 __all__ = ["ControlBids", "Explanation", "Policy"]
