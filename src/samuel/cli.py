@@ -19,6 +19,7 @@ from typing import NoReturn
 
 from samuel.errors import EvaluationError, SamuelError
 from samuel.run.backends import BACKENDS, MAX_WORKERS, default_workers, one_blas_thread
+from samuel.run.lock import hold_run
 
 EXIT_USAGE = 2
 
@@ -298,22 +299,22 @@ def cmd_train(args: argparse.Namespace) -> int:
                               initial_mean=domain.initial_mean())
     folder = domain.name.replace(":", "-").replace("/", "-")
     out = Path(cfg.out) if cfg.out else Path("runs") / f"{folder}-s{cfg.learn.seed}"
-    write_config(out, replace(cfg, out=str(out)))
-    backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)
-    try:
-        with make_progress(cfg.quiet) as progress:
-            learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,))
-    finally:
-        backend.close()
+    with hold_run(out):  # before any file is written: one run per folder
+        if (out / "checkpoint.json").exists() and not cfg.quiet:
+            print(f"samuel: note: replacing the run in {out} (--resume {out} continues "
+                  "it instead)", file=sys.stderr)
+        write_config(out, replace(cfg, out=str(out)))
+        backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)
+        try:
+            with make_progress(cfg.quiet) as progress:
+                learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,))
+        finally:
+            backend.close()
     _summary(out, learner)
     return 0
 
 
 def _resume(args: argparse.Namespace) -> int:
-    from samuel.run.backends import make_backend
-    from samuel.run.config import read_config
-    from samuel.run.progress import make_progress
-    from samuel.run.train import resume
 
     given = [flag for flag, value in (
         ("DOMAIN", args.domain), ("--config", args.config), ("--seed", args.seed),
@@ -325,6 +326,16 @@ def _resume(args: argparse.Namespace) -> int:
                           f"--generations, --workers, --scheduler, --backend and --quiet, "
                           f"not {', '.join(given)}")
     out = Path(args.resume)
+    with hold_run(out, create=False):  # one run per folder
+        return _resume_in(out, args)
+
+
+def _resume_in(out: Path, args: argparse.Namespace) -> int:
+    from samuel.run.backends import make_backend
+    from samuel.run.config import read_config
+    from samuel.run.progress import make_progress
+    from samuel.run.train import resume
+
     saved = out / "config.toml"
     workers, kind, scheduler = args.workers, args.backend, args.scheduler
     if saved.exists():  # as the run was started, unless said otherwise

@@ -25,6 +25,7 @@ from samuel.run.checkpoint import FILENAME as CHECKPOINT
 from samuel.run.checkpoint import Checkpointer, load_checkpoint, write_atomic
 from samuel.run.config import read_config, write_config
 from samuel.run.config import resolve as resolve_config
+from samuel.run.lock import hold_run
 
 LOG_FIELDS = ("generation", "best_payoff", "mean_payoff", "success_rate", "baseline",
               "mean_rules", "test_success", "test_payoff")
@@ -70,16 +71,22 @@ def write_settings(out: Path, domain: Domain, settings: LearnSettings,
 def train(domain: Domain, settings: LearnSettings, seed_plan: Plan | None = None,
           out: Path | None = None, backend: Any = None,
           observers: tuple[Any, ...] = ()) -> Learner:
-    """Run the learning module to ``settings.generations``; write outputs to ``out``."""
-    obs = list(observers)
-    if out is not None:
+    """Run the learning module to ``settings.generations``; write outputs to ``out``
+    (holding its run lock, ``samuel.run.lock``)."""
+    if out is None:
+        learner = Learner(domain, settings, initial_population(domain, settings, seed_plan),
+                          backend=backend, observers=list(observers))
+        learner.run()
+        return learner
+    out = Path(out)
+    with hold_run(out):
         write_settings(out, domain, settings)
-        obs[:0] = [RunWriter(out), Checkpointer(out / CHECKPOINT)]
-    learner = Learner(domain, settings, initial_population(domain, settings, seed_plan),
-                      backend=backend, observers=obs)
-    learner.run()
-    if out is not None and learner.best_plan is not None:
-        save_plan(learner.best_plan, out / "best.plan", domain)
+        obs = [RunWriter(out), Checkpointer(out / CHECKPOINT), *observers]
+        learner = Learner(domain, settings, initial_population(domain, settings, seed_plan),
+                          backend=backend, observers=obs)
+        learner.run()
+        if learner.best_plan is not None:
+            save_plan(learner.best_plan, out / "best.plan", domain)
     return learner
 
 
@@ -95,25 +102,26 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
     generation was tested); going back before the checkpoint is refused.
     """
     out = Path(out)
-    learner = load_checkpoint(out / CHECKPOINT, backend=backend)
-    g = learner.generation
-    if generations is not None and generations != learner.settings.generations:
-        if generations < g:
-            raise SamuelError(f"the run in {out} has done generations 0 .. {g - 1} of "
-                              f"{learner.settings.generations}: --generations must be at "
-                              f"least {g} to continue it (or {learner.settings.generations}, "
-                              f"as it was set up)")
-        learner.settings = learner.settings.replace(generations=generations)
-        saved = out / "config.toml"
-        if saved.exists():
-            cfg = resolve_config(read_config(saved))
-            write_config(out, replace(cfg, learn=learner.settings))
-    write_settings(out, learner.domain, learner.settings)
-    learner.observers = [RunWriter(out, learner.history), Checkpointer(out / CHECKPOINT),
-                         *observers]
-    if learner.best_plan is not None:
-        save_plan(learner.best_plan, out / "best.plan", learner.domain)
-    learner.run()
-    if learner.best_plan is not None:
-        save_plan(learner.best_plan, out / "best.plan", learner.domain)
+    with hold_run(out, create=False):
+        learner = load_checkpoint(out / CHECKPOINT, backend=backend)
+        g = learner.generation
+        if generations is not None and generations != learner.settings.generations:
+            if generations < g:
+                raise SamuelError(f"the run in {out} has done generations 0 .. {g - 1} of "
+                                  f"{learner.settings.generations}: --generations must be at "
+                                  f"least {g} to continue it (or {learner.settings.generations}, "
+                                  f"as it was set up)")
+            learner.settings = learner.settings.replace(generations=generations)
+            saved = out / "config.toml"
+            if saved.exists():
+                cfg = resolve_config(read_config(saved))
+                write_config(out, replace(cfg, learn=learner.settings))
+        write_settings(out, learner.domain, learner.settings)
+        learner.observers = [RunWriter(out, learner.history), Checkpointer(out / CHECKPOINT),
+                             *observers]
+        if learner.best_plan is not None:
+            save_plan(learner.best_plan, out / "best.plan", learner.domain)
+        learner.run()
+        if learner.best_plan is not None:
+            save_plan(learner.best_plan, out / "best.plan", learner.domain)
     return learner

@@ -1,0 +1,83 @@
+"""One run per folder (``samuel.run.lock``): a second writer is one line and exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from samuel.cli import main
+from samuel.errors import SamuelError
+from samuel.run.lock import LOCK_NAME, hold_run
+
+TRAIN = ["--generations", "1", "--population", "4", "--episodes", "2", "--workers", "1",
+         "--quiet"]
+
+
+def _holder(folder) -> subprocess.Popen:
+    """Another process holding ``folder``'s lock until its stdin closes."""
+    code = textwrap.dedent(f"""
+        import sys
+        from samuel.run.lock import hold_run
+        with hold_run({str(folder)!r}):
+            print("held", flush=True)
+            sys.stdin.read()
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "held"
+    return proc
+
+
+def test_a_folder_another_run_holds_is_refused(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "reach", "--out", str(out), *TRAIN]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    proc = _holder(out)
+    try:
+        for argv in (["train", "reach", "--out", str(out), *TRAIN],
+                     ["train", "--resume", str(out), "--generations", "3", "--quiet"]):
+            capsys.readouterr()
+            assert main(argv) == 2
+            err = capsys.readouterr().err.strip()
+            assert len(err.splitlines()) == 1 and "in use by another samuel run" in err, err
+        with pytest.raises(SamuelError, match="in use"), hold_run(out):
+            pass
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # untouched
+    finally:
+        proc.stdin.close()
+        proc.wait(timeout=30)
+    assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 0
+
+
+def test_a_killed_holder_leaves_the_folder_free(tmp_path):
+    proc = _holder(tmp_path)
+    proc.kill()
+    proc.wait(timeout=30)
+    proc.stdin.close()
+    with hold_run(tmp_path):
+        assert (tmp_path / LOCK_NAME).exists()
+
+
+def test_the_lock_is_reentrant_within_a_process(tmp_path):
+    with hold_run(tmp_path), hold_run(tmp_path / "." ), hold_run(tmp_path):
+        pass
+    with hold_run(tmp_path):  # released: taken again
+        pass
+
+
+def test_resume_of_a_missing_folder_creates_nothing(tmp_path, capsys):
+    gone = tmp_path / "none"
+    assert main(["train", "--resume", str(gone), "--quiet"]) == 2
+    assert not gone.exists()
+
+
+def test_training_into_a_finished_run_says_it_replaces_it(tmp_path, capsys):
+    out = tmp_path / "run"
+    flags = [f for f in TRAIN if f != "--quiet"]
+    assert main(["train", "reach", "--out", str(out), *flags]) == 0
+    assert "replacing" not in capsys.readouterr().err
+    assert main(["train", "reach", "--out", str(out), *flags]) == 0
+    assert f"replacing the run in {out}" in capsys.readouterr().err
