@@ -90,6 +90,9 @@ def test_domains_lists_reach_with_sensors(capsys, dom):
     assert "bearing    cyclic     8 values: 1 .. 8 step 1 (wraps)" in out
     assert "walls      pattern    16 values: strings of 4 of 0 1 #" in out
     assert "asonar4    linear     22 values: 0 .. 200 step 10, INF (nothing sensed)" in out
+    assert re.search(r"^gym:ENV_ID: any Gymnasium environment", out, re.M)
+    code, _, err = run(capsys, "eval", "nosuch", "x.plan")
+    assert "gym:ENV_ID" in assert_usage_error(code, err)
 
 
 def test_command_line_gives_blas_one_thread_unless_set(monkeypatch, capsys):
@@ -193,7 +196,10 @@ def test_eval_json(capsys, trained):
     assert json.loads(out2) == result
     code, plain, _ = run(capsys, "eval", "reach", str(trained / "best.plan"), "--episodes",
                          "20")
-    assert code == 0 and "over 20 episodes" in plain
+    assert code == 0 and "over 20 episodes" in plain and plain.startswith("reach: ")
+    code, plain, _ = run(capsys, "eval", "reach", str(trained / "best.plan"), "--episodes",
+                         "20", "--set", "noise=0.2")  # the options asked for are named
+    assert code == 0 and plain.startswith("reach (noise=0.2): success "), plain
 
 
 def test_eval_does_not_change_plan_file(capsys, good_plan):

@@ -251,6 +251,9 @@ def cmd_domains(args: argparse.Namespace) -> int:
         opts = ", ".join(f"{k}={o.default}" for k, o in d.OPTIONS.items())
         if opts:
             print(f"  options {opts}")
+    print("gym:ENV_ID: any Gymnasium environment with Box, Discrete, MultiDiscrete or "
+          "MultiBinary observations and Box, Discrete or MultiDiscrete actions (e.g. "
+          "gym:CartPole-v1; --sensors FILE names and bins its sensors; README, 'Gymnasium')")
     return 0
 
 
@@ -379,7 +382,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"{domain.name}: success {result['success_rate']:.1%}  mean payoff "
+        given = [k for k in _options(args.options) if k in domain.options]
+        shown = " (" + ", ".join(f"{k}={domain.options[k]}" for k in given) + ")" \
+            if given else ""  # the options asked for, as the domain took them
+        print(f"{domain.name}{shown}: success {result['success_rate']:.1%}  mean payoff "
               f"{result['mean_payoff']:.4f}  over {args.episodes} episodes")
     return 0
 

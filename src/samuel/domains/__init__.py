@@ -29,7 +29,8 @@ def domain_class(name: str) -> type[Domain]:
         return GymDomain.for_env(name[len(GYM_PREFIX):])
     if name not in REGISTRY:
         raise DomainError(f"unknown domain {name!r}{did_you_mean(name, list(REGISTRY))} "
-                          f"(domains: {', '.join(REGISTRY)})")
+                          f"(domains: {', '.join(REGISTRY)}, or gym:ENV_ID for a "
+                          "Gymnasium environment)")
     module, cls = REGISTRY[name].split(":")
     return getattr(importlib.import_module(module), cls)
 
