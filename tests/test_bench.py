@@ -1,12 +1,13 @@
 """The benchmark's figures come out as documented (values are measured, not asserted)."""
 
+import resource
 import statistics
 
 from samuel import domains
 from samuel.cps.evaluate import evaluate
 from samuel.cps.rng import episode_seeds
 from samuel.lang.parse import load_plan
-from samuel.run.bench import decision_rate, paired_speedup
+from samuel.run.bench import _bound_text, decision_rate, paired_speedup
 
 
 def test_paired_speedup_times_the_same_generation_both_ways():
@@ -27,6 +28,15 @@ def test_paired_speedup_times_the_same_generation_both_ways():
     assert min(r["cpu_threads"]) > 0
     assert r["cpu_bound_threads"] == statistics.median(
         2 * a / b for a, b in zip(r["cpu_1"], r["cpu_threads"], strict=True))
+    # the workers' own peak memory: a spawned process with numba loaded, below this one's
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    assert 30 < r["workers_peak_mb"] < own + 200
+
+
+def test_a_cpu_bound_above_two_is_said_as_two():
+    assert _bound_text(1.87, "the pool") == "two full cores would give 1.87"
+    assert _bound_text(2.5, "the pool") == \
+        "two full cores would give 2.00 (the pool spent 80% of the serial CPU)"
 
 
 def test_decision_rate_counts_steps():

@@ -219,6 +219,7 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
                 cpu[kind].append(tuple(b - a for a, b in zip(spent, _cpu_seconds(workers),
                                                              strict=True)))
             learner.step()
+        workers_peak = max((_peak_rss_mb(w.pid) for w in workers), default=None)
     finally:
         pool.close()
         threads.close()
@@ -240,7 +241,8 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
                 2.0 * a / (b + c) for a, b, c in zip(one_cpu, main_cpu, workers_cpu,
                                                      strict=True)),
             "cpu_bound_threads": statistics.median(
-                2.0 * a / b for a, b in zip(one_cpu, threads_cpu, strict=True))}
+                2.0 * a / b for a, b in zip(one_cpu, threads_cpu, strict=True)),
+            "workers_peak_mb": workers_peak}
 
 
 def protocol_speedup(rounds: int = 3, runs: int = 10, generations: int = 10,
@@ -355,7 +357,23 @@ def machine_gauge(loops: int = 3_000_000) -> dict[str, Any]:
             "two_cores": 2.0 * alone / max(pair)}
 
 
+def _peak_rss_mb(pid: int) -> float | None:
+    """A live process's own peak resident memory (Linux ``VmHWM``; None elsewhere)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return None
+
+
 def peak_memory_mb() -> dict[str, float]:
+    """``self``: this process's peak resident memory; ``largest_child``: the largest
+    finished child's, as ``getrusage`` gives it, which on Linux is never below this
+    process's size when the child was started (the peak survives fork and exec), so it is
+    no worker's own figure: ``run_bench`` adds ``largest_worker``, the pool workers' own."""
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     return {"self": own, "largest_child": children}
@@ -391,7 +409,17 @@ def run_bench(domain_name: str = "auv", quick: bool = False,
     out["compile_seconds"] = compile_times(domain_name, options)
     out["eval_seconds"] = eval_seconds(domain_name, options)
     out["peak_memory_mb"] = peak_memory_mb()
+    out["peak_memory_mb"]["largest_worker"] = paired["workers_peak_mb"]
     return out
+
+
+def _bound_text(bound: float, who: str) -> str:
+    """What two full cores would give for the CPU spent; above 2, the parallel generation
+    spent less CPU than the serial one (warm per-worker memos, noise), and 2 is the bound."""
+    if bound <= 2.0:
+        return f"two full cores would give {bound:.2f}"
+    return (f"two full cores would give 2.00 ({who} spent {2.0 / bound:.0%} of the serial "
+            "CPU)")
 
 
 def format_bench(result: dict[str, Any]) -> str:
@@ -423,11 +451,11 @@ def format_bench(result: dict[str, Any]) -> str:
     if r.get("cpu_bound") is not None:
         lines.append(f"  CPU seconds a generation: serial {statistics.median(r['cpu_1']):.2f}; "
                      f"on the pool {statistics.median(r['cpu_2_main']):.2f} here and "
-                     f"{statistics.median(r['cpu_2_workers']):.2f} in the workers: two "
-                     f"full cores would give {r['cpu_bound']:.2f}")
+                     f"{statistics.median(r['cpu_2_workers']):.2f} in the workers: "
+                     + _bound_text(r["cpu_bound"], "the pool"))
     if r.get("cpu_bound_threads") is not None:
-        lines.append(f"  on threads {statistics.median(r['cpu_threads']):.2f}: two full cores "
-                     f"would give {r['cpu_bound_threads']:.2f}")
+        lines.append(f"  on threads {statistics.median(r['cpu_threads']):.2f}: "
+                     + _bound_text(r["cpu_bound_threads"], "the threads"))
     p = result.get("speedup_protocol")
     if p is not None:
         q = p["protocol"]
@@ -442,6 +470,8 @@ def format_bench(result: dict[str, Any]) -> str:
     if result["eval_seconds"] is not None:
         lines.append(f"samuel eval, 100 episodes, warm: {result['eval_seconds']:.2f} s")
     m = result["peak_memory_mb"]
-    lines.append(f"peak memory: {m['self']:.0f} MB (this process), "
-                 f"{m['largest_child']:.0f} MB (largest worker)")
+    worker = m.get("largest_worker")
+    lines.append(f"peak memory: {m['self']:.0f} MB (this process)"
+                 + (f", {worker:.0f} MB (the largest pool worker's own)"
+                    if worker is not None else ""))
     return "\n".join(lines)
