@@ -172,7 +172,8 @@ def markdown(summary: dict[str, Any]) -> str:
         f"{p['runs']} runs x {p['generations']} generations, population {p['population']}, "
         f"{p['episodes']} episodes per evaluation; each test {p['test_episodes']} episodes; "
         f"drifting mines at speed {p.get('drift', PAPER_DRIFT):g}. "
-        "Mean ± sd over runs; paper in brackets.",
+        "Mean ± sd over runs; paper in brackets"
+        + (" (the paper's after 100 generations)." if p["generations"] != 100 else "."),
         "",
         "| test environment | before learning (initial rules) | learned with 25-mine "
         "scenarios | best plan of the experiment |",

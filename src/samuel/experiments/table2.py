@@ -113,7 +113,8 @@ def markdown(summary: dict[str, Any]) -> str:
         "",
         f"{p['runs']} runs x {g} generations, population {p['population']}, "
         f"{p['episodes']} episodes per evaluation; tests of {p['test_episodes']} episodes. "
-        "Success in percent, mean ± sd over runs; paper in brackets.",
+        "Success in percent, mean ± sd over runs; paper in brackets"
+        + (" (the paper's figures are at generation 50)." if g != 50 else "."),
         "",
         f"| | Sensors | Controls | Initial Performance | Gen {g} Performance | "
         "Initialized with Rules |",
