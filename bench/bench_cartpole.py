@@ -324,7 +324,10 @@ def summary(rows: list[dict]) -> str:
     for m in dict.fromkeys(r["method"] for r in rows):
         mine = [r for r in rows if r["method"] == m]
         ok = [r for r in mine if r["solved"]]
-        med = {k: float(np.median([r[k] for r in ok])) if ok else float("nan")
+        if not ok:
+            lines.append(f"\n{m}: solved 0/{len(mine)}")
+            continue
+        med = {k: float(np.median([r[k] for r in ok]))
                for k in ("generations", "env_steps", "wall_s")}
         lines.append(f"\n{m}: solved {len(ok)}/{len(mine)}; median over solved runs: "
                      f"{med['generations']:.0f} generations, {med['env_steps']:,.0f} env "

@@ -131,8 +131,9 @@ def main() -> None:
     with open(args.checkpoint, encoding="utf-8") as f:
         lr = learner_from_state(json.load(f))
     for r in operator_effects(lr, args.episodes):
-        print(f"{r['operator']:<11} draw {r['draw']}: {r['made']:3d} new rules, change "
-              f"{r['change']:+.3f}, worse {r['worse']:.2f}, better {r['better']:.2f}")
+        effect = (f", change {r['change']:+.3f}, worse {r['worse']:.2f}, better "
+                  f"{r['better']:.2f}") if r["made"] else " (nothing to score)"
+        print(f"{r['operator']:<11} draw {r['draw']}: {r['made']:3d} new rules{effect}")
     for r in specialize_by_source(lr, args.episodes):
         print(f"specialize, source names {r['source names']}: {r['made']} new rules, change "
               f"{r['change']:+.3f}, worse {r['worse']:.2f}, better {r['better']:.2f}")
