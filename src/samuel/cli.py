@@ -240,7 +240,11 @@ def cmd_domains(args: argparse.Namespace) -> int:
     from samuel import domains
 
     for name in domains.names():
-        d = domains.make(name)
+        try:
+            d = domains.make(name)
+        except SamuelError as e:  # an installed package's domain that does not load
+            print(f"{name}: samuel: error: {e}")
+            continue
         print(f"{name}: {d.summary}")
         for sensor in d.sensors:
             print(f"  sensor  {sensor.name:<10} {sensor.kind:<10} {sensor.n_values} values: "

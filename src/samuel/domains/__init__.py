@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
 from typing import Any
 
 from samuel.domains.base import Domain, Option
@@ -21,6 +22,35 @@ REGISTRY: dict[str, str] = {
 GYM_PREFIX = "gym:"
 """``gym:ENV_ID`` names any Gymnasium environment (``samuel.domains.gym_domain``)."""
 
+ENTRY_POINTS = "samuel.domains"
+"""The entry-point group of installed packages' domains (docs/domains.md): name ->
+``module:Class``, the name being the class's ``name``."""
+
+
+def plugins() -> dict[str, Any]:
+    """Installed packages' domains by name (their entry points, not yet loaded); a name
+    that is built in or starts with ``gym:`` stays the built-in one."""
+    found = {}
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINTS):
+        if ep.name not in REGISTRY and not ep.name.startswith(GYM_PREFIX):
+            found.setdefault(ep.name, ep)
+    return found
+
+
+def _plugin_class(name: str, ep: Any) -> type[Domain]:
+    where = f"domain {name!r} (entry point {ep.value!r} in group {ENTRY_POINTS!r})"
+    try:
+        cls = ep.load()
+    except Exception as e:  # the package's own import error, said in one line
+        raise DomainError(f"{where} cannot be loaded: {type(e).__name__}: {e}") from None
+    if not (isinstance(cls, type) and issubclass(cls, Domain)):
+        raise DomainError(f"{where} is not a samuel.domains.Domain subclass")
+    if cls.name != name:
+        raise DomainError(f"{where}: its class is named {cls.name!r}; a run records the "
+                          "name to find the domain again, so the entry point must be "
+                          f"named {cls.name!r}")
+    return cls
+
 
 def domain_class(name: str) -> type[Domain]:
     if name.startswith(GYM_PREFIX):
@@ -28,8 +58,12 @@ def domain_class(name: str) -> type[Domain]:
 
         return GymDomain.for_env(name[len(GYM_PREFIX):])
     if name not in REGISTRY:
-        raise DomainError(f"unknown domain {name!r}{did_you_mean(name, list(REGISTRY))} "
-                          f"(domains: {', '.join(REGISTRY)}, or gym:ENV_ID for a "
+        found = plugins()
+        if name in found:
+            return _plugin_class(name, found[name])
+        known = [*REGISTRY, *found]
+        raise DomainError(f"unknown domain {name!r}{did_you_mean(name, known)} "
+                          f"(domains: {', '.join(known)}, or gym:ENV_ID for a "
                           "Gymnasium environment)")
     module, cls = REGISTRY[name].split(":")
     return getattr(importlib.import_module(module), cls)
@@ -41,7 +75,8 @@ def make(name: str, **options: Any) -> Domain:
 
 
 def names() -> list[str]:
-    return list(REGISTRY)
+    """The built-in domains, then the installed packages' (``plugins``)."""
+    return [*REGISTRY, *plugins()]
 
 
-__all__ = ["Domain", "Option", "REGISTRY", "domain_class", "make", "names"]
+__all__ = ["Domain", "Option", "REGISTRY", "domain_class", "make", "names", "plugins"]
