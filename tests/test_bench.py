@@ -37,6 +37,7 @@ def test_a_cpu_bound_above_two_is_said_as_two():
     assert _bound_text(1.87, "the pool") == "two full cores would give 1.87"
     assert _bound_text(2.5, "the pool") == \
         "two full cores would give 2.00 (the pool spent 80% of the serial CPU)"
+    assert "nan" not in _bound_text(float("nan"), "the pool")  # a worker died
 
 
 def test_decision_rate_counts_steps():

@@ -90,6 +90,37 @@ def test_a_broken_entry_point_is_one_line(tmp_path, entry, words):
     assert listed.returncode == 0 and "auv: " in listed.stdout and words in listed.stdout
 
 
+def test_a_domain_that_fails_to_set_up_is_one_line(tmp_path):
+    site = tmp_path / "site"
+    _install(site, "broken = mydocking:Broken")
+    with open(site / "mydocking" / "__init__.py", "a") as f:
+        f.write("\n\nclass Broken(DockingDomain):\n    name = 'broken'\n\n"
+                "    def setup(self):\n        raise ValueError('boom\\nsecond line')\n")
+    done = _samuel(site, tmp_path, "eval", "broken", "x.plan")
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
+    assert "failed to set up: ValueError: boom" in done.stderr
+    listed = _samuel(site, tmp_path, "domains")
+    assert listed.returncode == 0 and "broken: samuel: error:" in listed.stdout
+
+
+def test_entry_points_that_cannot_be_read_are_no_plugins(monkeypatch):
+    """Another package's malformed metadata (importlib.metadata raises on it) is not
+    samuel's failure. (numba, which scans entry points of its own, may still fail on it.)"""
+    import importlib.metadata
+
+    from samuel import domains
+
+    def broken(**kw):
+        raise TypeError("Pair.__new__() missing 1 required positional argument: 'value'")
+
+    monkeypatch.setattr(importlib.metadata, "entry_points", broken)
+    assert domains.plugins() == {}
+    assert domains.names() == list(domains.REGISTRY)
+    with pytest.raises(domains.DomainError, match="unknown domain 'nosuch'"):
+        domains.make("nosuch")
+
+
 def test_a_built_in_name_stays_built_in(tmp_path):
     site = tmp_path / "site"
     _install(site, "auv = mydocking:DockingDomain")

@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+import errno
+import os
 import subprocess
 import sys
 import textwrap
+import threading
 
 import pytest
 
 from samuel.cli import main
 from samuel.errors import SamuelError
+from samuel.run import lock
 from samuel.run.lock import LOCK_NAME, hold_run
+
+pytestmark = pytest.mark.skipif(lock.fcntl is None, reason="no flock: runs go unlocked")
 
 TRAIN = ["--generations", "1", "--population", "4", "--episodes", "2", "--workers", "1",
          "--quiet"]
@@ -61,17 +67,44 @@ def test_a_killed_holder_leaves_the_folder_free(tmp_path):
         assert (tmp_path / LOCK_NAME).exists()
 
 
-def test_the_lock_is_reentrant_within_a_process(tmp_path):
-    with hold_run(tmp_path), hold_run(tmp_path / "." ), hold_run(tmp_path):
-        pass
+def test_the_lock_is_reentrant_within_a_thread_and_refuses_another(tmp_path):
+    (tmp_path / "link").symlink_to(tmp_path, target_is_directory=True)
+    with hold_run(tmp_path), hold_run(tmp_path / "."), hold_run(tmp_path / "link"):
+        seen = []
+
+        def other() -> None:
+            try:
+                with hold_run(tmp_path):
+                    seen.append("entered")
+            except SamuelError as e:
+                seen.append(str(e))
+
+        t = threading.Thread(target=other)
+        t.start()
+        t.join()
+        assert len(seen) == 1 and "in use by another samuel run" in seen[0]
     with hold_run(tmp_path):  # released: taken again
         pass
+    assert lock._held == {}
 
 
-def test_resume_of_a_missing_folder_creates_nothing(tmp_path, capsys):
+def test_resume_of_a_folder_without_a_run_creates_nothing(tmp_path, capsys):
     gone = tmp_path / "none"
     assert main(["train", "--resume", str(gone), "--quiet"]) == 2
     assert not gone.exists()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["train", "--resume", str(empty), "--quiet"]) == 2
+    assert list(empty.iterdir()) == []
+
+
+def test_a_file_system_that_cannot_lock_runs_unlocked(tmp_path, monkeypatch):
+    def flock(fd, op):
+        raise OSError(errno.ENOLCK, os.strerror(errno.ENOLCK))
+
+    monkeypatch.setattr(lock.fcntl, "flock", flock)
+    with hold_run(tmp_path):
+        assert (tmp_path / LOCK_NAME).exists()
 
 
 def test_training_into_a_finished_run_says_it_replaces_it(tmp_path, capsys):

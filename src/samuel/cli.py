@@ -19,7 +19,7 @@ from typing import NoReturn
 
 from samuel.errors import EvaluationError, SamuelError
 from samuel.run.backends import BACKENDS, MAX_WORKERS, default_workers, one_blas_thread
-from samuel.run.lock import hold_run
+from samuel.run.lock import hold_existing_run, hold_run
 
 EXIT_USAGE = 2
 
@@ -310,9 +310,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         if (out / "checkpoint.json").exists() and not cfg.quiet:
             print(f"samuel: note: replacing the run in {out} (--resume {out} continues "
                   "it instead)", file=sys.stderr)
-        write_config(out, replace(cfg, out=str(out)))
-        backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)
-        try:
+        backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)  # a bad one
+        try:  # (an unreachable scheduler) leaves a finished run's files as they were
+            write_config(out, replace(cfg, out=str(out)))
             with make_progress(cfg.quiet) as progress:
                 learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,))
         finally:
@@ -333,7 +333,7 @@ def _resume(args: argparse.Namespace) -> int:
                           f"--generations, --workers, --scheduler, --backend and --quiet, "
                           f"not {', '.join(given)}")
     out = Path(args.resume)
-    with hold_run(out, create=False):  # one run per folder
+    with hold_existing_run(out):  # one run per folder
         return _resume_in(out, args)
 
 

@@ -31,10 +31,20 @@ def plugins() -> dict[str, Any]:
     """Installed packages' domains by name (their entry points, not yet loaded); a name
     that is built in or starts with ``gym:`` stays the built-in one."""
     found = {}
-    for ep in importlib.metadata.entry_points(group=ENTRY_POINTS):
+    try:
+        eps = importlib.metadata.entry_points(group=ENTRY_POINTS)
+    except Exception:  # another package's malformed metadata: no plugins, not a crash
+        return found
+    for ep in eps:
         if ep.name not in REGISTRY and not ep.name.startswith(GYM_PREFIX):
             found.setdefault(ep.name, ep)
     return found
+
+
+def _one_line(e: BaseException) -> str:
+    """An exception as ``Type: first line of its message``."""
+    text = str(e).strip().splitlines()
+    return f"{type(e).__name__}: {text[0]}" if text else type(e).__name__
 
 
 def _plugin_class(name: str, ep: Any) -> type[Domain]:
@@ -42,7 +52,7 @@ def _plugin_class(name: str, ep: Any) -> type[Domain]:
     try:
         cls = ep.load()
     except Exception as e:  # the package's own import error, said in one line
-        raise DomainError(f"{where} cannot be loaded: {type(e).__name__}: {e}") from None
+        raise DomainError(f"{where} cannot be loaded: {_one_line(e)}") from None
     if not (isinstance(cls, type) and issubclass(cls, Domain)):
         raise DomainError(f"{where} is not a samuel.domains.Domain subclass")
     if cls.name != name:
@@ -70,8 +80,18 @@ def domain_class(name: str) -> type[Domain]:
 
 
 def make(name: str, **options: Any) -> Domain:
-    """A domain by name with options (``make("auv", mines=50)``)."""
-    return domain_class(name)(**options)
+    """A domain by name with options (``make("auv", mines=50)``); an installed package's
+    domain that fails to set up is one ``DomainError``, its own error in one line."""
+    cls = domain_class(name)
+    if name in REGISTRY or name.startswith(GYM_PREFIX):
+        return cls(**options)
+    try:
+        return cls(**options)
+    except DomainError:
+        raise
+    except Exception as e:
+        raise DomainError(f"domain {name!r} (from the entry points of group "
+                          f"{ENTRY_POINTS!r}) failed to set up: {_one_line(e)}") from None
 
 
 def names() -> list[str]:

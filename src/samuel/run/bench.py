@@ -219,7 +219,8 @@ def paired_speedup(domain_name: str, rounds: int = 12, population: int = 100,
                 cpu[kind].append(tuple(b - a for a, b in zip(spent, _cpu_seconds(workers),
                                                              strict=True)))
             learner.step()
-        workers_peak = max((_peak_rss_mb(w.pid) for w in workers), default=None)
+        peaks = [m for m in (_peak_rss_mb(w.pid) for w in workers) if m is not None]
+        workers_peak = max(peaks, default=None)  # None: not Linux, or the workers died
     finally:
         pool.close()
         threads.close()
@@ -416,6 +417,8 @@ def run_bench(domain_name: str = "auv", quick: bool = False,
 def _bound_text(bound: float, who: str) -> str:
     """What two full cores would give for the CPU spent; above 2, the parallel generation
     spent less CPU than the serial one (warm per-worker memos, noise), and 2 is the bound."""
+    if not math.isfinite(bound):  # a worker's CPU clock was lost (it died)
+        return "no bound (the workers' CPU time could not be read)"
     if bound <= 2.0:
         return f"two full cores would give {bound:.2f}"
     return (f"two full cores would give 2.00 ({who} spent {2.0 / bound:.0%} of the serial "

@@ -25,7 +25,7 @@ from samuel.run.checkpoint import FILENAME as CHECKPOINT
 from samuel.run.checkpoint import Checkpointer, load_checkpoint, write_atomic
 from samuel.run.config import read_config, write_config
 from samuel.run.config import resolve as resolve_config
-from samuel.run.lock import hold_run
+from samuel.run.lock import hold_existing_run, hold_run
 
 LOG_FIELDS = ("generation", "best_payoff", "mean_payoff", "success_rate", "baseline",
               "mean_rules", "test_success", "test_payoff")
@@ -102,7 +102,7 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
     generation was tested); going back before the checkpoint is refused.
     """
     out = Path(out)
-    with hold_run(out, create=False):
+    with hold_existing_run(out, CHECKPOINT):
         learner = load_checkpoint(out / CHECKPOINT, backend=backend)
         g = learner.generation
         if generations is not None and generations != learner.settings.generations:
