@@ -17,12 +17,15 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "domains.md"
 
 
+def _blocks(language: str) -> list[str]:
+    """The page's code blocks in ``language``: Python, the module then its use."""
+    return re.findall(rf"```{language}\n(.*?)```", PAGE.read_text(), re.S)
+
+
 def _install(site: Path, entry: str = "docking = mydocking:DockingDomain") -> None:
     """The page's module as package ``mydocking``, with a dist-info that declares it."""
-    code = re.findall(r"```python\n(.*?)```", PAGE.read_text(), re.S)
-    assert len(code) == 1, "docs/domains.md has one Python block: the module"
     (site / "mydocking").mkdir(parents=True)
-    (site / "mydocking" / "__init__.py").write_text(code[0])
+    (site / "mydocking" / "__init__.py").write_text(_blocks("python")[0])
     info = site / "mydocking-0.1.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: mydocking\nVersion: 0.1\n")
@@ -127,3 +130,27 @@ def test_a_built_in_name_stays_built_in(tmp_path):
     listed = _samuel(site, tmp_path, "domains")
     assert listed.returncode == 0 and "docking" not in listed.stdout
     assert listed.stdout.count("\nauv: ") + listed.stdout.startswith("auv: ") == 1
+
+
+def test_the_pages_python_use_and_package_work(tmp_path):
+    """The page's Python snippet runs as written (and learns), and its pyproject.toml is a
+    package setuptools builds with the module in it, runs/ folder or not."""
+    site = tmp_path / "site"
+    _install(site)
+    module, use = _blocks("python")
+    done = subprocess.run([sys.executable, "-c", use], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600, env={**os.environ, "PYTHONPATH": str(site)})
+    assert done.returncode == 0, done.stderr
+    rate, thrust = done.stdout.split()
+    assert float(rate) > 0.8 and int(thrust) in (-2, -1, 0, 1, 2)
+    (toml,) = [b for b in _blocks("toml") if "[build-system]" in b]
+    pkg = tmp_path / "pkg"
+    (pkg / "runs" / "docking-s1").mkdir(parents=True)  # what samuel train leaves there
+    (pkg / "pyproject.toml").write_text(toml)
+    (pkg / "mydocking.py").write_text(module)
+    import tomllib
+
+    meta = tomllib.loads(toml)
+    assert meta["tool"]["setuptools"]["py-modules"] == ["mydocking"]
+    assert meta["project"]["entry-points"]["samuel.domains"] == \
+        {"docking": "mydocking:DockingDomain"}
