@@ -245,3 +245,20 @@ def test_a_strength_alone_sets_the_mean_it_stands_for():
                       strength_bias=0.1)
     stats = plan.rules[0].stats["move"]
     assert stats.mean == pytest.approx(0.92) and stats.strength == 0.9
+
+
+def test_rules_without_stats_start_at_the_domains_mean_in_python_as_on_the_cli(tmp_path):
+    """parse_plan / load_plan with a domain give a rule without STATS the domain's starting
+    mean (evasion's payoffs run 0 to 1000: 500), as samuel train and show do."""
+    from samuel import domains
+    from samuel.lang.parse import PlanReader, load_plan
+
+    evasion = domains.make("evasion")
+    text = "IF\nTHEN turn is [0]\n"
+    assert parse_plan(text, evasion).rules[0].stats["turn"].mean == evasion.initial_mean()
+    assert evasion.initial_mean() != 0.5
+    assert parse_plan(text).rules[0].stats["turn"].mean == 0.5  # no domain
+    assert parse_plan(text, evasion, initial_mean=3.0).rules[0].stats["turn"].mean == 3.0
+    (tmp_path / "e.plan").write_text(text)
+    assert load_plan(tmp_path / "e.plan", evasion) == parse_plan(text, evasion)
+    assert PlanReader(evasion)(text) == parse_plan(text, evasion)

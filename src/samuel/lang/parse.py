@@ -69,7 +69,7 @@ def _parser() -> Lark:
 
 
 def parse_plan(text: str, domain: semantics.Signature | None = None, *,
-               filename: str = "<plan>", initial_mean: float = 0.5,
+               filename: str = "<plan>", initial_mean: float | None = None,
                strength_bias: float = 0.1, stat_bounds: bool = False) -> Plan:
     """Parse plan text; with ``domain``, also check every condition and action against it.
 
@@ -77,7 +77,9 @@ def parse_plan(text: str, domain: semantics.Signature | None = None, *,
     learning could not update without overflow (``load_plan`` sets it).
 
     A rule without a ``RULE`` header gets the largest id seen so far plus one; a control
-    without a ``STATS`` line gets ``ControlStats.fresh(initial_mean, strength_bias)``.
+    without a ``STATS`` line gets ``ControlStats.fresh(initial_mean, strength_bias)``,
+    ``initial_mean`` by default the domain's starting mean (``Domain.initial_mean``, the
+    middle of its payoff range, as ``samuel train`` reads plans; 0.5 without a domain).
     Raises ``RuleSyntaxError`` (file, line, column, caret) for anything wrong. A leading
     UTF-8 byte-order mark (saved by some Windows editors) is ignored.
     """
@@ -87,8 +89,16 @@ def parse_plan(text: str, domain: semantics.Signature | None = None, *,
         tree = _parser().parse(text)
     except UnexpectedInput as e:
         raise _syntax_error(e, text, filename) from None
-    return _Builder(text, filename, domain, initial_mean, strength_bias,
-                    stat_bounds).plan(tree)
+    return _Builder(text, filename, domain, starting_mean(domain, initial_mean),
+                    strength_bias, stat_bounds).plan(tree)
+
+
+def starting_mean(domain: object, initial_mean: float | None) -> float:
+    """``initial_mean`` if given, else the domain's starting mean, else 0.5."""
+    if initial_mean is not None:
+        return float(initial_mean)
+    start = getattr(domain, "initial_mean", None)
+    return float(start()) if callable(start) else 0.5
 
 
 def load_plan(path: str | PathLike[str], domain: semantics.Signature | None = None,
@@ -144,10 +154,11 @@ class PlanReader:
     """
 
     def __init__(self, domain: semantics.Signature | None = None, *,
-                 initial_mean: float = 0.5, strength_bias: float = 0.1,
+                 initial_mean: float | None = None, strength_bias: float = 0.1,
                  stat_bounds: bool = False) -> None:
         self.domain = domain
-        self.initial_mean, self.strength_bias = initial_mean, strength_bias
+        self.initial_mean = starting_mean(domain, initial_mean)
+        self.strength_bias = strength_bias
         self.stat_bounds = stat_bounds
         self._bodies: dict[str, tuple[dict, dict] | None] = {}
 
