@@ -151,3 +151,36 @@ def test_bad_readings_are_rejected() -> None:
         policy(np.array([1, 2]))
     assert policy(np.array([0, 3, 0, 7, 0])).shape == (1,)
     assert isinstance(SamuelEnv("reach").action_space.sample(), np.ndarray)
+
+
+def test_a_plan_that_does_not_fit_the_domain_is_refused() -> None:
+    """A plan parsed without its domain is checked by Policy: a condition on a sensor the
+    domain lacks would otherwise drop out silently, a wrong control leave it random."""
+    from samuel.errors import RuleSyntaxError
+
+    d = domains.make("reach")
+    for text, words in (("IF foo is [1 .. 2]\nTHEN move is [north]\n", "unknown sensor 'foo'"),
+                        ("IF\nTHEN action is [1]\n", "unknown control 'action'"),
+                        ("IF distance is [0 .. 99]\nTHEN move is [north]\n", "out of range")):
+        with pytest.raises(RuleSyntaxError, match=words):
+            Policy(parse_plan(text), d)
+
+
+def test_readings_must_be_value_indices_of_their_sensors() -> None:
+    d = domains.make("reach")
+    policy = Policy(parse_plan("IF\nTHEN move is [north]\n", d), d)
+    good = np.array([0, 3, 0, d.sensors[3].index("middle"), 0])
+    assert list(policy(good)) == [0]
+    for bad, words in (([999, 3, 0, 0, 0], "reading 999 of sensor bearing"),
+                       ([-5, 3, 0, 0, 0], "reading -5 of sensor bearing"),
+                       ([0, 30, 0, 0, 0], "reading 30 of sensor distance"),
+                       ([2.7, 3, 0, 0, 0], "whole numbers"),
+                       ([1, 2, 3], "expected 5 sensor readings")):
+        with pytest.raises(ValueError, match=words):
+            policy(np.array(bad))
+        with pytest.raises(ValueError, match=words):
+            policy.explain(np.array(bad))
+    cart = domains.make("gym:CartPole-v1")
+    push = Policy(parse_plan(f"IF\nTHEN {cart.controls[0].name} is ANY\n", cart), cart)
+    with pytest.raises(ValueError, match=r"shape \(4,\) for gym:CartPole-v1, got shape"):
+        push(np.zeros(3))

@@ -31,8 +31,10 @@ import numpy as np
 from samuel.cps.compile import compile_plans
 from samuel.cps.decide import decide
 from samuel.cps.rng import episode_states
+from samuel.errors import RuleSyntaxError
 from samuel.lang.format import format_rule
 from samuel.lang.rule import Plan
+from samuel.lang.semantics import Problem, check_rule
 
 
 @dataclass
@@ -100,6 +102,12 @@ class Policy:
             from samuel import domains
 
             domain = domains.make(domain)
+        for rule in plan.rules:  # a plan parsed without its domain is checked here, or
+            try:  # a condition on a sensor the domain lacks would silently drop out
+                check_rule(domain, rule)
+            except Problem as e:
+                raise RuleSyntaxError(f"rule {rule.id} does not fit domain {domain.name}: "
+                                      f"{e.message}", filename="plan") from None
         self.plan = plan.copy()
         self.domain = domain
         self.bid_bias = float(bid_bias)
@@ -130,12 +138,25 @@ class Policy:
 
             return obs_to_readings(d, obs)
         if hasattr(d, "env_id"):  # a gym: domain bins the environment's observation
-            return d.reading(obs)
+            shape = getattr(getattr(d, "observation_space", None), "shape", None)
+            arr = np.asarray(obs)
+            if shape is not None and arr.shape != tuple(shape):
+                raise ValueError(f"expected an observation of shape {tuple(shape)} for "
+                                 f"{d.name}, got shape {arr.shape}")
+            return d.reading(arr)
         arr = np.asarray(obs)
-        r = arr.astype(np.int64).reshape(-1)
-        if r.shape != (len(d.sensors),):
+        if arr.size != len(d.sensors):
             raise ValueError(f"expected {len(d.sensors)} sensor readings, got shape "
                              f"{arr.shape}")
+        r = arr.astype(np.int64).reshape(-1)
+        if not np.array_equal(r, arr.reshape(-1)):
+            raise ValueError(f"sensor readings are value indices (whole numbers), got "
+                             f"{arr.reshape(-1).tolist()}")
+        for sensor, x in zip(d.sensors, r, strict=True):
+            if not 0 <= x < sensor.n_values:
+                raise ValueError(f"reading {int(x)} of sensor {sensor.name} is not one of "
+                                 f"its {sensor.n_values} value indices (0 .. "
+                                 f"{sensor.n_values - 1})")
         return r
 
     def _decide(self, readings: np.ndarray, rng: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
