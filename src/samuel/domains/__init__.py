@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
+import json
 from typing import Any
 
 from samuel.domains.base import Domain, Option
@@ -86,12 +87,22 @@ def make(name: str, **options: Any) -> Domain:
     if name in REGISTRY or name.startswith(GYM_PREFIX):
         return cls(**options)
     try:
-        return cls(**options)
+        domain = cls(**options)
     except DomainError:
         raise
     except Exception as e:
         raise DomainError(f"domain {name!r} (from the entry points of group "
                           f"{ENTRY_POINTS!r}) failed to set up: {_one_line(e)}") from None
+    key = (cls, json.dumps(domain.options, sort_keys=True, default=str))
+    if key not in _CHECKED:  # once per domain and options: a few episodes from Python
+        from samuel.domains.check import check_world
+
+        check_world(domain)
+        _CHECKED.add(key)
+    return domain
+
+
+_CHECKED: set[tuple[type, str]] = set()
 
 
 def names() -> list[str]:

@@ -1,0 +1,56 @@
+"""check_world: a domain of one's own that breaks the world-model protocol is one line
+naming the breach, before the kernel runs it (the page's docking module, altered)."""
+
+from __future__ import annotations
+
+import importlib
+import itertools
+import re
+from pathlib import Path
+
+import pytest
+
+from samuel.domains.check import check_world
+from samuel.errors import DomainError
+
+PAGE = Path(__file__).resolve().parents[1] / "docs" / "domains.md"
+MODULE = re.findall(r"```python\n(.*?)```", PAGE.read_text(), re.S)[0]
+_names = itertools.count()
+
+
+def _domain(tmp_path, monkeypatch, *changes: tuple[str, str]):
+    """The page's DockingDomain from a copy of its module with ``changes`` made."""
+    text = MODULE
+    for old, new in changes:
+        assert old in text, old
+        text = text.replace(old, new)
+    name = f"dock_check_{next(_names)}"
+    (tmp_path / f"{name}.py").write_text(text)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return importlib.import_module(name).DockingDomain()
+
+
+def test_the_pages_module_passes(tmp_path, monkeypatch):
+    check_world(_domain(tmp_path, monkeypatch))
+
+
+@pytest.mark.parametrize("changes, words", [
+    ([("readings[0] = _index(seen, -20.0, 5.0, 25)", "readings[0] = 25")],
+     "world_sense read 25 for sensor distance, which has 25 values (indices 0 .. 24"),
+    ([("@njit(cache=True)\ndef world_sense", "def world_sense")],
+     "world_sense is not compiled: the world functions must be numba @njit"),
+    ([("    return RUNNING\n", "    return 7\n")], "world_step returned 7"),
+    ([("        return TIMEOUT\n", "        return RUNNING\n")],
+     "without ending: world_step must return TIMEOUT"),
+    ([("        return 0.0\n", "        return -1.0\n"),
+      ("    return 0.5 * max(0.0", "    return 2.0 + max(0.0")],
+     "outside payoff_range 0 .. 1"),
+    ([("    state[S_TIME] = 0.0\n", "    state[S_TIME] = undefined_name\n")],
+     "its world model fails (episode 0 of its check): TypingError"),
+])
+def test_a_breach_of_the_protocol_is_one_line(tmp_path, monkeypatch, changes, words):
+    domain = _domain(tmp_path, monkeypatch, *changes)
+    with pytest.raises(DomainError) as info:
+        check_world(domain)
+    msg = str(info.value)
+    assert "\n" not in msg and msg.startswith("domain docking: ") and words in msg, msg
