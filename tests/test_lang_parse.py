@@ -262,3 +262,14 @@ def test_rules_without_stats_start_at_the_domains_mean_in_python_as_on_the_cli(t
     (tmp_path / "e.plan").write_text(text)
     assert load_plan(tmp_path / "e.plan", evasion) == parse_plan(text, evasion)
     assert PlanReader(evasion)(text) == parse_plan(text, evasion)
+
+
+def test_the_plan_file_functions_are_exported_by_samuel_lang():
+    import samuel.lang
+    from samuel.lang import format, parse
+
+    for name, module in (("parse_plan", parse), ("load_plan", parse), ("format_plan", format),
+                         ("save_plan", format), ("format_rule", format)):
+        assert getattr(samuel.lang, name) is getattr(module, name) and name in samuel.lang.__all__
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        samuel.lang.nothing  # noqa: B018
