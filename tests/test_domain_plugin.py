@@ -75,6 +75,11 @@ def test_the_pages_domain_is_a_domain_of_every_command_and_learns(tmp_path):
     shown = _samuel(site, tmp_path, "show", str(out / "best.plan"), "--domain", "docking",
                     "--set", "noise=0")
     assert shown.returncode == 0 and "thrust is" in shown.stdout, shown.stderr
+    for picture in ("ep.png", "ep.gif"):  # the readings and settings over the episode
+        drawn = _samuel(site, tmp_path, "render", "docking", str(out / "best.plan"),
+                        "--out", str(tmp_path / picture))
+        assert drawn.returncode == 0, drawn.stderr
+        assert (tmp_path / picture).stat().st_size > 1000
 
 
 @pytest.mark.parametrize("entry, words", [

@@ -17,7 +17,7 @@ from samuel.cps.evaluate import evaluate
 from samuel.cps.explain import EVAL_STREAM
 from samuel.cps.rng import episode_seeds
 from samuel.domains import make
-from samuel.lang.parse import load_plan
+from samuel.lang.parse import load_plan, parse_plan
 from samuel.run.train import LOG_FIELDS
 from samuel.viz.render import MAX_FRAMES, SCENES, frame_indices, record_episode
 
@@ -299,3 +299,29 @@ def test_no_renderer_for_an_unknown_domain():
 
     with pytest.raises(SamuelError, match="no renderer for domain gym:CartPole-v1"):
         scene_for("gym:CartPole-v1")
+    with pytest.raises(SamuelError, match="no compiled world model to replay"):
+        scene_for(make("gym:CartPole-v1"))
+    assert scene_for(make("reach")) is SCENES["reach"]
+
+
+def test_a_domain_of_ones_own_is_drawn_by_its_scene_or_its_readings(tmp_path):
+    from samuel.domains.reach import ReachDomain
+    from samuel.viz.render import render, scene_for, scene_readings
+
+    class Plain(ReachDomain):
+        name = "plain-reach"
+
+    class Drawn(Plain):
+        name = "drawn-reach"
+
+        def scene(self, ax, episode, k, final):
+            return list(ax.plot(episode.states[: k + 1, 0], episode.states[: k + 1, 1]))
+
+    assert scene_for(Plain()) is scene_readings
+    drawn = Drawn()
+    assert scene_for(drawn) == drawn.scene
+    plan = parse_plan("IF\nTHEN move is ANY\n", drawn)
+    for d in (Plain(), drawn):
+        for suffix in (".png", ".gif"):
+            path, ep = render(d, plan, tmp_path / f"{d.name}{suffix}", seed=1)
+            assert path.stat().st_size > 1000 and ep.steps > 0

@@ -481,7 +481,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from samuel.viz.render import check_output, render, scene_for
 
     domain = domains.make(args.domain, **_options(args.options))
-    scene_for(domain.name)  # no renderer: say so before reading the plan
+    scene_for(domain)  # no renderer: say so before reading the plan
     plan_path = Path(args.plan)
     out = Path(args.out) if args.out else \
         plan_path.with_name(f"{plan_path.stem}_episode{args.episode}.png")

@@ -18,7 +18,10 @@ are taken from the whole episode, so every frame of an animation has the same vi
   still picture: the last one), and the track, coloured by the episode's outcome;
 - ``reach``: the grid, the goal cell and the path;
 - ``evasion``, ``dogfight``, ``tracking``: both aircraft's tracks (plane and missile,
-  learner and adversary, tracker and prey), with their headings now.
+  learner and adversary, tracker and prey), with their headings now;
+- any other domain with a compiled world model (docs/domains.md): its class's own
+  ``scene`` if it has one, else ``scene_readings``, each sensor's reading and each
+  control's setting over the decisions.
 
 Formats by extension: ``.png`` (the final frame: the whole track) or ``.gif``
 (``matplotlib.animation`` with ``PillowWriter``; at most ``MAX_FRAMES`` frames, the steps
@@ -360,10 +363,44 @@ SCENES: dict[str, Scene] = {
 """Domain name -> scene function."""
 
 
-def scene_for(name: str) -> Scene:
-    if name not in SCENES:
+def scene_readings(ax, ep: Episode, k: int, final: bool) -> list:
+    """Any domain with a compiled world model and no picture of its own: each sensor's
+    reading (solid) and each control's setting (dashed) over the decisions, as a share of
+    its values, 0 its first and 1 its last."""
+    t = np.arange(ep.steps + 1)
+    arts: list = []
+    for i, sensor in enumerate(ep.domain.sensors):
+        top = max(sensor.n_values - 1, 1)
+        arts += ax.plot(t[: k + 1], ep.readings[: k + 1, i] / top, lw=1.4, label=sensor.name)
+    for i, control in enumerate(ep.domain.controls):
+        top = max(control.n_settings - 1, 1)
+        if k:
+            arts += ax.step(t[:k], ep.actions[:k, i] / top, where="post", ls="--", lw=1.2,
+                            label=f"{control.name} (setting)")
+    ax.set_xlim(0, max(ep.steps, 1))
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel("decision")
+    ax.set_ylabel("reading or setting, share of its values")
+    ax.grid(alpha=0.25)
+    arts.append(ax.legend(fontsize=7, loc="upper left", ncol=2))
+    arts += _caption(ax, ep, k, final)
+    return arts
+
+
+def scene_for(domain: Domain | str) -> Scene:
+    """The domain's scene: a built-in one (``SCENES``), the domain's own ``scene`` method
+    (a domain of one's own may define one, ``scene(ax, episode, k, final)``), or else
+    ``scene_readings``; a domain without a compiled world model has none."""
+    name = domain if isinstance(domain, str) else domain.name
+    if name in SCENES:
+        return SCENES[name]
+    if isinstance(domain, str):
         raise SamuelError(f"no renderer for domain {name} (renderers: {', '.join(SCENES)})")
-    return SCENES[name]
+    if getattr(domain, "episode_loop", "compiled") != "compiled":
+        raise SamuelError(f"no renderer for domain {name} (it has no compiled world model "
+                          "to replay)")
+    own = getattr(domain, "scene", None)
+    return own if callable(own) else scene_readings
 
 
 # -- output -----------------------------------------------------------------------------------
@@ -407,7 +444,7 @@ def _fit(fig, ax, height: float = 7.0) -> None:
 def render_episode(ep: Episode, out: str | Path) -> Path:
     """Draw ``ep`` to ``out``: PNG (the final frame) or GIF (an animation)."""
     path = check_output(out)
-    scene = scene_for(ep.domain.name)
+    scene = scene_for(ep.domain)
     plt, fig, ax = _figure()
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
@@ -443,10 +480,10 @@ def render(domain: Domain, plan: Plan, out: str | Path, *, seed: int = 0,
            episode: int = 0) -> tuple[Path, Episode]:
     """Record episode ``episode`` of ``samuel eval --seed seed`` and draw it to ``out``."""
     check_output(out)
-    scene_for(domain.name)
+    scene_for(domain)
     ep = record_episode(domain, plan, seed=seed, episode=episode)
     return render_episode(ep, out), ep
 
 
 __all__ = ["Episode", "SCENES", "eval_seed_word", "frame_indices", "record_episode",
-           "render", "render_episode", "scene_for"]
+           "render", "render_episode", "scene_for", "scene_readings"]
