@@ -128,9 +128,11 @@ def test_resume_from_cli_and_resume_finished_run(capsys, tmp_path, uninterrupted
     assert [line.split()[1] for line in lines[:-1]] == ["3", "4", "5", "6"]
     assert lines[-1].startswith("best plan: ")
     assert outputs(out) == uninterrupted
-    # a finished run resumed: nothing to do, same files
+    assert "had finished" not in err
+    # a finished run resumed: nothing to do, same files, and it says so
     code, stdout, err = run(capsys, "train", "--resume", str(out), "--workers", "1")
     assert code == 0 and stdout.startswith("best plan: ")
+    assert f"the run in {out} had finished its 6 generations; --generations N" in err
     assert outputs(out) == uninterrupted
 
 

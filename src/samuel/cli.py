@@ -352,13 +352,31 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
         workers = run.get("workers") if workers is None else workers
         kind = run.get("backend") if kind is None else kind
     backend = make_backend(workers, scheduler, kind)
+    ran = _Generations()
     try:
         with make_progress(args.quiet) as progress:
-            learner = resume(out, args.generations, backend, (progress,))
+            learner = resume(out, args.generations, backend, (progress, ran))
     finally:
         backend.close()
+    if not ran.count and not args.quiet:
+        print(f"samuel: note: the run in {out} had finished its "
+              f"{learner.settings.generations} generations; --generations N (more) "
+              "continues it", file=sys.stderr)
     _summary(out, learner)
     return 0
+
+
+class _Generations:
+    """An observer that counts the generations a run makes (``--resume`` of a finished
+    run makes none)."""
+
+    read_only = True
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def on_generation(self, learner, record) -> None:
+        self.count += 1
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
