@@ -132,7 +132,8 @@ def test_resume_from_cli_and_resume_finished_run(capsys, tmp_path, uninterrupted
     # a finished run resumed: nothing to do, same files, and it says so
     code, stdout, err = run(capsys, "train", "--resume", str(out), "--workers", "1")
     assert code == 0 and stdout.startswith("best plan: ")
-    assert f"the run in {out} had finished its 6 generations; --generations N" in err
+    assert f"the run in {out} had finished its 6 generations; --generations N, a new " \
+        "total above 6, continues it" in err
     assert outputs(out) == uninterrupted
 
 

@@ -34,6 +34,36 @@ def test_the_pages_module_passes(tmp_path, monkeypatch):
     check_world(_domain(tmp_path, monkeypatch))
 
 
+def test_each_episode_starts_from_a_zeroed_state_as_in_the_kernel(tmp_path, monkeypatch):
+    """A reset that leaves the time at the kernel's zero is legal: the check must not
+    carry the last episode's state over."""
+    domain = _domain(tmp_path, monkeypatch,
+                     ("    state[S_TIME] = 0.0\n", ""),
+                     ("readings[2] = min(int(state[S_TIME]), int(params[P_STEPS]))",
+                      "readings[2] = int(state[S_TIME])"),
+                     ('LinearSensor("time", grid(0, steps, 1))',
+                      'LinearSensor("time", grid(0, steps - 1, 1))'))
+    check_world(domain)
+
+
+def test_a_plugin_domain_run_in_python_is_not_checked(monkeypatch):
+    """A package's gym-backed domain has no compiled world model to check."""
+    from samuel import domains
+    from samuel.domains.gym_domain import GymDomain
+
+    class MyCart(GymDomain.for_env("CartPole-v1")):
+        name = "mycart"
+
+    class Entry:
+        value = "mycart:MyCart"
+
+        def load(self):
+            return MyCart
+
+    monkeypatch.setattr(domains, "plugins", lambda: {"mycart": Entry()})
+    assert domains.make("mycart").episode_loop != "compiled"
+
+
 @pytest.mark.parametrize("changes, words", [
     ([("readings[0] = _index(seen, -20.0, 5.0, 25)", "readings[0] = 25")],
      "world_sense read 25 for sensor distance, which has 25 values (indices 0 .. 24"),

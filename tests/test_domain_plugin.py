@@ -156,6 +156,11 @@ def test_the_pages_python_use_and_package_work(tmp_path):
     import tomllib
 
     meta = tomllib.loads(toml)
-    assert meta["tool"]["setuptools"]["py-modules"] == ["mydocking"]
     assert meta["project"]["entry-points"]["samuel.domains"] == \
         {"docking": "mydocking:DockingDomain"}
+    pytest.importorskip("setuptools")
+    built = subprocess.run([sys.executable, "-c", "from setuptools import setup; setup()",
+                            "-q", "build", "--build-base", str(tmp_path / "build")], cwd=pkg,
+                           capture_output=True, text=True, timeout=300)
+    assert built.returncode == 0, built.stderr
+    assert [p.name for p in (tmp_path / "build" / "lib").iterdir()] == ["mydocking.py"]

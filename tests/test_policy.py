@@ -180,7 +180,17 @@ def test_readings_must_be_value_indices_of_their_sensors() -> None:
             policy(np.array(bad))
         with pytest.raises(ValueError, match=words):
             policy.explain(np.array(bad))
+    obs = readings_to_obs(d, good)  # the Dict of samuel's environments: checked alike
+    assert list(policy(obs)) == [0]
+    with pytest.raises(ValueError, match="reading 99 of sensor zone"):
+        policy({**obs, "zone": np.int64(99)})
+    with pytest.raises(ValueError, match="reading 99 of sensor zone"):
+        policy.explain({**obs, "zone": np.int64(99)})
+    with pytest.raises(ValueError, match="walls reads 4 bits, got 7"):
+        policy({**obs, "walls": np.zeros(7, dtype=np.int8)})
     cart = domains.make("gym:CartPole-v1")
     push = Policy(parse_plan(f"IF\nTHEN {cart.controls[0].name} is ANY\n", cart), cart)
     with pytest.raises(ValueError, match=r"shape \(4,\) for gym:CartPole-v1, got shape"):
         push(np.zeros(3))
+    one = np.full((1, 4), 0.01, dtype=np.float32)  # a batch of one reads as the one
+    assert list(push.readings(one)) == list(push.readings(one[0]))

@@ -10,9 +10,11 @@ so a learned plan can drive a Gymnasium environment:
     obs, reward, terminated, truncated, info = env.step(policy(obs))
 
 Observations: the Dict of ``samuel.domains.gym_env`` for a compiled domain; for a
-``gym:`` domain the environment's own observation (binned by the domain's sensors); or
-an int array of sensor readings (value indices) for either. Actions: the MultiDiscrete
-setting indices (compiled domain) or the environment's action (``gym:`` domain).
+``gym:`` domain the environment's own observation (binned by the domain's sensors, a
+batch of one accepted); or, for a compiled domain, an int array of sensor readings (value
+indices). Readings outside their sensor's values are refused with one ``ValueError``.
+Actions: the MultiDiscrete setting indices (compiled domain) or the environment's action
+(``gym:`` domain).
 
 The decision is the compiled ``decide`` itself; random tie-breaks (and the uniform choice
 for a control no rule names) draw from the policy's own xoshiro generator, seeded by
@@ -136,13 +138,15 @@ class Policy:
         if isinstance(obs, dict):
             from samuel.domains.gym_env import obs_to_readings
 
-            return obs_to_readings(d, obs)
+            return self._in_range(obs_to_readings(d, obs))
         if hasattr(d, "env_id"):  # a gym: domain bins the environment's observation
             shape = getattr(getattr(d, "observation_space", None), "shape", None)
             arr = np.asarray(obs)
             if shape is not None and arr.shape != tuple(shape):
-                raise ValueError(f"expected an observation of shape {tuple(shape)} for "
-                                 f"{d.name}, got shape {arr.shape}")
+                if arr.size != int(np.prod(shape, dtype=np.int64)):
+                    raise ValueError(f"expected an observation of shape {tuple(shape)} "
+                                     f"for {d.name}, got shape {arr.shape}")
+                arr = arr.reshape(shape)  # a batch of one, (1, 4) for (4,)
             return d.reading(arr)
         arr = np.asarray(obs)
         if arr.size != len(d.sensors):
@@ -152,7 +156,11 @@ class Policy:
         if not np.array_equal(r, arr.reshape(-1)):
             raise ValueError(f"sensor readings are value indices (whole numbers), got "
                              f"{arr.reshape(-1).tolist()}")
-        for sensor, x in zip(d.sensors, r, strict=True):
+        return self._in_range(r)
+
+    def _in_range(self, r: np.ndarray) -> np.ndarray:
+        """``r``, once every reading is one of its sensor's value indices."""
+        for sensor, x in zip(self.domain.sensors, r, strict=True):
             if not 0 <= x < sensor.n_values:
                 raise ValueError(f"reading {int(x)} of sensor {sensor.name} is not one of "
                                  f"its {sensor.n_values} value indices (0 .. "

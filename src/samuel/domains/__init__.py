@@ -94,7 +94,8 @@ def make(name: str, **options: Any) -> Domain:
         raise DomainError(f"domain {name!r} (from the entry points of group "
                           f"{ENTRY_POINTS!r}) failed to set up: {_one_line(e)}") from None
     key = (cls, json.dumps(domain.options, sort_keys=True, default=str))
-    if key not in _CHECKED:  # once per domain and options: a few episodes from Python
+    compiled = getattr(domain, "episode_loop", "compiled") == "compiled"
+    if compiled and key not in _CHECKED:  # once per domain and options: a few episodes
         from samuel.domains.check import check_world
 
         check_world(domain)

@@ -59,9 +59,10 @@ def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> N
     readings = np.zeros(len(sizes), dtype=np.int64)
     action = np.zeros(len(n_settings), dtype=np.int64)
     for e in range(episodes):
-        rng = states[e]
+        rng = states[e].copy()
         where = f"episode {e} of its check"
         status = 0
+        state[:] = 0.0  # as the kernel hands each reset a zeroed state
         try:
             funcs["world_reset"](params, state, rng)
             for t in range(domain.max_steps):

@@ -155,6 +155,8 @@ def obs_to_readings(domain: Domain, obs: dict[str, Any]) -> np.ndarray:
             out[i] = int(np.asarray(v).ravel()[0])
         else:
             bits = np.asarray(v).ravel()
+            if len(bits) != s.length:
+                raise ValueError(f"sensor {s.name} reads {s.length} bits, got {len(bits)}")
             out[i] = int(sum(int(b != 0) << (s.length - 1 - k) for k, b in enumerate(bits)))
     return out
 
