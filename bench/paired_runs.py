@@ -38,7 +38,7 @@ from samuel.cps.evaluate import evaluate
 from samuel.cps.rng import episode_seeds
 from samuel.errors import SamuelError
 from samuel.lang.format import format_plan
-from samuel.lang.parse import load_plan
+from samuel.lang.parse import load_plan, parse_plan
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
 
@@ -118,8 +118,6 @@ def check_run(a: argparse.Namespace, conditions: list[dict[str, Any]]) -> None:
 def score(name: str, options: dict[str, Any], plan_text: str, episodes: int,
           stream: int = SCORE_STREAM) -> float:
     """Success rate of a plan (strengths frozen) on the scoring episodes."""
-    from samuel.lang.parse import parse_plan
-
     domain = domains.make(name, **options)
     plan = parse_plan(plan_text, domain)
     seeds = episode_seeds(SCORE_SEED, 0, 0, episodes, stream)[None]

@@ -1,8 +1,11 @@
-"""Fixtures shared by the backend tests."""
+"""Fixtures shared by several test files (the backends' and the bench scripts')."""
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -30,3 +33,15 @@ def fail_on_episode(monkeypatch) -> Callable[[LearnSettings, int, int, str], int
         return bad
 
     return fail
+
+
+@pytest.fixture
+def bench_script() -> Callable[[str], ModuleType]:
+    """``bench_script("paired_runs")``: a script of ``bench/`` (not a package) as a module."""
+    def load(name: str) -> ModuleType:
+        path = Path(__file__).resolve().parents[1] / "bench" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+    return load

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 import re
-from pathlib import Path
 
 import numpy as np
 
@@ -13,19 +11,9 @@ from samuel.domains.auv import AUVDomain
 from samuel.lang.format import format_plan
 from samuel.lang.parse import parse_plan
 
-ROOT = Path(__file__).resolve().parents[1]
 
-
-def _hill():
-    spec = importlib.util.spec_from_file_location("hill_reference",
-                                                  ROOT / "bench" / "hill_reference.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_slots_are_the_rule_numbers_and_render_puts_them_back():
-    hill = _hill()
+def test_slots_are_the_rule_numbers_and_render_puts_them_back(bench_script):
+    hill = bench_script("hill_reference")
     lines = hill.REFERENCE.read_text().split("\n")
     slots = hill.slots_of(lines, AUVDomain())
     rule_lines = [ln for ln in lines if ln.startswith("IF")]
@@ -44,8 +32,8 @@ def test_slots_are_the_rule_numbers_and_render_puts_them_back():
     assert slots[k][3] == 5  # a setting moves by the controls' step
 
 
-def test_slots_in_format_plan_layout_skip_headers_stats_and_comments():
-    hill = _hill()
+def test_slots_in_format_plan_layout_skip_headers_stats_and_comments(bench_script):
+    hill = bench_script("hill_reference")
     dom = AUVDomain()
     text = format_plan(parse_plan(hill.REFERENCE.read_text(), dom))
     lines = (text + "# a comment with 12 and 30\n").split("\n")
@@ -58,8 +46,8 @@ def test_slots_in_format_plan_layout_skip_headers_stats_and_comments():
     assert parse_plan(hill.render(lines, slots, values), dom).rules  # still a legal plan
 
 
-def test_success_scores_legal_plans_and_flags_illegal_ones():
-    hill = _hill()
+def test_success_scores_legal_plans_and_flags_illegal_ones(bench_script):
+    hill = bench_script("hill_reference")
     text = hill.REFERENCE.read_text()
     dom = AUVDomain(noise=0.0)
     seeds = episode_seeds(3, 0, 0, 20)

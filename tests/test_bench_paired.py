@@ -3,7 +3,6 @@ by seed."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -22,16 +21,8 @@ from samuel.run.train import train
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _paired():
-    spec = importlib.util.spec_from_file_location("paired_runs",
-                                                  ROOT / "bench" / "paired_runs.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_seed_list_and_key_values():
-    pr = _paired()
+def test_seed_list_and_key_values(bench_script):
+    pr = bench_script("paired_runs")
     assert pr.seed_list("161-164,170") == [161, 162, 163, 164, 170]
     assert pr.seed_list("7") == [7]
     assert pr.key_values(["population=4", "bid_bias=inf", "x=0.5"]) == \
@@ -40,10 +31,10 @@ def test_seed_list_and_key_values():
         pr.key_values(["population"])
 
 
-def test_kept_plan_is_samuel_trains_and_scored_as_samuel_eval(tmp_path, capsys):
+def test_kept_plan_is_samuel_trains_and_scored_as_samuel_eval(tmp_path, capsys, bench_script):
     """Seed 6: the kept plan is also the last extracted one, and the two scoring streams
     give it different figures, so a kept plan scored on the wrong stream fails here."""
-    pr = _paired()
+    pr = bench_script("paired_runs")
     over = {"population": 6, "episodes": 3, "test_interval": 1, "test_episodes": 30}
     out = pr.run_one(("reach", 6, 2, over, {}, [{}], 40, True))
     domain = domains.make("reach")
@@ -65,8 +56,8 @@ def test_kept_plan_is_samuel_trains_and_scored_as_samuel_eval(tmp_path, capsys):
     assert [g for g, _ in out["curve"]] == [0, 1, 2]
 
 
-def test_bad_arguments_are_one_line_and_exit_2(tmp_path, capsys):
-    pr = _paired()
+def test_bad_arguments_are_one_line_and_exit_2(tmp_path, capsys, bench_script):
+    pr = bench_script("paired_runs")
     script = str(ROOT / "bench" / "paired_runs.py")
     for args in (["--seeds", "170-161"], ["--seeds", "161-"], ["--learn", "mines=50"],
                  ["--learn", "test_episodes=0"], ["--learn", "seed=3"],
@@ -89,8 +80,8 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path, capsys):
         assert info.value.code == 2 and words in capsys.readouterr().err
 
 
-def test_compare_pairs_by_seed(tmp_path, capsys):
-    pr = _paired()
+def test_compare_pairs_by_seed(tmp_path, capsys, bench_script):
+    pr = bench_script("paired_runs")
 
     def write(name, rates, extra=None, **setup):
         results = [{"seed": s, "scores": {"{}": v, **(extra or {})},

@@ -7,6 +7,13 @@ class SamuelError(Exception):
     """Root of every error samuel raises on purpose (bad input, bad state)."""
 
 
+def one_line(e: BaseException) -> str:
+    """Another library's exception as ``Type: the first line of its message``, for a
+    one-line error that names what failed."""
+    lines = [t.strip() for t in str(e).splitlines() if t.strip()]
+    return f"{type(e).__name__}: {lines[0]}" if lines else type(e).__name__
+
+
 class RuleSyntaxError(SamuelError, ValueError):
     """A plan file that does not parse, or names a sensor, control or value it may not.
 

@@ -112,6 +112,7 @@ class Policy:
                                       f"{e.message}", filename="plan") from None
         self.plan = plan.copy()
         self.domain = domain
+        self._n_values = np.array([s.n_values for s in domain.sensors], dtype=np.int64)
         self.bid_bias = float(bid_bias)
         self._c = compile_plans([self.plan], domain)
         n_c = len(domain.controls)
@@ -160,11 +161,11 @@ class Policy:
 
     def _in_range(self, r: np.ndarray) -> np.ndarray:
         """``r``, once every reading is one of its sensor's value indices."""
-        for sensor, x in zip(self.domain.sensors, r, strict=True):
-            if not 0 <= x < sensor.n_values:
-                raise ValueError(f"reading {int(x)} of sensor {sensor.name} is not one of "
-                                 f"its {sensor.n_values} value indices (0 .. "
-                                 f"{sensor.n_values - 1})")
+        bad = np.flatnonzero((r < 0) | (r >= self._n_values))
+        if len(bad):
+            sensor, x = self.domain.sensors[bad[0]], int(r[bad[0]])
+            raise ValueError(f"reading {x} of sensor {sensor.name} is not one of its "
+                             f"{sensor.n_values} value indices (0 .. {sensor.n_values - 1})")
         return r
 
     def _decide(self, readings: np.ndarray, rng: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

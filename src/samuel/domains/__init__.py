@@ -8,7 +8,7 @@ import json
 from typing import Any
 
 from samuel.domains.base import Domain, Option
-from samuel.errors import DomainError, did_you_mean
+from samuel.errors import DomainError, did_you_mean, one_line
 
 REGISTRY: dict[str, str] = {
     "reach": "samuel.domains.reach:ReachDomain",
@@ -42,18 +42,12 @@ def plugins() -> dict[str, Any]:
     return found
 
 
-def _one_line(e: BaseException) -> str:
-    """An exception as ``Type: first line of its message``."""
-    text = str(e).strip().splitlines()
-    return f"{type(e).__name__}: {text[0]}" if text else type(e).__name__
-
-
 def _plugin_class(name: str, ep: Any) -> type[Domain]:
     where = f"domain {name!r} (entry point {ep.value!r} in group {ENTRY_POINTS!r})"
     try:
         cls = ep.load()
     except Exception as e:  # the package's own import error, said in one line
-        raise DomainError(f"{where} cannot be loaded: {_one_line(e)}") from None
+        raise DomainError(f"{where} cannot be loaded: {one_line(e)}") from None
     if not (isinstance(cls, type) and issubclass(cls, Domain)):
         raise DomainError(f"{where} is not a samuel.domains.Domain subclass")
     if cls.name != name:
@@ -92,7 +86,7 @@ def make(name: str, **options: Any) -> Domain:
         raise
     except Exception as e:
         raise DomainError(f"domain {name!r} (from the entry points of group "
-                          f"{ENTRY_POINTS!r}) failed to set up: {_one_line(e)}") from None
+                          f"{ENTRY_POINTS!r}) failed to set up: {one_line(e)}") from None
     key = (cls, json.dumps(domain.options, sort_keys=True, default=str))
     compiled = getattr(domain, "episode_loop", "compiled") == "compiled"
     if compiled and key not in _CHECKED:  # once per domain and options: a few episodes

@@ -19,16 +19,12 @@ from typing import Any
 import numpy as np
 
 from samuel.cps.rng import episode_seeds, episode_states
-from samuel.errors import DomainError
+from samuel.cps.trace import FAILURE, RUNNING, SUCCESS, TIMEOUT
+from samuel.errors import DomainError, one_line
 
 WORLD_FUNCTIONS = ("world_reset", "world_sense", "world_step", "world_payoff")
 CHECK_EPISODES = 20
-_STATUSES = {0: "RUNNING", 1: "SUCCESS", 2: "FAILURE", 3: "TIMEOUT"}
-
-
-def _first_line(e: BaseException) -> str:
-    lines = [t for t in str(e).splitlines() if t.strip()]
-    return f"{type(e).__name__}: {lines[0].strip()}" if lines else type(e).__name__
+_STATUSES = {RUNNING: "RUNNING", SUCCESS: "SUCCESS", FAILURE: "FAILURE", TIMEOUT: "TIMEOUT"}
 
 
 def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> None:
@@ -39,7 +35,7 @@ def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> N
         module = importlib.import_module(domain.world_module)
     except Exception as e:
         raise DomainError(f"domain {name}: its world_module {domain.world_module!r} cannot "
-                          f"be imported: {_first_line(e)}") from None
+                          f"be imported: {one_line(e)}") from None
     funcs = {}
     for fn in WORLD_FUNCTIONS:
         f = getattr(module, fn, None)
@@ -61,7 +57,7 @@ def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> N
     for e in range(episodes):
         rng = states[e].copy()
         where = f"episode {e} of its check"
-        status = 0
+        status = RUNNING
         state[:] = 0.0  # as the kernel hands each reset a zeroed state
         try:
             funcs["world_reset"](params, state, rng)
@@ -80,9 +76,9 @@ def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> N
                 if status not in _STATUSES:
                     raise DomainError(f"domain {name}: world_step returned {status}, not "
                                       f"one of {sorted(_STATUSES)} ({where}, decision {t})")
-                if status != 0:
+                if status != RUNNING:
                     break
-            if status == 0:
+            if status == RUNNING:
                 raise DomainError(f"domain {name}: an episode ran {domain.max_steps} "
                                   "decisions (max_steps) without ending: world_step must "
                                   f"return TIMEOUT (3) before ({where})")
@@ -91,7 +87,7 @@ def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> N
             raise
         except Exception as e:  # numba's typing errors, the world's own
             raise DomainError(f"domain {name}: its world model fails ({where}): "
-                              f"{_first_line(e)}") from None
+                              f"{one_line(e)}") from None
         if not (math.isfinite(payoff) and lo - 1e-9 <= payoff <= hi + 1e-9):
             raise DomainError(f"domain {name}: world_payoff gave {payoff} for a "
                               f"{_STATUSES[status]}, outside payoff_range {lo:g} .. "

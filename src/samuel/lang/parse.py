@@ -203,9 +203,8 @@ class PlanReader:
             if not all(map(math.isfinite, (mean, var, strength))) or var < 0 or \
                     not all(map(_count_ok, m.groups()[4:])):
                 return None
-            if self.stat_bounds and (abs(mean) > STAT_BOUNDS["mean"] or abs(var) >
-                                     STAT_BOUNDS["var"] or
-                                     abs(strength) > STAT_BOUNDS["strength"]):
+            values = {"mean": mean, "var": var, "strength": strength}
+            if self.stat_bounds and any(abs(values[k]) > b for k, b in STAT_BOUNDS.items()):
                 return None  # parse_plan names the number
             stats[m[1]] = ControlStats(mean, var, strength, _int(m[5]), _int(m[6]), _int(m[7]))
         _fill_stats(actions, stats, self.initial_mean, self.strength_bias)
