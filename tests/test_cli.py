@@ -459,3 +459,44 @@ def test_show_without_a_domain_says_it_checked_the_syntax_only(capsys, tmp_path)
     assert "syntax only" in err and "--domain" in err
     code, _, err = run(capsys, "show", str(plan), "--domain", "reach")
     assert "bearing" in assert_usage_error(code, err, lines=None)
+
+
+def test_eval_explain_and_render_take_a_run_folder(capsys, tmp_path):
+    """A run folder gives its domain, options and best.plan: the plan is tested in the
+    world it learned in, without repeating --set (which still overrides the run's)."""
+    out = tmp_path / "run"
+    assert main(["train", "reach", *TRAIN, "--set", "noise=0.2", "--out", str(out)]) == 0
+    capsys.readouterr()
+    code, by_folder, err = run(capsys, "eval", str(out), "--json")
+    assert code == 0, err
+    code, by_name, _ = run(capsys, "eval", "reach", str(out / "best.plan"), "--set",
+                           "noise=0.2", "--json")
+    assert json.loads(by_folder) == json.loads(by_name)
+    assert json.loads(by_folder)["options"]["noise"] == 0.2
+    code, plain, _ = run(capsys, "eval", str(out))
+    assert plain.startswith("reach (noise=0.2): success "), plain
+    code, plain, _ = run(capsys, "eval", str(out), str(out / "best.plan"), "--set",
+                         "noise=0")
+    assert plain.startswith("reach (noise=0.0): success "), plain
+    code, text, err = run(capsys, "explain", str(out), "--step", "1")
+    assert code == 0 and "decision 1" in text, err
+    code, text, err = run(capsys, "render", str(out), "--out", str(tmp_path / "ep.png"))
+    assert code == 0 and (tmp_path / "ep.png").stat().st_size > 0, err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["eval", "reach"], "give a plan file: samuel eval reach PLAN"),
+    (["explain", "FOLDER"], "is a folder without a config.toml"),
+])
+def test_eval_without_a_plan_or_a_run_folder(capsys, tmp_path, argv, words):
+    argv = [str(tmp_path) if a == "FOLDER" else a for a in argv]
+    code, _, err = run(capsys, *argv)
+    assert words in assert_usage_error(code, err)
+
+
+def test_train_without_a_single_success_says_what_to_do(capsys, tmp_path):
+    code, _, err = run(capsys, "train", "reach", "--adaptive", "--generations", "1",
+                       "--population", "2", "--episodes", "1", "--workers", "1", "--quiet",
+                       "--set", "size=25", "--set", "steps=1", "--out", str(tmp_path / "run"))
+    assert code == 0
+    assert "no training episode of the 2 generations was a success" in err, err

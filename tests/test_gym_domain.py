@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import pickle
 
 import gymnasium
@@ -318,3 +319,32 @@ def test_a_run_given_relative_paths_resumes_and_reruns_from_any_folder(tmp_path,
     assert (tmp_path / "again" / "best.plan").read_text() == \
         (work / "run" / "best.plan").read_text()
     capsys.readouterr()
+
+
+def test_resume_refuses_a_sensor_spec_changed_since_the_run_started(tmp_path, capsys) -> None:
+    """A renamed sensor used to read as a damaged checkpoint; a changed grid, silently, as
+    other sensor values. The checkpoint keeps the spec's digest."""
+    spec = tmp_path / "s.toml"
+    spec.write_text('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.1, 0.0, 0.1]\n')
+    out = tmp_path / "run"
+    flags = ["--population", "4", "--episodes", "2", "--workers", "1", "--quiet"]
+    assert main(["train", "gym:CartPole-v1", "--sensors", str(spec), "--generations", "1",
+                 "--out", str(out), *flags]) == 0
+    state = json.loads((out / "checkpoint.json").read_text())
+    assert len(state["source_digest"]) == 64
+    capsys.readouterr()
+    for text in ('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.2, 0.0, 0.2]\n',
+                 '[[sensor]]\nname = "tilt"\nindex = 2\nvalues = [-0.1, 0.0, 0.1]\n'):
+        spec.write_text(text)
+        assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert "has changed since the run started" in err and "damaged" not in err, err
+    spec.write_text("[[sensor]\n")  # no longer a spec at all: said as such
+    assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "sensor spec" in err and "damaged" not in err, err
+    spec.write_text('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.1, 0.0, 0.1]\n')
+    assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 0
+    del state["source_digest"]  # a checkpoint from before digests still resumes
+    (out / "checkpoint.json").write_text(json.dumps(state))
+    assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 0

@@ -93,6 +93,40 @@ def _given(text: str) -> str:
     return text
 
 
+_RUN_DIR_HELP = ("a domain name, or a run folder that 'samuel train' wrote (its domain and "
+                 "options; --set overrides them)")
+
+
+def _domain_and_plan(args: argparse.Namespace):
+    """The domain and plan file of ``DOMAIN PLAN`` or ``RUN_DIR [PLAN]``, and what to call
+    the options: a run folder gives the domain and options of its ``config.toml`` (``--set``
+    and ``--sensors`` override them) and its ``best.plan``, so a plan is tested in the
+    world it was learned in without repeating every option."""
+    from samuel import domains
+    from samuel.run.config import read_config
+
+    options = _options(args.options)
+    target = Path(args.domain)
+    known = args.domain in domains.names() or args.domain.startswith(domains.GYM_PREFIX)
+    if target.is_dir() and not (known and os.sep not in args.domain):
+        saved = target / "config.toml"
+        if not saved.is_file():
+            raise SamuelError(f"{target} is a folder without a config.toml: give DOMAIN "
+                              f"PLAN, or a run folder that 'samuel train' wrote")
+        cfg = read_config(saved)
+        name = cfg.run.get("domain")
+        if not name:
+            raise SamuelError(f"{saved} names no domain")
+        domain = domains.make(name, **{**cfg.options, **options})
+        defaults = type(domain).resolve({})  # name only what the run set, and --set
+        shown = {k: v for k, v in cfg.options.items() if defaults.get(k) != v}
+        return domain, args.plan or str(target / "best.plan"), {**shown, **options}
+    if args.plan is None:
+        raise SamuelError(f"give a plan file: samuel {args.command} {args.domain} PLAN "
+                          f"(or a run folder in place of the domain)")
+    return domains.make(args.domain, **options), args.plan, options
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="samuel", description="Learn reactive IF-THEN rules with SAMUEL.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -138,8 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "else one line per generation)")
 
     e = sub.add_parser("eval", help="test a plan with frozen strengths")
-    e.add_argument("domain")
-    e.add_argument("plan")
+    e.add_argument("domain", metavar="DOMAIN|RUN_DIR", help=_RUN_DIR_HELP)
+    e.add_argument("plan", nargs="?", metavar="PLAN",
+                    help="a plan file (default with RUN_DIR: RUN_DIR/best.plan)")
     e.add_argument("--episodes", type=_episodes, default=100, help="episodes (default 100)")
     e.add_argument("--seed", type=_seed, default=0, help="episode seeds (default 0)")
     e.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
@@ -188,8 +223,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="gym: domains: a sensor spec file (with --domain)")
 
     x = sub.add_parser("explain", help="take one decision of an episode apart")
-    x.add_argument("domain")
-    x.add_argument("plan")
+    x.add_argument("domain", metavar="DOMAIN|RUN_DIR", help=_RUN_DIR_HELP)
+    x.add_argument("plan", nargs="?", metavar="PLAN",
+                    help="a plan file (default with RUN_DIR: RUN_DIR/best.plan)")
     x.add_argument("--seed", type=_seed, default=0,
                    help="episode seeds as in 'samuel eval --seed' (default 0)")
     x.add_argument("--episode", type=_episode, default=0,
@@ -205,15 +241,17 @@ def build_parser() -> argparse.ArgumentParser:
                     help="PNG or SVG by the extension (default RUN_DIR/learning_curve.png)")
 
     rd = sub.add_parser("render", help="draw one episode of a plan (frozen strengths)")
-    rd.add_argument("domain")
-    rd.add_argument("plan")
+    rd.add_argument("domain", metavar="DOMAIN|RUN_DIR", help=_RUN_DIR_HELP)
+    rd.add_argument("plan", nargs="?", metavar="PLAN",
+                    help="a plan file (default with RUN_DIR: RUN_DIR/best.plan)")
     rd.add_argument("--seed", type=_seed, default=0,
                     help="episode seeds as in 'samuel eval --seed' (default 0)")
     rd.add_argument("--episode", type=_episode, default=0,
                     help="episode number (default 0)")
     rd.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
     rd.add_argument("--sensors", metavar="FILE", type=_given,
-                    help="gym: domains: a sensor spec file")
+                    help="a sensor spec file, for a domain that reads one (gym: domains "
+                         "have no renderer)")
     rd.add_argument("--out", metavar="FILE.gif|FILE.png", type=_given,
                     help="a still picture of the whole episode (.png) or an animation (.gif) "
                          "(default: PLAN's folder, PLANNAME_episodeE.png)")
@@ -275,6 +313,14 @@ def _train_config(args: argparse.Namespace):
 
 
 def _summary(out: Path, learner) -> None:
+    history = learner.history
+    if history and not any(r.get("success_rate", 0) > 0 for r in history):
+        print(f"samuel: note: no training episode of the {len(history)} generations was a "
+              f"success, so SPECIALIZE and GENERALIZE never acted and crossover never "
+              f"clustered (paper 2.3.2.1: adaptive initialization needs some successes); "
+              f"seed the population with rules that succeed now and then (--init-rules "
+              f"FILE), train longer, or lower the success level (gym: --set "
+              f"train_success=R)", file=sys.stderr)
     success, payoff = learner.best_test
     if success < 0:  # test_episodes 0: kept for its training payoff, never tested
         print(f"best plan: {out / 'best.plan'} (not tested: test_episodes is 0)")
@@ -380,22 +426,21 @@ class _Generations:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from samuel import domains
     from samuel.cps.evaluate import evaluate
     from samuel.cps.rng import episode_seeds
     from samuel.lang.parse import load_plan
 
-    domain = domains.make(args.domain, **_options(args.options))
-    plan = load_plan(args.plan, domain, initial_mean=domain.initial_mean())
+    domain, plan_file, given = _domain_and_plan(args)
+    plan = load_plan(plan_file, domain, initial_mean=domain.initial_mean())
     if not plan.rules:
-        print(f"samuel: note: {args.plan} has no rules: every setting is drawn at random",
+        print(f"samuel: note: {plan_file} has no rules: every setting is drawn at random",
               file=sys.stderr)
     seeds = episode_seeds(args.seed, 0, 0, args.episodes, stream=9)[None]
     trace = evaluate(domain, [plan], seeds, learn=False, record=False)[0]
     result = {
         "domain": domain.name,
         "options": domain.options,
-        "plan": str(args.plan),
+        "plan": str(plan_file),
         "episodes": args.episodes,
         "success_rate": trace.success_rate(),
         "mean_payoff": trace.fitness(),
@@ -404,9 +449,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result))
     else:
-        given = [k for k in _options(args.options) if k in domain.options]
-        shown = " (" + ", ".join(f"{k}={domain.options[k]}" for k in given) + ")" \
-            if given else ""  # the options asked for, as the domain took them
+        asked = [k for k in given if k in domain.options]
+        shown = " (" + ", ".join(f"{k}={domain.options[k]}" for k in asked) + ")" \
+            if asked else ""  # the options asked for, as the domain took them
         print(f"{domain.name}{shown}: success {result['success_rate']:.1%}  mean payoff "
               f"{result['mean_payoff']:.4f}  over {args.episodes} episodes")
     return 0
@@ -435,12 +480,11 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def cmd_explain(args: argparse.Namespace) -> int:
-    from samuel import domains
     from samuel.cps.explain import explain, format_explanation
     from samuel.lang.parse import load_plan
 
-    domain = domains.make(args.domain, **_options(args.options))
-    plan = load_plan(args.plan, domain, initial_mean=domain.initial_mean())
+    domain, plan_file, _ = _domain_and_plan(args)
+    plan = load_plan(plan_file, domain, initial_mean=domain.initial_mean())
     ex = explain(domain, plan, seed=args.seed, episode=args.episode, step=args.step)
     sys.stdout.write(format_explanation(ex))
     return 0
@@ -494,17 +538,16 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from samuel import domains
     from samuel.lang.parse import load_plan
     from samuel.viz.render import check_output, render, scene_for
 
-    domain = domains.make(args.domain, **_options(args.options))
+    domain, plan_file, _ = _domain_and_plan(args)
     scene_for(domain)  # no renderer: say so before reading the plan
-    plan_path = Path(args.plan)
+    plan_path = Path(plan_file)
     out = Path(args.out) if args.out else \
         plan_path.with_name(f"{plan_path.stem}_episode{args.episode}.png")
     check_output(out)
-    plan = load_plan(args.plan, domain, initial_mean=domain.initial_mean())
+    plan = load_plan(plan_path, domain, initial_mean=domain.initial_mean())
     path, ep = render(domain, plan, out, seed=args.seed, episode=args.episode)
     print(f"wrote {path} ({domain.name}, episode {args.episode} of --seed {args.seed}: "
           f"{ep.outcome()} after {ep.steps} decisions, payoff {ep.payoff:.4f})")

@@ -78,6 +78,11 @@ class Domain:
     """Learning settings this domain learns better with than ``LearnSettings``' defaults
     (``LearnSettings.for_domain``; given settings override them)."""
 
+    source_digest: str = ""
+    """A digest of the files besides its options the domain was set up from (a gym
+    domain's sensor spec), or "": a checkpoint keeps it, so that ``--resume`` notices a
+    file changed since the run started instead of reading old plans with new sensors."""
+
     sensors: tuple[Sensor, ...]
     controls: tuple[Control, ...]
     max_steps: int

@@ -7,7 +7,9 @@ Description
     dimensions become controls (Box actions discretized into settings), the episode's
     return becomes the payoff. The environment is Python, not numba, so episodes run in
     ``samuel.cps.pyloop`` (``episode_loop = "python"``), which steps many episodes at once;
-    for CartPole it uses Gymnasium's numpy-vectorized ``CartPoleVectorEnv``.
+    for CartPole it uses Gymnasium's numpy-vectorized ``CartPoleVectorEnv``. An id
+    ``MODULE:ENV_ID`` (``gym:my_envs:My-v0``) imports MODULE first, whose import registers
+    the environment, as ``gymnasium.make`` does.
 
 Sensors
     One per observation dimension (the observation flattened in C order; Discrete: one
@@ -45,8 +47,10 @@ Starting state, episode end
 
 Arguments (``--set KEY=VALUE``, or keywords of ``make``)
     ``return_lo``, ``return_hi`` (float): the return range mapped to payoff [0, 1].
-    ``success`` (float): return threshold of a success. ``train_success`` (float): the
-    same for training episodes. ``bins`` (int, 9): values per automatic sensor grid.
+    ``success`` (float): return threshold of a success (default: ``TABLE``'s, else the
+    environment's ``reward_threshold``, else ``return_hi``). ``train_success`` (float): the
+    same for training episodes (default: ``TABLE``'s, else ``success``). ``bins`` (int,
+    9): values per automatic sensor grid.
     ``action_bins`` (int, 5): settings per Box action dimension. ``samples`` (int, 5000)
     and ``bin_seed`` (int, 0): random-action steps for quantile grids. ``max_steps`` (int,
     0 = the environment's). ``vector`` (int, 1): use the vectorized fast path when there
@@ -164,7 +168,13 @@ TABLE: dict[str, dict[str, Any]] = {
 }
 """Defaults for a few classic-control environments: return range, success thresholds
 (``success`` is Gymnasium's ``reward_threshold`` where it has one; ``train_success`` is
-a level a random walk reaches now and then), sensor names and grids, control names.
+the level a training episode must reach to count as a success), sensor names and grids,
+control names. Where a random walk reaches ``train_success`` now and then, adaptive
+initialization starts from nothing (CartPole: about 5 % of episodes; Acrobot-v1's -499, 3 %
+of 200). MountainCar-v0's -199 is reaching the flag at all, which a random walk did in none
+of 1,000 episodes (``samuel eval gym:MountainCar-v0`` of ``IF / THEN push is ANY`` with
+``--set success=-199``): it needs a seeded population (``--init-rules``), and ``samuel
+train`` says so when no training episode succeeds.
 The CartPole grids are finer near 0 for the pole, where the decisions matter. CartPole's
 ``train_success`` of 50 (a random walk reaches it in about 5 % of episodes) was chosen by
 measurement (``bench/bench_cartpole.py``, seeds 0-9, default learning settings): median
@@ -189,6 +199,27 @@ def _register_own(env_id: str) -> None:
     """samuel's own environments (``samuel/...``) are registered by importing them."""
     if env_id.startswith("samuel/"):
         import samuel.domains.gym_env  # noqa: F401
+
+
+def _import_env_module(env_id: str) -> str:
+    """The id without its module: ``"pkg.envs:My-v0"`` imports ``pkg.envs`` (whose import
+    registers the environment, as ``gymnasium.make("pkg.envs:My-v0")`` does) and gives
+    ``"My-v0"``; an id without a module is returned as it is."""
+    module, sep, plain = env_id.partition(":")
+    if not sep:
+        return env_id
+    if not module or not plain:
+        raise DomainError(f"gym:{env_id}: expected gym:MODULE:ENV_ID or gym:ENV_ID")
+    import importlib
+
+    try:
+        importlib.import_module(module)
+    except Exception as e:  # ImportError, or the module's own error while importing
+        from samuel.errors import one_line
+
+        raise DomainError(f"gym:{env_id}: cannot import module {module!r} "
+                          f"({one_line(e)})") from None
+    return plain
 
 
 def _gym():
@@ -258,8 +289,13 @@ def _check_sensor_table(where: str, t: dict) -> None:
     if "values" in t:
         _grid(t["values"], where)
     if "leaves" in t:
-        for leaf in _nonempty_list(t, "leaves", where):
+        leaves = _nonempty_list(t, "leaves", where)
+        for leaf in leaves:
             _check_name(leaf, where, "leaf")
+        twice = sorted({x for x in leaves if leaves.count(x) > 1})
+        if twice:
+            raise DomainError(f"{where}: leaves must be distinct, {twice[0]!r} is listed "
+                              f"{leaves.count(twice[0])} times")
     if "hierarchy" in t:
         tree = t["hierarchy"]
         if not isinstance(tree, dict):
@@ -328,6 +364,16 @@ def _check_control_table(where: str, t: dict) -> None:
             raise DomainError(f"{where}: {len(values)} values (at most 64 settings)")
     if "bins" in t:
         _check_whole(t["bins"], where, "bins", 1, 64)
+
+
+def _digest(path: str | Path) -> str:
+    """SHA-256 of a spec file's bytes (``Domain.source_digest``)."""
+    import hashlib
+
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as e:
+        raise DomainError(f"cannot read sensor spec {path}: {e.strerror or e}") from None
 
 
 def load_spec(path: str | Path) -> dict[str, Any]:
@@ -418,8 +464,10 @@ class _Reader:
 _GENERIC_OPTIONS: dict[str, Option] = {
     "return_lo": Option(0.0, "return mapped to payoff 0"),
     "return_hi": Option(0.0, "return mapped to payoff 1 (must exceed return_lo)"),
-    "success": Option(0.0, "return at or above which an episode is a success"),
-    "train_success": Option(0.0, "the same, for the training episodes' status"),
+    "success": Option(0.0, "return at or above which an episode is a success (default: "
+                      "the environment's reward_threshold, else return_hi)"),
+    "train_success": Option(0.0, "the same, for the training episodes' status (default: "
+                            "success)"),
     "bins": Option(DEFAULT_BINS, "values per automatic sensor grid", 1, 64),
     "action_bins": Option(5, "settings per Box action dimension", 1, 64),
     "samples": Option(5000, "random-action steps for quantile grids", 10, 10**7),
@@ -455,6 +503,8 @@ class GymDomain(Domain):
     world_module = ""
     payoff_range = (0.0, 1.0)
     success_label = "solved"
+    declared_success: ClassVar[frozenset[str]] = frozenset()
+    """Which of ``success`` and ``train_success`` the environment or ``TABLE`` declares."""
     OPTIONS = _GENERIC_OPTIONS
 
     # -- construction -------------------------------------------------------------------
@@ -465,24 +515,28 @@ class GymDomain(Domain):
         """The domain class of one environment id (an unknown id raises DomainError)."""
         gym = _gym()
         _register_own(env_id)
+        plain = _import_env_module(env_id)
         try:
-            spec = gym.spec(env_id)
+            spec = gym.spec(plain)
         except Exception as e:  # gymnasium.error.Error subclasses, NameNotFound...
             known = [k for k in gym.registry if "/" not in k]
             raise DomainError(f"unknown Gymnasium environment {env_id!r}"
-                              f"{did_you_mean(env_id, known)} ({e})") from None
+                              f"{did_you_mean(plain, known)} ({e})") from None
         opts = dict(_GENERIC_OPTIONS)
-        row = TABLE.get(env_id, {})
+        row = TABLE.get(plain, {})
         threshold = spec.reward_threshold
+        declared = set()
         for key in ("return_lo", "return_hi", "success", "train_success"):
             default = row.get(key)
             if default is None and key in ("success", "train_success") and threshold:
                 default = float(threshold)
             if default is not None:
                 opts[key] = Option(float(default), _GENERIC_OPTIONS[key].help)
+                declared.add(key)
         name = f"{PREFIX}{env_id}"
         cls = type(f"GymDomain[{env_id}]", (GymDomain,), {
             "env_id": env_id, "name": name, "OPTIONS": opts,
+            "declared_success": frozenset(declared & {"success", "train_success"}),
             "summary": f"the Gymnasium environment {env_id}",
             "__module__": __name__,
         })
@@ -510,6 +564,14 @@ class GymDomain(Domain):
                 if key in spec.get("payoff", {}) and opt not in options:
                     options[opt] = float(spec["payoff"][key])
         out: dict[str, Any] = super().resolve(options)
+        # thresholds neither the environment, TABLE, the spec file nor the options give:
+        # a success is an episode that reaches the top of the declared return range, and
+        # training counts what the tests count (0.0 made every episode of an environment
+        # with returns >= 0 a success)
+        if "success" not in options and "success" not in cls.declared_success:
+            out["success"] = out["return_hi"]
+        if "train_success" not in options and "train_success" not in cls.declared_success:
+            out["train_success"] = out["success"]
         if sensors:  # only when given, so the usual options stay all numbers; absolute,
             # so a run's config.toml and checkpoint read it from any folder
             out["sensors"] = os.path.abspath(sensors)
@@ -543,13 +605,17 @@ class GymDomain(Domain):
         self.success = float(o["success"])
         self.train_success = float(o["train_success"])
         spec = load_spec(o["sensors"]) if o.get("sensors") else {}
-        row = TABLE.get(self.env_id, {}) if int(o["table"]) else {}
+        if o.get("sensors"):
+            self.source_digest = _digest(o["sensors"])
+        row = TABLE.get(_import_env_module(self.env_id), {}) if int(o["table"]) else {}
         try:
             env = self.make_env()
         except DomainError:
             raise
         except Exception as e:
-            raise DomainError(f"{self.name}: gymnasium.make failed: {e}") from None
+            from samuel.errors import one_line
+
+            raise DomainError(f"{self.name}: gymnasium.make failed: {one_line(e)}") from None
         try:
             self.observation_space = env.observation_space
             self.action_space = env.action_space
@@ -723,11 +789,17 @@ class GymDomain(Domain):
                 if not tree:
                     tree = {"any": [str(x) for x in leaves]}
                 sensor = StructuredSensor.of(name, tree)
-                missing = [x for x in leaves if str(x) not in sensor.nodes]
                 inner = {p for p, _ in sensor.children}
-                if missing or any(str(x) in inner for x in leaves):
-                    raise DomainError(f"{at}: every leaf must be a leaf of the "
-                                      f"hierarchy (check {missing or leaves})")
+                named = {str(x) for x in leaves}
+                problems = [f"leaf {x} is not in the hierarchy" for x in leaves
+                            if str(x) not in sensor.nodes]
+                problems += [f"leaf {x} is an inner node of the hierarchy" for x in leaves
+                             if str(x) in inner]
+                problems += [f"the hierarchy's leaf {x} is not among leaves"
+                             for x in sensor.nodes if x not in inner and x not in named]
+                if problems:
+                    raise DomainError(f"{at}: the leaves must be the hierarchy's leaves: "
+                                      + "; ".join(problems))
                 nodes = np.array([sensor.index(str(x)) for x in leaves], dtype=np.int64)
                 sensors.append(sensor)
                 readers.append(_Reader("structured", dim, grid, nodes=nodes))
@@ -748,6 +820,14 @@ class GymDomain(Domain):
         arr = np.asarray(obs, dtype=float)
         m = arr.shape[0] if arr.ndim > 0 else 1
         flat = arr.reshape(m, -1)
+        sensed = flat[:, list(self.sensed_dims)] if flat.shape[1] else flat
+        if np.isnan(sensed).any():  # NaN would read as an end of the grid, silently
+            row, col = np.argwhere(np.isnan(sensed))[0]
+            dim = self.sensed_dims[col]
+            sensor = next(sn for sn, rd in zip(self.sensors, self._readers, strict=True)
+                          if dim in (rd.dims if rd.kind == "pattern" else (rd.dim,)))
+            raise DomainError(f"{self.name}: observation dimension {dim} (sensor "
+                              f"{sensor.name}) is NaN" + (f" in row {row}" if m > 1 else ""))
         out = np.empty((m, len(self._readers)), dtype=np.int64)
         for s, rd in enumerate(self._readers):
             if rd.kind == "pattern":

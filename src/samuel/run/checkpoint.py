@@ -16,7 +16,11 @@ Format (``FORMAT``, ``VERSION``): a JSON object ::
      "generation": 7, "baseline": 0.31, "next_id": 42,
      "history": [{"generation": 0, "best_payoff": ..., ...}, ...],
      "best_test": [0.8, 0.71], "best_score": [0.77, 0.7], "best_plan": "RULE 3 ...",
-     "population": ["RULE 1 born 0\\nIF\\nTHEN move is ANY\\nSTATS ...\\n", ...]}
+     "population": ["RULE 1 born 0\\nIF\\nTHEN move is ANY\\nSTATS ...\\n", ...],
+     "source_digest": "9f2c..."}
+
+``source_digest`` (optional) is the domain's ``Domain.source_digest``, the SHA-256 of a gym
+domain's sensor spec file: resuming refuses a spec that has changed since.
 
 Plans are plan-file text (``format_plan`` without a domain, so each rule keeps its own order
 of conditions and actions); floats are written with ``repr`` and non-finite ones as the
@@ -132,6 +136,7 @@ def learner_state(learner: Learner) -> dict[str, Any]:
         "best_score": [float(v) for v in (learner.best_score or learner.best_test)],
         "best_plan": None if learner.best_plan is None else format_plan(learner.best_plan),
         "population": format_plans(learner.population),
+        **({"source_digest": d.source_digest} if d.source_digest else {}),
     })
 
 
@@ -149,10 +154,32 @@ def _plan(text: Any, read: PlanReader, what: str) -> Plan:
         raise ValueError(f"{what}: line {e.line}: {e.reason}") from None
 
 
+def _domain(state: dict[str, Any], where: str):
+    """The run's domain, set up again; a file it was set up from that has changed since
+    (``Domain.source_digest``: a gym domain's sensor spec) is refused by name, where the
+    old plans would read as damaged or, worse, with other sensors' meanings."""
+    from samuel import domains
+
+    options = state["options"]
+    spec = options.get("sensors") if isinstance(options.get("sensors"), str) else None
+    try:
+        domain = domains.make(state["domain"], **options)
+    except SamuelError as e:
+        if spec is None:
+            raise
+        raise CheckpointError(f"{where}: its domain does not set up from the sensor spec "
+                              f"{spec} as that file is now: {e}") from None
+    saved = state.get("source_digest")  # absent: written before digests, or no file
+    if saved is not None and saved != domain.source_digest:
+        raise CheckpointError(f"{where}: the sensor spec {spec} has changed since the run "
+                              f"started; --resume needs it as it was (restore the file, or "
+                              f"start a new run from it)")
+    return domain
+
+
 def learner_from_state(state: dict[str, Any], backend: Any = None,
                        observers: Sequence[Any] = (), where: str = "checkpoint") -> Learner:
     """Rebuild a ``Learner`` from ``learner_state`` output; raises ``CheckpointError``."""
-    from samuel import domains
 
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise CheckpointError(f"{where} is not a samuel checkpoint")
@@ -166,7 +193,7 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
     try:
         if not isinstance(state["domain"], str) or not isinstance(state["options"], dict):
             raise ValueError("domain must be a name and options a table")
-        domain = domains.make(state["domain"], **state["options"])
+        domain = _domain(state, where)
         raw = dict(state["settings"])
         raw.setdefault("extract_screen", 0)  # written before the extraction was validated
         raw.setdefault("extract_pool", 0)  # written before extraction took rounds
@@ -222,6 +249,8 @@ def learner_from_state(state: dict[str, Any], backend: Any = None,
                        generation=generation, baseline=baseline, next_id=next_id,
                        history=history, best_plan=best_plan, best_test=best_test,
                        best_score=best_score)
+    except CheckpointError:
+        raise
     except (ValueError, TypeError, AttributeError, OverflowError, SamuelError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise CheckpointError(f"{where} is damaged: {msg}") from None

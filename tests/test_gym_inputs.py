@@ -1,0 +1,139 @@
+"""What a gym domain makes of its inputs: a module-qualified id, undeclared success levels,
+structured leaves, NaN observations, a failing ``gymnasium.make``."""
+
+from __future__ import annotations
+
+import sys
+import textwrap
+
+import gymnasium
+import numpy as np
+import pytest
+
+from samuel import domains
+from samuel.cps.trace import SUCCESS, TIMEOUT
+from samuel.errors import DomainError
+
+WALK = textwrap.dedent('''
+    import gymnasium as gym
+    import numpy as np
+
+    class Walk(gym.Env):
+        observation_space = gym.spaces.Box(-10.0, 10.0, (1,), dtype=np.float64)
+        action_space = gym.spaces.Discrete(2)
+
+        def reset(self, seed=None, options=None):
+            super().reset(seed=seed)
+            self.x = 0.0
+            return np.array([self.x]), {}
+
+        def step(self, a):
+            self.x += 1.0 if a == 1 else -1.0
+            return np.array([self.x]), float(self.x >= 3), bool(self.x >= 3), False, {}
+
+    gym.register("walktest/Walk-v0", entry_point=Walk, max_episode_steps=20)
+''')
+
+
+@pytest.fixture(scope="module")
+def walk_module(tmp_path_factory):
+    """A module on sys.path that registers ``walktest/Walk-v0`` when imported."""
+    folder = tmp_path_factory.mktemp("envs")
+    (folder / "walk_envs_test.py").write_text(WALK)
+    sys.path.insert(0, str(folder))
+    yield "walk_envs_test"
+    sys.path.remove(str(folder))
+
+
+class Bits(gymnasium.Env):
+    """Three random bits, one action: a MultiBinary observation."""
+
+    observation_space = gymnasium.spaces.MultiBinary(3)
+    action_space = gymnasium.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self.np_random.integers(0, 2, 3).astype(np.int8), {}
+
+    def step(self, action):
+        return self.np_random.integers(0, 2, 3).astype(np.int8), 0.0, False, False, {}
+
+
+gymnasium.register("inputs-test/Bits-v0", entry_point=Bits, max_episode_steps=5)
+
+
+def test_a_module_qualified_id_imports_its_module(walk_module) -> None:
+    # as gymnasium.make("module:id") does: the import registers the environment
+    d = domains.make(f"gym:{walk_module}:walktest/Walk-v0", return_lo=0, return_hi=1)
+    assert d.name == f"gym:{walk_module}:walktest/Walk-v0" and d.max_steps == 20
+    assert [c.settings for c in d.controls] == [(0, 1)]
+
+
+def test_a_module_that_does_not_import_is_one_line() -> None:
+    with pytest.raises(DomainError, match="cannot import module 'no_such_module_s30' "
+                                          r"\(ModuleNotFoundError"):
+        domains.make("gym:no_such_module_s30:x/Y-v0")
+    with pytest.raises(DomainError, match="expected gym:MODULE:ENV_ID"):
+        domains.make("gym::Y-v0")
+
+
+def test_undeclared_success_is_the_top_of_the_return_range(walk_module) -> None:
+    name = f"gym:{walk_module}:walktest/Walk-v0"
+    d = domains.make(name, return_lo=0, return_hi=1)
+    assert (d.success, d.train_success) == (1.0, 1.0)  # it was 0.0: every episode a success
+    st = d.status(np.array([0.0, 1.0]), np.array([False, True]), train=False)
+    assert list(st) == [TIMEOUT, SUCCESS]
+    d = domains.make(name, return_lo=0, return_hi=1, success=0.5)
+    assert (d.success, d.train_success) == (0.5, 0.5)  # training counts what tests count
+    d = domains.make(name, return_lo=0, return_hi=1, train_success=0.25)
+    assert (d.success, d.train_success) == (1.0, 0.25)
+
+
+def test_declared_success_levels_stay() -> None:
+    d = domains.make("gym:CartPole-v1")  # TABLE
+    assert (d.success, d.train_success) == (475.0, 50.0)
+    d = domains.make("gym:FrozenLake-v1", return_lo=0, return_hi=1)  # reward_threshold
+    assert (d.success, d.train_success) == (0.7, 0.7)
+
+
+def _spec(tmp_path, sensor: str):
+    path = tmp_path / "spec.toml"
+    path.write_text("[payoff]\nlo = 0\nhi = 1\n\n[[sensor]]\nname = \"cell\"\n"
+                    "kind = \"structured\"\n" + sensor)
+    return path
+
+
+def test_leaves_listed_twice_are_refused(tmp_path) -> None:
+    spec = _spec(tmp_path, 'leaves = ["p", "p"]\n')
+    with pytest.raises(DomainError, match="leaves must be distinct, 'p' is listed 2 times"):
+        domains.make("gym:FrozenLake-v1", sensors=str(spec))
+
+
+def test_the_leaves_message_names_each_mismatch(tmp_path) -> None:
+    leaves = ", ".join(f'"c{k}"' for k in range(15))
+    spec = _spec(tmp_path, f'leaves = [{leaves}, "q"]\n'
+                           f'hierarchy = {{ any = [{leaves}, "r"] }}\n')
+    with pytest.raises(DomainError) as e:
+        domains.make("gym:FrozenLake-v1", sensors=str(spec))
+    assert "leaf q is not in the hierarchy" in str(e.value)
+    assert "the hierarchy's leaf r is not among leaves" in str(e.value)
+
+
+def test_a_nan_observation_is_refused_by_sensor() -> None:
+    d = domains.make("gym:CartPole-v1")
+    with pytest.raises(DomainError, match=r"dimension 1 \(sensor cart_velocity\) is NaN"):
+        d.readings(np.array([[0.0, np.nan, 0.0, 0.0]]))
+    with pytest.raises(DomainError, match="in row 1"):
+        d.readings(np.array([[0.0] * 4, [0.0, 0.0, 0.0, np.nan]]))
+    assert d.readings(np.array([[0.0, np.inf, 0.0, -np.inf]])).shape == (1, 4)
+
+
+def test_a_nan_in_a_bit_pattern_names_the_pattern_sensor() -> None:
+    d = domains.make("gym:inputs-test/Bits-v0", return_lo=0, return_hi=1)
+    with pytest.raises(DomainError, match=r"dimension 2 \(sensor bits\) is NaN"):
+        d.readings(np.array([[0.0, 1.0, np.nan]]))
+
+
+def test_gymnasium_make_failing_names_the_error() -> None:
+    with pytest.raises(DomainError, match=r"gymnasium.make failed: KeyError: '9x9'"):
+        domains.make("gym:FrozenLake-v1", return_lo=0, return_hi=1, **{"env.map_name": "9x9"})
