@@ -500,3 +500,15 @@ def test_train_without_a_single_success_says_what_to_do(capsys, tmp_path):
                        "--set", "size=25", "--set", "steps=1", "--out", str(tmp_path / "run"))
     assert code == 0
     assert "no training episode of the 2 generations was a success" in err, err
+
+
+def test_domains_shows_one_domain_as_its_options_set_it_up(capsys):
+    code, out, err = run(capsys, "domains", "reach", "--set", "size=11")
+    assert code == 0, err
+    assert out.startswith("reach: ") and "options size=11, " in out
+    assert "distance   linear     11 values" in out and "auv" not in out
+    code, out, err = run(capsys, "domains", "gym:CartPole-v1")
+    assert code == 0 and "sensor  pole_angle" in out and "control push" in out, err
+    assert "unknown domain" in assert_usage_error(*run(capsys, "domains", "nosuch")[::2])
+    code, _, err = run(capsys, "domains", "--set", "size=11")
+    assert "name it" in assert_usage_error(code, err)

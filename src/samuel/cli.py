@@ -131,7 +131,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="samuel", description="Learn reactive IF-THEN rules with SAMUEL.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    sub.add_parser("domains", help="list the domains with their sensors, controls and options")
+    dm = sub.add_parser("domains", help="list the domains with their sensors, controls and "
+                                        "options")
+    dm.add_argument("domain", nargs="?", metavar="DOMAIN",
+                    help="only this domain, as its options set it up (gym:ENV_ID too)")
+    dm.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
+    dm.add_argument("--sensors", metavar="FILE", type=_given,
+                    help="gym: domains: a sensor spec file")
 
     t = sub.add_parser("train", help="learn a plan in a domain")
     t.add_argument("domain", nargs="?",
@@ -274,25 +280,38 @@ def _values_text(sensor) -> str:
     return text + (" (wraps)" if sensor.kind == "cyclic" else "")
 
 
+def _print_domain(d, resolved: bool = False) -> None:
+    """A domain's summary, sensors with their values, controls with their settings, and
+    options: their defaults, or with ``resolved`` the values this domain was set up with."""
+    print(f"{d.name}: {d.summary}")
+    for sensor in d.sensors:
+        print(f"  sensor  {sensor.name:<10} {sensor.kind:<10} {sensor.n_values} values: "
+              f"{_values_text(sensor)}")
+    for control in d.controls:
+        settings = " ".join(str(v) for v in control.settings)
+        print(f"  control {control.name:<10} {settings}")
+    shown = d.options if resolved else {k: o.default for k, o in d.OPTIONS.items()}
+    opts = ", ".join(f"{k}={v}" for k, v in shown.items())
+    if opts:
+        print(f"  options {opts}")
+
+
 def cmd_domains(args: argparse.Namespace) -> int:
     from samuel import domains
 
+    if args.domain:
+        _print_domain(domains.make(args.domain, **_options(args.options)), resolved=True)
+        return 0
+    if args.options:
+        raise SamuelError("--set and --sensors set up one domain: name it (samuel domains "
+                          "DOMAIN --set KEY=VALUE)")
     for name in domains.names():
         try:
             d = domains.make(name)
         except SamuelError as e:  # an installed package's domain that does not load
             print(f"{name}: samuel: error: {e}")
             continue
-        print(f"{name}: {d.summary}")
-        for sensor in d.sensors:
-            print(f"  sensor  {sensor.name:<10} {sensor.kind:<10} {sensor.n_values} values: "
-                  f"{_values_text(sensor)}")
-        for control in d.controls:
-            settings = " ".join(str(v) for v in control.settings)
-            print(f"  control {control.name:<10} {settings}")
-        opts = ", ".join(f"{k}={o.default}" for k, o in d.OPTIONS.items())
-        if opts:
-            print(f"  options {opts}")
+        _print_domain(d)
     print("gym:ENV_ID: any Gymnasium environment with Box, Discrete, MultiDiscrete or "
           "MultiBinary observations and Box, Discrete or MultiDiscrete actions (e.g. "
           "gym:CartPole-v1; --sensors FILE names and bins its sensors; README, 'Gymnasium')")
