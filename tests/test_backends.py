@@ -141,6 +141,37 @@ def test_sigterm_stops_a_run_and_its_workers(tmp_path: Path) -> None:
     assert not alive
 
 
+def test_sigkill_of_a_run_takes_its_pool_workers_with_it(tmp_path: Path) -> None:
+    """SIGKILL runs no shutdown: the workers notice their parent is gone (they lived on,
+    orphaned, and kept the run's stderr open, so this test's read never ended)."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "samuel.cli", "train", "reach",
+                             "--generations", "100000", "--population", "8", "--episodes",
+                             "4", "--workers", "2", "--quiet", "--out", str(out)],
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "checkpoint.json").exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert (out / "checkpoint.json").exists()
+        workers = [w for w in subprocess.run(["pgrep", "-P", str(proc.pid)],
+                                             capture_output=True, text=True).stdout.split()
+                   if "spawn_main" in Path(f"/proc/{w}/cmdline").read_text()]
+        assert len(workers) == 2
+        proc.kill()
+        _, err = proc.communicate(timeout=60)  # the workers' end closes the pipe
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == -signal.SIGKILL
+    deadline = time.monotonic() + 30
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [w for w in workers if _running(w)]
+    assert not alive
+
+
 def _running(pid: str) -> bool:
     try:
         return "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()

@@ -114,3 +114,25 @@ def test_training_into_a_finished_run_says_it_replaces_it(tmp_path, capsys):
     assert "replacing" not in capsys.readouterr().err
     assert main(["train", "reach", "--out", str(out), *flags]) == 0
     assert f"replacing the run in {out}" in capsys.readouterr().err
+
+
+def test_the_lock_holder_removes_what_a_killed_writer_left(tmp_path, capsys):
+    """write_atomic killed mid-write (SIGKILL) leaves its temporary file; the next run to
+    hold the folder removes such files and nothing else."""
+    from samuel.run.checkpoint import write_atomic
+
+    out = tmp_path / "run"
+    assert main(["train", "reach", "--generations", "1", "--population", "4", "--episodes",
+                 "2", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    stale = [out / ".checkpoint.json.k3j_9xq2.tmp", out / ".log.csv.abcdefgh.tmp"]
+    for p in stale:
+        p.write_text("{half a checkp")
+    kept = [out / ".notes.tmp", out / "mine.tmp"]
+    for p in kept:
+        p.write_text("the user's")
+    assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 0
+    assert not any(p.exists() for p in stale) and all(p.exists() for p in kept)
+    write_atomic(out / "x.txt", "x")  # its own temporary is gone once it returns
+    assert sorted(p.name for p in out.iterdir() if p.name.endswith(".tmp")) == \
+        [".notes.tmp", "mine.tmp"]
+    capsys.readouterr()

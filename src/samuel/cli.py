@@ -426,7 +426,8 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
     if not ran.count and not args.quiet:
         print(f"samuel: note: the run in {out} had finished its "
               f"{learner.settings.generations} generations; --generations N, a new total "
-              f"above {learner.settings.generations}, continues it", file=sys.stderr)
+              f"above {learner.settings.generations}, continues it (its last generation "
+              f"keeps its test)", file=sys.stderr)
     _summary(out, learner)
     return 0
 

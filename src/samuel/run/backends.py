@@ -88,6 +88,27 @@ def _chunks(tasks: Sequence[Any], size: int) -> list[list[Any]]:
     return [list(tasks[i : i + size]) for i in range(0, len(tasks), size)]
 
 
+PARENT_POLL_SECONDS = 1.0
+"""How often a pool worker checks that the process that started it is alive."""
+
+
+def _watch_parent(parent: int) -> None:
+    """End this worker once its parent is gone: a parent killed outright (SIGKILL) runs no
+    shutdown, and its workers lived on, orphaned, holding the run's output pipes open."""
+    import time
+
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_SECONDS)
+    os._exit(1)
+
+
+def _start_worker(parent: int) -> None:
+    """A pool worker's initializer: few garbage collections, and an end with its parent."""
+    raise_threshold()
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="samuel-parent-watch").start()
+
+
 def _run_chunk(fn: Callable[[Any], Any], chunk: list[Any]) -> list[Any]:
     return [fn(t) for t in chunk]
 
@@ -147,7 +168,8 @@ class PoolBackend:
             # memos (0.07 s in a per-task trace, a quarter of its share)
             with children_without_sigint():
                 self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
-                                                 initializer=raise_threshold)
+                                                 initializer=_start_worker,
+                                                 initargs=(os.getpid(),))
                 for _ in range(self.workers):  # every worker starts now, inside the block
                     self._pool.submit(int)
         return self._pool

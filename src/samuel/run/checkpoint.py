@@ -33,6 +33,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import tempfile
 from collections.abc import Sequence
 from os import PathLike
@@ -88,6 +89,25 @@ def write_atomic(path: str | PathLike[str], text: str) -> None:
             os.fsync(dir_fd)
         finally:
             os.close(dir_fd)
+
+
+_TEMPORARY = re.compile(r"\.(.+)\.[A-Za-z0-9_]{8}\.tmp")
+"""The name ``write_atomic``'s temporary files have (``tempfile.mkstemp``: 8 characters)."""
+
+
+def remove_temporaries(folder: str | PathLike[str]) -> list[Path]:
+    """Delete the temporary files ``write_atomic`` left in ``folder`` when its process was
+    killed while writing (SIGKILL runs no cleanup; one run piled up eight such copies of
+    its checkpoint). Only for the holder of the folder's run lock
+    (``samuel.run.lock.hold_run``): another writer's temporary file would go."""
+    removed = []
+    with contextlib.suppress(OSError):
+        for p in Path(folder).iterdir():
+            if _TEMPORARY.fullmatch(p.name) and p.is_file():
+                with contextlib.suppress(OSError):
+                    p.unlink()
+                    removed.append(p)
+    return removed
 
 
 # -------------------------------------------------------------------------------- floats

@@ -67,6 +67,10 @@ def hold_run(out: str | os.PathLike[str]) -> Iterator[None]:
                                       f"{folder / LOCK_NAME}); wait for it to end or stop "
                                       "it, or choose another --out") from None
                 # a file system that cannot lock: go on without
+            else:  # the folder is this run's: clear what a killed writer left
+                from samuel.run.checkpoint import remove_temporaries
+
+                remove_temporaries(folder)
         with _guard:
             _held[key] = 1
         try:

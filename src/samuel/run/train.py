@@ -98,8 +98,11 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
     ``best.plan`` kept current, so a run stopped at any point and resumed ends with the same
     files as one that never stopped. A new ``generations`` is written to ``settings.json``
     and ``config.toml``. Going beyond a finished run's end continues from its final
-    population exactly as a longer run would have (test generations aside: the old last
-    generation was tested); going back before the checkpoint is refused.
+    population exactly as a longer run would have, with one difference: the old last
+    generation was tested (a run tests its last generation), so its test stays in the log
+    and may have given the kept plan. The extended run equals a longer run exactly when
+    the old total is a multiple of ``test_interval`` (100 of 10: yes; 6 of 10: no). Going
+    back before the checkpoint is refused.
     """
     out = Path(out)
     with hold_existing_run(out, CHECKPOINT):
