@@ -484,8 +484,23 @@ def test_eval_explain_and_render_take_a_run_folder(capsys, tmp_path):
     assert code == 0 and (tmp_path / "ep.png").stat().st_size > 0, err
 
 
+def test_a_run_folder_named_like_its_domain(capsys, tmp_path, monkeypatch):
+    """``reach`` alone is the folder; ``reach PLAN`` the domain, with a note; ``./reach``
+    always the folder."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["train", "reach", *TRAIN, "--set", "size=7", "--out", "reach"]) == 0
+    capsys.readouterr()
+    code, out, err = run(capsys, "eval", "reach")
+    assert code == 0 and out.startswith("reach (size=7): "), err
+    code, out, err = run(capsys, "eval", "reach", "reach/best.plan", "--set", "size=7")
+    assert code == 0 and "is also a run folder here; ./reach takes" in err, err
+    code, out, err = run(capsys, "eval", "./reach", "reach/best.plan")
+    assert code == 0 and out.startswith("reach (size=7): ") and not err, err
+
+
 @pytest.mark.parametrize("argv, words", [
     (["eval", "reach"], "give a plan file: samuel eval reach PLAN"),
+    (["eval", "nosuch"], "unknown domain"),
     (["explain", "FOLDER"], "is a folder without a config.toml"),
 ])
 def test_eval_without_a_plan_or_a_run_folder(capsys, tmp_path, argv, words):
@@ -499,7 +514,7 @@ def test_train_without_a_single_success_says_what_to_do(capsys, tmp_path):
                        "--population", "2", "--episodes", "1", "--workers", "1", "--quiet",
                        "--set", "size=25", "--set", "steps=1", "--out", str(tmp_path / "run"))
     assert code == 0
-    assert "no training episode of the 2 generations was a success" in err, err
+    assert "no training episode of generations 0 to 1 was a success" in err, err
 
 
 def test_domains_shows_one_domain_as_its_options_set_it_up(capsys):

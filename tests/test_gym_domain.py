@@ -339,6 +339,11 @@ def test_resume_refuses_a_sensor_spec_changed_since_the_run_started(tmp_path, ca
         assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 2
         err = capsys.readouterr().err
         assert "has changed since the run started" in err and "damaged" not in err, err
+    code = main(["eval", str(out), "--episodes", "2"])  # a run folder's plans, likewise
+    err = capsys.readouterr().err
+    assert code == 2 and "has changed since the run" in err, err
+    assert main(["eval", str(out), "--episodes", "2", "--sensors", str(spec)]) == 0
+    capsys.readouterr()
     spec.write_text("[[sensor]\n")  # no longer a spec at all: said as such
     assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 2
     err = capsys.readouterr().err

@@ -92,8 +92,19 @@ def test_undeclared_success_is_the_top_of_the_return_range(walk_module) -> None:
 def test_declared_success_levels_stay() -> None:
     d = domains.make("gym:CartPole-v1")  # TABLE
     assert (d.success, d.train_success) == (475.0, 50.0)
+    assert domains.make("gym:CartPole-v1", success=400).train_success == 50.0
     d = domains.make("gym:FrozenLake-v1", return_lo=0, return_hi=1)  # reward_threshold
     assert (d.success, d.train_success) == (0.7, 0.7)
+    # the threshold declares success only: training follows a success given instead
+    d = domains.make("gym:FrozenLake-v1", return_lo=0, return_hi=1, success=0.5)
+    assert (d.success, d.train_success) == (0.5, 0.5)
+
+
+def test_a_reward_threshold_of_zero_is_declared(walk_module) -> None:
+    gymnasium.register("walktest/WalkZero-v0", entry_point=f"{walk_module}:Walk",
+                       max_episode_steps=20, reward_threshold=0.0)
+    d = domains.make("gym:walktest/WalkZero-v0", return_lo=-1, return_hi=1)
+    assert (d.success, d.train_success) == (0.0, 0.0)
 
 
 def _spec(tmp_path, sensor: str):
@@ -123,9 +134,16 @@ def test_a_nan_observation_is_refused_by_sensor() -> None:
     d = domains.make("gym:CartPole-v1")
     with pytest.raises(DomainError, match=r"dimension 1 \(sensor cart_velocity\) is NaN"):
         d.readings(np.array([[0.0, np.nan, 0.0, 0.0]]))
-    with pytest.raises(DomainError, match="in row 1"):
+    with pytest.raises(DomainError, match="sensor pole_velocity"):
         d.readings(np.array([[0.0] * 4, [0.0, 0.0, 0.0, np.nan]]))
     assert d.readings(np.array([[0.0, np.inf, 0.0, -np.inf]])).shape == (1, 4)
+
+
+def test_a_nan_in_a_dimension_no_sensor_reads_is_left_alone(tmp_path) -> None:
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.1, 0.0, 0.1]\n')
+    d = domains.make("gym:CartPole-v1", sensors=str(spec))
+    assert d.readings(np.array([[np.nan, np.nan, 0.1, np.nan]])).tolist() == [[2]]
 
 
 def test_a_nan_in_a_bit_pattern_names_the_pattern_sensor() -> None:

@@ -127,12 +127,12 @@ def test_the_lock_holder_removes_what_a_killed_writer_left(tmp_path, capsys):
     stale = [out / ".checkpoint.json.k3j_9xq2.tmp", out / ".log.csv.abcdefgh.tmp"]
     for p in stale:
         p.write_text("{half a checkp")
-    kept = [out / ".notes.tmp", out / "mine.tmp"]
+    kept = [out / ".notes.tmp", out / "mine.tmp", out / ".mine.abcdefgh.tmp"]
     for p in kept:
         p.write_text("the user's")
     assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 0
     assert not any(p.exists() for p in stale) and all(p.exists() for p in kept)
     write_atomic(out / "x.txt", "x")  # its own temporary is gone once it returns
     assert sorted(p.name for p in out.iterdir() if p.name.endswith(".tmp")) == \
-        [".notes.tmp", "mine.tmp"]
+        [".mine.abcdefgh.tmp", ".notes.tmp", "mine.tmp"]
     capsys.readouterr()

@@ -15,11 +15,14 @@ import os
 import signal
 import sys
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from samuel.errors import EvaluationError, SamuelError
 from samuel.run.backends import BACKENDS, MAX_WORKERS, default_workers, one_blas_thread
 from samuel.run.lock import hold_existing_run, hold_run
+
+if TYPE_CHECKING:
+    from samuel.domains.base import Domain
 
 EXIT_USAGE = 2
 
@@ -97,34 +100,64 @@ _RUN_DIR_HELP = ("a domain name, or a run folder that 'samuel train' wrote (its 
                  "options; --set overrides them)")
 
 
-def _domain_and_plan(args: argparse.Namespace):
-    """The domain and plan file of ``DOMAIN PLAN`` or ``RUN_DIR [PLAN]``, and what to call
-    the options: a run folder gives the domain and options of its ``config.toml`` (``--set``
+def _domain_and_plan(args: argparse.Namespace) -> tuple[Domain, str, dict[str, Any]]:
+    """The domain and plan file of ``DOMAIN PLAN`` or ``RUN_DIR [PLAN]``, and the options
+    to name: a run folder gives the domain and options of its ``config.toml`` (``--set``
     and ``--sensors`` override them) and its ``best.plan``, so a plan is tested in the
-    world it was learned in without repeating every option."""
+    world it was learned in without repeating every option. A name that is both a domain
+    and a run folder here is the domain when a plan is given (``./NAME`` is the folder)."""
     from samuel import domains
-    from samuel.run.config import read_config
 
     options = _options(args.options)
     target = Path(args.domain)
     known = args.domain in domains.names() or args.domain.startswith(domains.GYM_PREFIX)
-    if target.is_dir() and not (known and os.sep not in args.domain):
-        saved = target / "config.toml"
-        if not saved.is_file():
-            raise SamuelError(f"{target} is a folder without a config.toml: give DOMAIN "
-                              f"PLAN, or a run folder that 'samuel train' wrote")
-        cfg = read_config(saved)
-        name = cfg.run.get("domain")
-        if not name:
-            raise SamuelError(f"{saved} names no domain")
-        domain = domains.make(name, **{**cfg.options, **options})
-        defaults = type(domain).resolve({})  # name only what the run set, and --set
-        shown = {k: v for k, v in cfg.options.items() if defaults.get(k) != v}
-        return domain, args.plan or str(target / "best.plan"), {**shown, **options}
+    is_run = target.is_dir() and (target / "config.toml").is_file()
+    if is_run and (args.plan is None or not known or os.sep in args.domain):
+        return _run_folder(target, args.plan, options)
+    if target.is_dir() and not known:
+        raise SamuelError(f"{target} is a folder without a config.toml: give DOMAIN PLAN, "
+                          f"or a run folder that 'samuel train' wrote")
+    domain = domains.make(args.domain, **options)  # an unknown domain: said first
     if args.plan is None:
         raise SamuelError(f"give a plan file: samuel {args.command} {args.domain} PLAN "
                           f"(or a run folder in place of the domain)")
-    return domains.make(args.domain, **options), args.plan, options
+    if is_run:
+        print(f"samuel: note: {args.domain} is also a run folder here; "
+              f"{os.path.join('.', args.domain)} takes its domain and options",
+              file=sys.stderr)
+    return domain, args.plan, options
+
+
+def _run_folder(folder: Path, plan: str | None,
+                options: dict[str, Any]) -> tuple[Domain, str, dict[str, Any]]:
+    """``_domain_and_plan`` for a run folder; a sensor spec changed since the run started
+    (its checkpoint's digest) is refused, as ``--resume`` refuses it: the plan's sensors
+    would read other things."""
+    import json as _json
+
+    from samuel import domains
+    from samuel.run.checkpoint import FILENAME
+    from samuel.run.config import read_config
+
+    saved = folder / "config.toml"
+    cfg = read_config(saved)
+    name = cfg.run.get("domain")
+    if not name:
+        raise SamuelError(f"{saved} names no domain")
+    domain = domains.make(name, **{**cfg.options, **options})
+    if "sensors" not in options:
+        try:
+            digest = _json.loads((folder / FILENAME).read_text()).get("source_digest")
+        except (OSError, ValueError, AttributeError):
+            digest = None  # no readable checkpoint: nothing to compare with
+        if digest is not None and digest != domain.source_digest:
+            raise SamuelError(f"the sensor spec {domain.options.get('sensors')} has changed "
+                              f"since the run in {folder} started, so its plans would read "
+                              f"other sensors: restore the file, or give --sensors FILE to "
+                              f"test them with it anyway")
+    defaults = type(domain).resolve({})  # name only what the run set, and --set
+    shown = {k: v for k, v in cfg.options.items() if defaults.get(k) != v}
+    return domain, plan or str(folder / "best.plan"), {**shown, **options}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -280,7 +313,7 @@ def _values_text(sensor) -> str:
     return text + (" (wraps)" if sensor.kind == "cyclic" else "")
 
 
-def _print_domain(d, resolved: bool = False) -> None:
+def _print_domain(d: Domain, resolved: bool = False) -> None:
     """A domain's summary, sensors with their values, controls with their settings, and
     options: their defaults, or with ``resolved`` the values this domain was set up with."""
     print(f"{d.name}: {d.summary}")
@@ -314,7 +347,8 @@ def cmd_domains(args: argparse.Namespace) -> int:
         _print_domain(d)
     print("gym:ENV_ID: any Gymnasium environment with Box, Discrete, MultiDiscrete or "
           "MultiBinary observations and Box, Discrete or MultiDiscrete actions (e.g. "
-          "gym:CartPole-v1; --sensors FILE names and bins its sensors; README, 'Gymnasium')")
+          "gym:CartPole-v1, or gym:MODULE:ENV_ID for one that importing MODULE registers; "
+          "--sensors FILE names and bins its sensors; README, 'Gymnasium')")
     return 0
 
 
@@ -334,8 +368,9 @@ def _train_config(args: argparse.Namespace):
 def _summary(out: Path, learner) -> None:
     history = learner.history
     if history and not any(r.get("success_rate", 0) > 0 for r in history):
-        print(f"samuel: note: no training episode of the {len(history)} generations was a "
-              f"success, so SPECIALIZE and GENERALIZE never acted and crossover never "
+        print(f"samuel: note: no training episode of generations 0 to "
+              f"{history[-1]['generation']} was a success, so SPECIALIZE and GENERALIZE "
+              f"never acted and crossover never "
               f"clustered (paper 2.3.2.1: adaptive initialization needs some successes); "
               f"seed the population with rules that succeed now and then (--init-rules "
               f"FILE), train longer, or lower the success level (gym: --set "

@@ -527,8 +527,8 @@ class GymDomain(Domain):
         threshold = spec.reward_threshold
         declared = set()
         for key in ("return_lo", "return_hi", "success", "train_success"):
-            default = row.get(key)
-            if default is None and key in ("success", "train_success") and threshold:
+            default = row.get(key)  # a threshold of 0.0 is one (Pusher's)
+            if default is None and key == "success" and threshold is not None:
                 default = float(threshold)
             if default is not None:
                 opts[key] = Option(float(default), _GENERIC_OPTIONS[key].help)
@@ -822,12 +822,12 @@ class GymDomain(Domain):
         flat = arr.reshape(m, -1)
         sensed = flat[:, list(self.sensed_dims)] if flat.shape[1] else flat
         if np.isnan(sensed).any():  # NaN would read as an end of the grid, silently
-            row, col = np.argwhere(np.isnan(sensed))[0]
+            col = np.argwhere(np.isnan(sensed))[0][1]
             dim = self.sensed_dims[col]
             sensor = next(sn for sn, rd in zip(self.sensors, self._readers, strict=True)
                           if dim in (rd.dims if rd.kind == "pattern" else (rd.dim,)))
             raise DomainError(f"{self.name}: observation dimension {dim} (sensor "
-                              f"{sensor.name}) is NaN" + (f" in row {row}" if m > 1 else ""))
+                              f"{sensor.name}) is NaN")
         out = np.empty((m, len(self._readers)), dtype=np.int64)
         for s, rd in enumerate(self._readers):
             if rd.kind == "pattern":

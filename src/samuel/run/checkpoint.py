@@ -40,6 +40,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
+from samuel.domains.base import Domain
 from samuel.errors import RuleSyntaxError, SamuelError
 from samuel.lang.format import format_plan, format_plans
 from samuel.lang.parse import PlanReader
@@ -91,8 +92,9 @@ def write_atomic(path: str | PathLike[str], text: str) -> None:
             os.close(dir_fd)
 
 
-_TEMPORARY = re.compile(r"\.(.+)\.[A-Za-z0-9_]{8}\.tmp")
-"""The name ``write_atomic``'s temporary files have (``tempfile.mkstemp``: 8 characters)."""
+_TEMPORARY = re.compile(r"\.(checkpoint\.json|log\.csv|config\.toml)\.[A-Za-z0-9_]{8}\.tmp")
+"""The names of the temporary files ``write_atomic`` makes for a run's files
+(``tempfile.mkstemp``: 8 characters)."""
 
 
 def remove_temporaries(folder: str | PathLike[str]) -> list[Path]:
@@ -174,7 +176,7 @@ def _plan(text: Any, read: PlanReader, what: str) -> Plan:
         raise ValueError(f"{what}: line {e.line}: {e.reason}") from None
 
 
-def _domain(state: dict[str, Any], where: str):
+def _domain(state: dict[str, Any], where: str) -> Domain:
     """The run's domain, set up again; a file it was set up from that has changed since
     (``Domain.source_digest``: a gym domain's sensor spec) is refused by name, where the
     old plans would read as damaged or, worse, with other sensors' meanings."""
