@@ -155,3 +155,19 @@ def test_a_nan_in_a_bit_pattern_names_the_pattern_sensor() -> None:
 def test_gymnasium_make_failing_names_the_error() -> None:
     with pytest.raises(DomainError, match=r"gymnasium.make failed: KeyError: '9x9'"):
         domains.make("gym:FrozenLake-v1", return_lo=0, return_hi=1, **{"env.map_name": "9x9"})
+
+
+def test_a_worker_refuses_a_sensor_spec_edited_since_the_domain_was_set_up(tmp_path) -> None:
+    import pickle
+
+    from samuel.domains import gym_domain
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.1, 0.0, 0.1]\n')
+    blob = pickle.dumps(domains.make("gym:CartPole-v1", sensors=str(spec)))
+    gym_domain._REBUILT.clear()  # as in a fresh worker
+    assert pickle.loads(blob).sensors[0].values == (-0.1, 0.0, 0.1)
+    gym_domain._REBUILT.clear()
+    spec.write_text('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.2, 0.0, 0.2]\n')
+    with pytest.raises(DomainError, match="has changed since this run set up its domain"):
+        pickle.loads(blob)

@@ -580,7 +580,7 @@ class GymDomain(Domain):
 
     def __reduce__(self):
         # the class is made at run time: rebuild it by id in the unpickling process
-        return (_rebuild, (self.env_id, dict(self.options)))
+        return (_rebuild, (self.env_id, dict(self.options), self.source_digest))
 
     def env_kwargs(self) -> dict[str, Any]:
         return {k[4:]: v for k, v in self.options.items() if k.startswith("env.")}
@@ -974,12 +974,18 @@ class GymDomain(Domain):
 _REBUILT: dict[str, GymDomain] = {}
 
 
-def _rebuild(env_id: str, options: dict[str, Any]) -> GymDomain:
+def _rebuild(env_id: str, options: dict[str, Any], digest: str = "") -> GymDomain:
     """Unpickle a domain: one instance per (id, options) and process, so a worker that
-    gets the domain with every task sets it up (and opens its environments) once."""
+    gets the domain with every task sets it up (and opens its environments) once. A
+    worker that reads the sensor spec after it was edited (started or restarted mid-run)
+    refuses it: its readings would not be the parent's."""
     key = json.dumps([env_id, options], sort_keys=True, default=str)
     if key not in _REBUILT:
-        _REBUILT[key] = GymDomain.for_env(env_id)(**options)
+        domain = GymDomain.for_env(env_id)(**options)
+        if domain.source_digest != digest:
+            raise DomainError(f"{domain.name}: the sensor spec {options.get('sensors')} "
+                              f"has changed since this run set up its domain; restore it")
+        _REBUILT[key] = domain
     return _REBUILT[key]
 
 
