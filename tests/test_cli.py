@@ -527,3 +527,17 @@ def test_domains_shows_one_domain_as_its_options_set_it_up(capsys):
     assert "unknown domain" in assert_usage_error(*run(capsys, "domains", "nosuch")[::2])
     code, _, err = run(capsys, "domains", "--set", "size=11")
     assert "name it" in assert_usage_error(code, err)
+
+
+def test_show_checks_a_gym_plan_without_a_return_range(capsys, tmp_path):
+    """Reading a plan needs the sensors, not the range that maps returns to payoffs;
+    scoring episodes still needs it."""
+    plan = tmp_path / "fl.plan"
+    plan.write_text("IF x0 is [0 .. 5]\nTHEN action is [1]\n")
+    code, out, err = run(capsys, "show", str(plan), "--domain", "gym:Taxi-v4")
+    assert code == 0 and "IF x0 is [0 .. 5]" in out and "STATS action mean 0.5" in out, err
+    code, _, err = run(capsys, "eval", "gym:Taxi-v4", str(plan))
+    assert "no return range is declared" in assert_usage_error(code, err)
+    plan.write_text("IF x0 is [0 .. 600]\nTHEN action is [1]\n")
+    code, _, err = run(capsys, "show", str(plan), "--domain", "gym:Taxi-v4")
+    assert "600" in assert_usage_error(code, err, lines=None)

@@ -513,13 +513,12 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_show(args: argparse.Namespace) -> int:
-    from samuel import domains
     from samuel.lang.format import format_plan
     from samuel.lang.parse import load_plan
 
     if args.options and not args.domain:
         raise SamuelError("--set and --sensors are domain options: give --domain D too")
-    domain = domains.make(args.domain, **_options(args.options)) if args.domain else None
+    domain = _domain_to_read(args.domain, _options(args.options)) if args.domain else None
     start = {"initial_mean": domain.initial_mean()} if domain is not None else {}
     plan = load_plan(args.plan, domain, **start)  # rules without STATS: as train reads them
     if domain is None:  # after the check, so that an error stays the only message
@@ -532,6 +531,18 @@ def cmd_show(args: argparse.Namespace) -> int:
         return 0
     sys.stdout.write(format_plan(plan, domain))
     return 0
+
+
+def _domain_to_read(name: str, options: dict[str, Any]) -> Domain:
+    """A domain to check plans against: a gym domain without a return range (which maps
+    returns to payoffs, and reading a plan needs none) gets a stand-in one."""
+    from samuel import domains
+    from samuel.domains.gym_domain import ReturnRangeMissing
+
+    try:
+        return domains.make(name, **options)
+    except ReturnRangeMissing:
+        return domains.make(name, **{**options, "return_lo": 0, "return_hi": 1})
 
 
 def cmd_explain(args: argparse.Namespace) -> int:

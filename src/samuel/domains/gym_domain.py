@@ -201,6 +201,11 @@ def _register_own(env_id: str) -> None:
         import samuel.domains.gym_env  # noqa: F401
 
 
+class ReturnRangeMissing(DomainError):
+    """No return range is declared: the domain cannot score episodes (``samuel show``,
+    which only reads plans, sets it up with a stand-in range)."""
+
+
 def _import_env_module(env_id: str) -> str:
     """The id without its module: ``"pkg.envs:My-v0"`` imports ``pkg.envs`` (whose import
     registers the environment, as ``gymnasium.make("pkg.envs:My-v0")`` does) and gives
@@ -626,7 +631,7 @@ class GymDomain(Domain):
         self._obs_layout()
         self._check_action_space()
         if not self.return_hi > self.return_lo:
-            raise DomainError(
+            raise ReturnRangeMissing(
                 f"{self.name}: no return range is declared (return_lo={self.return_lo}, "
                 f"return_hi={self.return_hi}): set both, e.g. --set return_lo=0 --set "
                 f"return_hi=500, or give them in the sensor spec's [payoff] table")
