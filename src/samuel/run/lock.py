@@ -8,6 +8,8 @@ ends, so a killed run never leaves a folder locked. Re-entrant within one thread
 and the ``train``/``resume`` functions it calls can both hold it; another thread of the
 same process is refused like another process. Where ``flock`` is missing (not POSIX) or
 the file system does not lock (some network mounts), the run goes on unlocked, as before.
+The holder of a lock also removes the temporary files a writer killed mid-write left there
+(``samuel.run.checkpoint.remove_temporaries``): the folder is its alone.
 """
 
 from __future__ import annotations
