@@ -112,38 +112,9 @@ def test_pool_workers_leave_ctrl_c_to_this_process() -> None:
     assert signal.getsignal(signal.SIGINT) is before
 
 
-def test_sigterm_stops_a_run_and_its_workers(tmp_path: Path) -> None:
-    out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "samuel.cli", "train", "reach",
-                             "--generations", "100000", "--population", "8", "--episodes",
-                             "4", "--workers", "2", "--quiet", "--out", str(out)],
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 120
-        while not (out / "checkpoint.json").exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert (out / "checkpoint.json").exists()
-        workers = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
-                                 text=True).stdout.split()
-        assert workers
-        proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 128 + signal.SIGTERM
-    assert err.strip().splitlines()[-1] == "samuel: terminated" and "Traceback" not in err
-    deadline = time.monotonic() + 30
-    alive = workers
-    while alive and time.monotonic() < deadline:
-        time.sleep(0.2)
-        alive = [w for w in workers if _running(w)]
-    assert not alive
-
-
-def test_sigkill_of_a_run_takes_its_pool_workers_with_it(tmp_path: Path) -> None:
-    """SIGKILL runs no shutdown: the workers notice their parent is gone (they lived on,
-    orphaned, and kept the run's stderr open, so this test's read never ended)."""
+def _stop_a_long_run(tmp_path: Path, how) -> tuple[subprocess.Popen, str, list[str]]:
+    """A two-worker run, stopped by ``how(proc)`` once it has a checkpoint: the process, its
+    stderr, and its pool workers' pids, waited for (up to 30 s) to be gone."""
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "samuel.cli", "train", "reach",
                              "--generations", "100000", "--population", "8", "--episodes",
@@ -158,17 +129,31 @@ def test_sigkill_of_a_run_takes_its_pool_workers_with_it(tmp_path: Path) -> None
                                              capture_output=True, text=True).stdout.split()
                    if "spawn_main" in Path(f"/proc/{w}/cmdline").read_text()]
         assert len(workers) == 2
-        proc.kill()
+        how(proc)
         _, err = proc.communicate(timeout=60)  # the workers' end closes the pipe
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == -signal.SIGKILL
     deadline = time.monotonic() + 30
     alive = workers
     while alive and time.monotonic() < deadline:
         time.sleep(0.2)
         alive = [w for w in workers if _running(w)]
+    return proc, err, alive
+
+
+def test_sigterm_stops_a_run_and_its_workers(tmp_path: Path) -> None:
+    proc, err, alive = _stop_a_long_run(tmp_path, lambda p: p.send_signal(signal.SIGTERM))
+    assert proc.returncode == 128 + signal.SIGTERM
+    assert err.strip().splitlines()[-1] == "samuel: terminated" and "Traceback" not in err
+    assert not alive
+
+
+def test_sigkill_of_a_run_takes_its_pool_workers_with_it(tmp_path: Path) -> None:
+    """SIGKILL runs no shutdown: the workers notice their parent is gone (they lived on,
+    orphaned, and kept the run's stderr open, so this test's read never ended)."""
+    proc, _, alive = _stop_a_long_run(tmp_path, lambda p: p.kill())
+    assert proc.returncode == -signal.SIGKILL
     assert not alive
 
 

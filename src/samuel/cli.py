@@ -133,8 +133,6 @@ def _run_folder(folder: Path, plan: str | None,
     """``_domain_and_plan`` for a run folder; a sensor spec changed since the run started
     (its checkpoint's digest) is refused, as ``--resume`` refuses it: the plan's sensors
     would read other things."""
-    import json as _json
-
     from samuel import domains
     from samuel.run.checkpoint import FILENAME
     from samuel.run.config import read_config
@@ -147,7 +145,7 @@ def _run_folder(folder: Path, plan: str | None,
     domain = domains.make(name, **{**cfg.options, **options})
     if "sensors" not in options:
         try:
-            digest = _json.loads((folder / FILENAME).read_text()).get("source_digest")
+            digest = json.loads((folder / FILENAME).read_text()).get("source_digest")
         except (OSError, ValueError, AttributeError):
             digest = None  # no readable checkpoint: nothing to compare with
         if digest is not None and digest != domain.source_digest:
@@ -313,9 +311,9 @@ def _values_text(sensor) -> str:
     return text + (" (wraps)" if sensor.kind == "cyclic" else "")
 
 
-def _print_domain(d: Domain, resolved: bool = False) -> None:
+def _print_domain(d: Domain) -> None:
     """A domain's summary, sensors with their values, controls with their settings, and
-    options: their defaults, or with ``resolved`` the values this domain was set up with."""
+    the options it was set up with (made without any: the defaults)."""
     print(f"{d.name}: {d.summary}")
     for sensor in d.sensors:
         print(f"  sensor  {sensor.name:<10} {sensor.kind:<10} {sensor.n_values} values: "
@@ -323,8 +321,7 @@ def _print_domain(d: Domain, resolved: bool = False) -> None:
     for control in d.controls:
         settings = " ".join(str(v) for v in control.settings)
         print(f"  control {control.name:<10} {settings}")
-    shown = d.options if resolved else {k: o.default for k, o in d.OPTIONS.items()}
-    opts = ", ".join(f"{k}={v}" for k, v in shown.items())
+    opts = ", ".join(f"{k}={v}" for k, v in d.options.items())
     if opts:
         print(f"  options {opts}")
 
@@ -333,7 +330,7 @@ def cmd_domains(args: argparse.Namespace) -> int:
     from samuel import domains
 
     if args.domain:
-        _print_domain(domains.make(args.domain, **_options(args.options)), resolved=True)
+        _print_domain(domains.make(args.domain, **_options(args.options)))
         return 0
     if args.options:
         raise SamuelError("--set and --sensors set up one domain: name it (samuel domains "

@@ -510,6 +510,8 @@ class GymDomain(Domain):
     success_label = "solved"
     declared_success: ClassVar[frozenset[str]] = frozenset()
     """Which of ``success`` and ``train_success`` the environment or ``TABLE`` declares."""
+    table_key: ClassVar[str] = ""
+    """The id without its module (``MODULE:ENV_ID`` gives ``ENV_ID``): its ``TABLE`` row."""
     OPTIONS = _GENERIC_OPTIONS
 
     # -- construction -------------------------------------------------------------------
@@ -542,6 +544,7 @@ class GymDomain(Domain):
         cls = type(f"GymDomain[{env_id}]", (GymDomain,), {
             "env_id": env_id, "name": name, "OPTIONS": opts,
             "declared_success": frozenset(declared & {"success", "train_success"}),
+            "table_key": plain,
             "summary": f"the Gymnasium environment {env_id}",
             "__module__": __name__,
         })
@@ -612,7 +615,7 @@ class GymDomain(Domain):
         spec = load_spec(o["sensors"]) if o.get("sensors") else {}
         if o.get("sensors"):
             self.source_digest = _digest(o["sensors"])
-        row = TABLE.get(_import_env_module(self.env_id), {}) if int(o["table"]) else {}
+        row = TABLE.get(self.table_key, {}) if int(o["table"]) else {}
         try:
             env = self.make_env()
         except DomainError:
@@ -825,9 +828,10 @@ class GymDomain(Domain):
         arr = np.asarray(obs, dtype=float)
         m = arr.shape[0] if arr.ndim > 0 else 1
         flat = arr.reshape(m, -1)
-        sensed = flat[:, list(self.sensed_dims)] if flat.shape[1] else flat
-        if np.isnan(sensed).any():  # NaN would read as an end of the grid, silently
-            col = np.argwhere(np.isnan(sensed))[0][1]
+        # NaN would read as an end of the grid, silently; the sensed dimensions are
+        # looked at only when the cheap test over the whole array finds one
+        if np.isnan(flat).any() and np.isnan(flat[:, list(self.sensed_dims)]).any():
+            col = np.argwhere(np.isnan(flat[:, list(self.sensed_dims)]))[0][1]
             dim = self.sensed_dims[col]
             sensor = next(sn for sn, rd in zip(self.sensors, self._readers, strict=True)
                           if dim in (rd.dims if rd.kind == "pattern" else (rd.dim,)))
