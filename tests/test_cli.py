@@ -325,7 +325,8 @@ def test_malformed_plan_file(capsys, bad_plan):
     (("reproduce", "table1", "--runs", "99999999999"), "<= 10000"),
     (("train", "reach", "--workers", "99999999"), "<= 1024"),
     (("reproduce", "table1", "--workers", "5000"), "<= 1024"),
-    (("reproduce", "table1", "--drift", "51"), "0 .. 50"),
+    (("reproduce", "table1", "--drift", "51"), "above 0, up to 50"),
+    (("reproduce", "table1", "--drift", "0"), "above 0, up to 50"),  # no drifting rows
     (("reproduce", "table1", "--drift", "nan"), "--drift"),
     (("reproduce", "table2", "--drift", "3"), "table1 only"),
     (("train", "reach", "--init-rules", ""), "empty"),

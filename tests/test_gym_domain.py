@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import pickle
 
@@ -264,6 +265,9 @@ def test_cli_train_and_eval(tmp_path, capsys) -> None:
                  str(out), "--quiet"]) == 0
     text = (out / "best.plan").read_text()
     assert "push" in text
+    rows = list(csv.DictReader((out / "log.csv").open()))
+    for row in rows:  # every generation of a 1-generation run is tested
+        assert float(row["test_return"]) == pytest.approx(float(row["test_payoff"]) * 500)
     assert main(["eval", "gym:CartPole-v1", str(out / "best.plan"), "--sensors", str(spec),
                  "--episodes", "5", "--json"]) == 0
     assert '"domain": "gym:CartPole-v1"' in capsys.readouterr().out
@@ -353,3 +357,29 @@ def test_resume_refuses_a_sensor_spec_changed_since_the_run_started(tmp_path, ca
     del state["source_digest"]  # a checkpoint from before digests still resumes
     (out / "checkpoint.json").write_text(json.dumps(state))
     assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 0
+
+
+def test_eval_gives_the_environments_own_mean_return(tmp_path, capsys) -> None:
+    """The payoff is the return clipped into [return_lo, return_hi]: eval gives both, so
+    a return outside the range is still told (MountainCar's -200 below return_lo -150)."""
+    plan = tmp_path / "walk.plan"
+    plan.write_text("IF\nTHEN push is ANY\n")
+    assert main(["eval", "gym:CartPole-v1", str(plan), "--episodes", "30", "--json"]) == 0
+    cart = json.loads(capsys.readouterr().out)
+    assert 10 < cart["mean_return"] < 100  # a random walk falls within tens of steps
+    assert cart["mean_return"] == pytest.approx(cart["mean_payoff"] * 500.0)
+    assert cart["mean_return"] == pytest.approx(cart["mean_steps"])  # reward 1 a step
+    assert main(["eval", "gym:MountainCar-v0", str(plan), "--episodes", "4", "--json",
+                 "--set", "return_lo=-150"]) == 0
+    car = json.loads(capsys.readouterr().out)
+    assert car["mean_return"] == -200.0 and car["mean_payoff"] == 0.0
+    assert main(["eval", "gym:CartPole-v1", str(plan), "--episodes", "30"]) == 0
+    assert f"mean return {cart['mean_return']:.6g}  over 30" in capsys.readouterr().out
+
+
+def test_a_world_model_without_returns_gives_none() -> None:
+    d = domains.make("reach")
+    seeds = episode_seeds(0, 0, 0, 3)[None]
+    trace = evaluate(d, [Plan([general_rule([c.name for c in d.controls])])], seeds, learn=False,
+                     record=False)[0]
+    assert trace.returns is None and trace.mean_return() is None

@@ -75,16 +75,18 @@ _episode = _count(0, MAX_EPISODES - 1)
 _workers = _count(1, MAX_WORKERS)
 
 
-def _real(minimum: float, maximum: float):
-    """An argparse type: a finite number in ``minimum`` .. ``maximum``."""
+def _real(minimum: float, maximum: float, *, above: bool = False):
+    """An argparse type: a finite number in ``minimum`` .. ``maximum`` (``above``: more
+    than ``minimum``)."""
     def parse(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not minimum <= value <= maximum:  # NaN fails too
-            raise argparse.ArgumentTypeError(
-                f"expected a number in {minimum:g} .. {maximum:g}, got {text}")
+        if not (minimum < value if above else minimum <= value) or not value <= maximum:
+            span = f"above {minimum:g}, up to {maximum:g}" if above else \
+                f"in {minimum:g} .. {maximum:g}"  # NaN fails too
+            raise argparse.ArgumentTypeError(f"expected a number {span}, got {text}")
         return value
     return parse
 
@@ -230,9 +232,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default runs/TABLE)")
     r.add_argument("--quick", action="store_true",
                    help="a small budget that finishes in a few minutes")
-    r.add_argument("--drift", type=_real(0.0, 50.0), default=None,
-                   help="table1: the drifting mines' speed, the AUV's drift option "
-                        "(default 7, the paper's)")
+    r.add_argument("--drift", type=_real(0.0, 50.0, above=True), default=None,
+                   help="table1: the drifting mines' speed, the AUV's drift option, above "
+                        "0 (default 7, the paper's)")
     r.add_argument("--workers", type=_workers, default=None,
                    help="runs in parallel (default: every core)")
     r.add_argument("--backend", choices=BACKENDS, default=None,
@@ -498,14 +500,17 @@ def cmd_eval(args: argparse.Namespace) -> int:
         "mean_payoff": trace.fitness(),
         "mean_steps": float(trace.steps.mean()),
     }
+    if trace.mean_return() is not None:  # a Gymnasium environment's own return, unclipped
+        result["mean_return"] = trace.mean_return()
     if args.json:
         print(json.dumps(result))
     else:
         asked = [k for k in given if k in domain.options]
         shown = " (" + ", ".join(f"{k}={domain.options[k]}" for k in asked) + ")" \
             if asked else ""  # the options asked for, as the domain took them
+        ret = f"  mean return {result['mean_return']:.6g}" if "mean_return" in result else ""
         print(f"{domain.name}{shown}: success {result['success_rate']:.1%}  mean payoff "
-              f"{result['mean_payoff']:.4f}  over {args.episodes} episodes")
+              f"{result['mean_payoff']:.4f}{ret}  over {args.episodes} episodes")
     return 0
 
 

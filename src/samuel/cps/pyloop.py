@@ -21,7 +21,10 @@ environment owns its generator, so the two loops agree in distribution, not draw
 draw.)
 
 Protocol a Python domain provides: ``episode_loop = "python"``, ``batch_size``,
-``max_steps``, ``sensors``, ``controls`` and ``episode_batch(n)``.
+``max_steps``, ``sensors``, ``controls`` and ``episode_batch(n)``. A batch that keeps the
+environment's running ``returns`` (as ``EpisodeBatch`` does) gives each ``Trace`` its
+episodes' returns too: the payoff is that return clipped into a range, so a user who
+knows the environment's own scale can read both.
 """
 
 from __future__ import annotations
@@ -104,6 +107,7 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
     r_max = c.cond.shape[2]
     log_active = np.zeros((n_p, n_e, r_max, n_c) if record else (1, 1, 1, n_c), dtype=np.bool_)
     payoffs = np.zeros((n_p, n_e))
+    returns = np.zeros((n_p, n_e))
     status = np.zeros((n_p, n_e), dtype=np.int64)
     steps = np.zeros((n_p, n_e), dtype=np.int64)
     k_max = max([1, *(int(k) for k in c.n_settings)])
@@ -112,6 +116,7 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
     bid_bias = float(settings.bid_bias)
     groups = _groups(n_p, n_e, learn, max(1, int(domain.batch_size)))
     batch = domain.episode_batch(len(groups[0][0])) if groups else None
+    keeps_returns = hasattr(batch, "returns")  # the environment's own returns, if kept
     for plan_of, ep_of in groups:
         m = len(plan_of)
         rng = states[plan_of, ep_of].copy()
@@ -144,6 +149,8 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
                 pe, ee = plan_of[ended], ep_of[ended]
                 status[pe, ee] = st[ended]
                 payoffs[pe, ee] = py[ended]
+                if keeps_returns:
+                    returns[pe, ee] = batch.returns[:m][ended]
                 steps[pe, ee] = t
                 pay[ended] = py[ended]
             alive &= ~ended
@@ -158,7 +165,8 @@ def evaluate_python(domain, plans: Sequence[Plan], seeds: np.ndarray, *, setting
         write_back(plans, c, domain)
     traces = []
     for p in range(n_p):
-        tr = Trace(payoffs[p].copy(), status[p].copy(), steps[p].copy())
+        tr = Trace(payoffs[p].copy(), status[p].copy(), steps[p].copy(),
+                   returns=returns[p].copy() if keeps_returns else None)
         if record:
             tr.readings, tr.actions = log_read[p], log_act[p]
             tr.winners, tr.partial = log_win[p], log_partial[p]

@@ -41,6 +41,7 @@ class Trace:
     active: np.ndarray | None = None
     full: np.ndarray | None = None
     stats: np.ndarray | None = None  # float64 (rules, controls, STAT_FIELDS) after learning
+    returns: np.ndarray | None = None  # the environment's own episode returns (Gymnasium)
 
     @property
     def successes(self) -> np.ndarray:
@@ -53,3 +54,10 @@ class Trace:
 
     def success_rate(self) -> float:
         return float((self.status == SUCCESS).mean()) if len(self.status) else 0.0
+
+    def mean_return(self) -> float | None:
+        """Mean of the environment's own (unclipped) episode returns; None for a world
+        model whose critic gives the payoff alone."""
+        if self.returns is None or not len(self.returns):
+            return None
+        return float(self.returns.mean())

@@ -92,7 +92,8 @@ class Learner:
 
     ``history`` has one record per generation: generation, best_payoff, mean_payoff,
     success_rate (of training episodes), baseline, mean_rules, and on test generations
-    test_success and test_payoff. ``best_plan`` is the tested plan with the best
+    test_success and test_payoff (and test_return, the mean of the environment's own
+    returns, for a Gymnasium domain). ``best_plan`` is the tested plan with the best
     ``best_score``: (success rate, payoff) over its test and its ``validate_episodes``
     validation episodes together; ``best_test`` is that plan's test.
     """
@@ -370,6 +371,8 @@ class Learner:
             test = self.test_plan(champion, s.test_episodes)
             record["test_success"] = test.success_rate()
             record["test_payoff"] = test.fitness()
+            if test.mean_return() is not None:  # a Gymnasium environment's own return
+                record["test_return"] = test.mean_return()
             score = (record["test_success"], record["test_payoff"])
             pooled = self._validated(champion, score)
             if pooled > self.best_score:

@@ -28,7 +28,9 @@ from samuel.run.config import resolve as resolve_config
 from samuel.run.lock import hold_existing_run, hold_run
 
 LOG_FIELDS = ("generation", "best_payoff", "mean_payoff", "success_rate", "baseline",
-              "mean_rules", "test_success", "test_payoff")
+              "mean_rules", "test_success", "test_payoff", "test_return")
+"""``log.csv``'s columns; ``test_return`` (the tested plan's mean return in the
+environment's own units) is filled for Gymnasium domains only."""
 
 
 class RunWriter:
