@@ -160,6 +160,21 @@ def _run_folder(folder: Path, plan: str | None,
     return domain, plan or str(folder / "best.plan"), {**shown, **options}
 
 
+def _plan_target(sub: argparse.ArgumentParser) -> None:
+    """``DOMAIN PLAN`` or ``RUN_DIR [PLAN]`` (``_domain_and_plan`` reads them)."""
+    sub.add_argument("domain", metavar="DOMAIN|RUN_DIR", help=_RUN_DIR_HELP)
+    sub.add_argument("plan", nargs="?", metavar="PLAN",
+                     help="a plan file (default with RUN_DIR: RUN_DIR/best.plan)")
+
+
+def _domain_options(sub: argparse.ArgumentParser,
+                    sensors: str = "gym: domains: a sensor spec file") -> None:
+    """``--set KEY=VALUE ...`` and ``--sensors FILE``, the domain's options."""
+    sub.add_argument("--set", dest="options", action="append", default=[],
+                     metavar="KEY=VALUE")
+    sub.add_argument("--sensors", metavar="FILE", type=_given, help=sensors)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="samuel", description="Learn reactive IF-THEN rules with SAMUEL.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -211,14 +226,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "else one line per generation)")
 
     e = sub.add_parser("eval", help="test a plan with frozen strengths")
-    e.add_argument("domain", metavar="DOMAIN|RUN_DIR", help=_RUN_DIR_HELP)
-    e.add_argument("plan", nargs="?", metavar="PLAN",
-                    help="a plan file (default with RUN_DIR: RUN_DIR/best.plan)")
+    _plan_target(e)
     e.add_argument("--episodes", type=_episodes, default=100, help="episodes (default 100)")
     e.add_argument("--seed", type=_seed, default=0, help="episode seeds (default 0)")
-    e.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
-    e.add_argument("--sensors", metavar="FILE", type=_given,
-                   help="gym: domains: a sensor spec file")
+    _domain_options(e)
     e.add_argument("--json", action="store_true", help="print one JSON object")
 
     r = sub.add_parser("reproduce", help="reproduce one of the paper's result tables")
@@ -262,17 +273,26 @@ def build_parser() -> argparse.ArgumentParser:
                    help="gym: domains: a sensor spec file (with --domain)")
 
     x = sub.add_parser("explain", help="take one decision of an episode apart")
-    x.add_argument("domain", metavar="DOMAIN|RUN_DIR", help=_RUN_DIR_HELP)
-    x.add_argument("plan", nargs="?", metavar="PLAN",
-                    help="a plan file (default with RUN_DIR: RUN_DIR/best.plan)")
+    _plan_target(x)
     x.add_argument("--seed", type=_seed, default=0,
                    help="episode seeds as in 'samuel eval --seed' (default 0)")
     x.add_argument("--episode", type=_episode, default=0,
                     help="episode number (default 0)")
     x.add_argument("--step", type=_nonneg, default=0, help="decision number (default 0)")
-    x.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
-    x.add_argument("--sensors", metavar="FILE", type=_given,
-                    help="gym: domains: a sensor spec file")
+    _domain_options(x)
+
+    pr = sub.add_parser("prune", help="keep only the rules that decide: drop every action "
+                                      "that never won a decision")
+    _plan_target(pr)
+    pr.add_argument("--episodes", type=_episodes, default=1000,
+                    help="episodes whose winners are kept (default 1000)")
+    pr.add_argument("--seed", type=_seed, default=0,
+                    help="their seeds, as in 'samuel eval --seed' (default 0); both plans "
+                         "are also scored on the episodes of --seed S+1")
+    _domain_options(pr)
+    pr.add_argument("--out", metavar="FILE", type=_given,
+                    help="the pruned plan (default: beside PLAN, PLANNAME_pruned.plan)")
+    pr.add_argument("--json", action="store_true", help="print one JSON object")
 
     pl = sub.add_parser("plot", help="draw the learning curve of a run folder")
     pl.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by 'samuel train'")
@@ -280,17 +300,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="PNG or SVG by the extension (default RUN_DIR/learning_curve.png)")
 
     rd = sub.add_parser("render", help="draw one episode of a plan (frozen strengths)")
-    rd.add_argument("domain", metavar="DOMAIN|RUN_DIR", help=_RUN_DIR_HELP)
-    rd.add_argument("plan", nargs="?", metavar="PLAN",
-                    help="a plan file (default with RUN_DIR: RUN_DIR/best.plan)")
+    _plan_target(rd)
     rd.add_argument("--seed", type=_seed, default=0,
                     help="episode seeds as in 'samuel eval --seed' (default 0)")
     rd.add_argument("--episode", type=_episode, default=0,
                     help="episode number (default 0)")
-    rd.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE")
-    rd.add_argument("--sensors", metavar="FILE", type=_given,
-                    help="a sensor spec file, for a domain that reads one (gym: domains "
-                         "have no renderer)")
+    _domain_options(rd, "a sensor spec file, for a domain that reads one (gym: domains "
+                        "have no renderer)")
     rd.add_argument("--out", metavar="FILE.gif|FILE.png", type=_given,
                     help="a still picture of the whole episode (.png) or an animation (.gif) "
                          "(default: PLAN's folder, PLANNAME_episodeE.png)")
@@ -598,6 +614,52 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _score_json(score) -> dict[str, float]:
+    """A ``samuel.cps.prune.Score`` as JSON: ``mean_return`` only where there is one."""
+    return {k: v for k, v in vars(score).items() if v is not None}
+
+
+def cmd_prune(args: argparse.Namespace) -> int:
+    from samuel.cps.explain import EVAL_STREAM
+    from samuel.cps.prune import prune
+    from samuel.cps.rng import episode_seeds
+    from samuel.lang.format import save_plan
+    from samuel.lang.parse import load_plan
+
+    domain, plan_file, _ = _domain_and_plan(args)
+    plan_path = Path(plan_file)
+    out = Path(args.out) if args.out else plan_path.with_name(f"{plan_path.stem}_pruned.plan")
+    if out.resolve() == plan_path.resolve():
+        raise SamuelError(f"--out {out} is the plan being pruned: give another file")
+    plan = load_plan(plan_path, domain, initial_mean=domain.initial_mean())
+    fresh_seed = args.seed + 1 if args.seed < MAX_SEED else 0
+    seeds = episode_seeds(args.seed, 0, 0, args.episodes, stream=EVAL_STREAM)[None]
+    fresh = episode_seeds(fresh_seed, 0, 0, args.episodes, stream=EVAL_STREAM)[None]
+    result = prune(domain, plan, seeds, fresh)
+    save_plan(result.plan, out, domain)
+    if args.json:
+        print(json.dumps({
+            "domain": domain.name, "plan": str(plan_path), "out": str(out),
+            "episodes": args.episodes, "seed": args.seed, "fresh_seed": fresh_seed,
+            "rules": list(result.rules), "actions": list(result.actions),
+            **{k: _score_json(getattr(result, k))
+               for k in ("before", "after", "fresh_before", "fresh_after")}}))
+        return 0
+    (kr, tr), (ka, ta) = result.rules, result.actions
+    print(f"{domain.name}: kept {kr} of {tr} rules ({ka} of {ta} actions): those that won "
+          f"a decision in {args.episodes} episodes of --seed {args.seed}")
+    for label, seed, a, b in (("those episodes", args.seed, result.before, result.after),
+                              ("fresh episodes", fresh_seed, result.fresh_before,
+                               result.fresh_after)):
+        ret = "" if a.mean_return is None else \
+            f", mean return {a.mean_return:.6g} -> {b.mean_return:.6g}"
+        print(f"  {label} (--seed {seed}): success {a.success_rate:.1%} -> "
+              f"{b.success_rate:.1%}, mean payoff {a.mean_payoff:.4f} -> "
+              f"{b.mean_payoff:.4f}{ret}")
+    print(f"wrote {out}")
+    return 0
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from samuel.viz.plot import plot_run
 
@@ -633,7 +695,7 @@ def _on_sigterm(signum: int, frame: object) -> None:
 
 COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show": cmd_show,
             "reproduce": cmd_reproduce, "explain": cmd_explain, "bench": cmd_bench,
-            "plot": cmd_plot, "render": cmd_render}
+            "plot": cmd_plot, "render": cmd_render, "prune": cmd_prune}
 
 
 def main(argv: list[str] | None = None) -> int:
