@@ -521,8 +521,11 @@ def test_train_without_a_single_success_says_what_to_do(capsys, tmp_path):
 def test_domains_shows_one_domain_as_its_options_set_it_up(capsys):
     code, out, err = run(capsys, "domains", "reach", "--set", "size=11")
     assert code == 0, err
-    assert out.startswith("reach: ") and "options size=11, " in out
+    assert out.startswith("reach: ") and "  option  size=11 " in out
+    assert "(5 .. 25) side of the square grid" in out  # bounds and meaning
     assert "distance   linear     11 values" in out and "auv" not in out
+    code, out, _ = run(capsys, "domains", "auv")
+    assert "learning (apart from the defaults): specialize_sensors=0.02" in out
     code, out, err = run(capsys, "domains", "gym:CartPole-v1")
     assert code == 0 and "sensor  pole_angle" in out and "control push" in out, err
     assert "unknown domain" in assert_usage_error(*run(capsys, "domains", "nosuch")[::2])
@@ -542,3 +545,66 @@ def test_show_checks_a_gym_plan_without_a_return_range(capsys, tmp_path):
     plan.write_text("IF x0 is [0 .. 600]\nTHEN action is [1]\n")
     code, _, err = run(capsys, "show", str(plan), "--domain", "gym:Taxi-v4")
     assert "600" in assert_usage_error(code, err, lines=None)
+
+
+def test_version(capsys):
+    from samuel import __version__
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0 and capsys.readouterr().out.strip() == f"samuel {__version__}"
+
+
+def test_reproduce_refuses_an_unusable_out_before_it_runs(capsys, tmp_path, monkeypatch):
+    from samuel.experiments import table1
+
+    monkeypatch.setattr(table1, "reproduce", lambda *a, **k: pytest.fail("it ran"))
+    afile = tmp_path / "a.plan"
+    afile.write_text("")
+    code, _, err = run(capsys, "reproduce", "table1", "--quick", "--out", str(afile))
+    assert "is a file, not a folder" in assert_usage_error(code, err)
+
+
+def test_a_plan_file_or_a_missing_folder_where_the_domain_goes(capsys, tmp_path, good_plan):
+    code, _, err = run(capsys, "eval", str(good_plan))
+    assert "is a file where the domain goes: give DOMAIN PLAN" in assert_usage_error(code, err)
+    code, _, err = run(capsys, "explain", str(tmp_path / "gone"))
+    assert "no such run folder" in assert_usage_error(code, err)
+
+
+def test_train_notes_an_empty_seed_file_and_a_replaced_run_even_when_quiet(capsys, tmp_path):
+    empty = tmp_path / "empty.plan"
+    empty.write_text("# nothing yet\n")
+    argv = ("train", "reach", *TRAIN, "--workers", "1", "--init-rules", str(empty), "--out",
+            str(tmp_path / "run"))
+    code, _, err = run(capsys, *argv)
+    assert code == 0 and "has no rules: the population starts from the maximally general" \
+        in err and "replacing" not in err
+    code, _, err = run(capsys, *argv)
+    assert code == 0 and "samuel: note: replacing the run in" in err
+
+
+def test_sensors_for_a_domain_without_a_spec_says_what_it_is_for(capsys):
+    code, _, err = run(capsys, "eval", "auv", "x.plan", "--sensors", "s.toml")
+    assert "--sensors FILE is for gym: domains" in assert_usage_error(code, err)
+
+
+def test_an_edited_config_toml_is_said_and_the_run_keeps_its_own_options(capsys, tmp_path):
+    """--resume continues a run from its checkpoint; eval of the folder tests the plan in
+    that same world, and both say that config.toml was edited."""
+    out = tmp_path / "run"
+    code, _, err = run(capsys, "train", "reach", *TRAIN, "--workers", "1", "--out", str(out))
+    assert code == 0, err
+    code, before, _ = run(capsys, "eval", str(out), "--json")
+    saved = out / "config.toml"
+    saved.write_text(saved.read_text().replace("size = 9", "size = 11"))
+    code, after, err = run(capsys, "eval", str(out), "--json")
+    assert code == 0 and json.loads(after) == json.loads(before)
+    assert "size=11 in config.toml, 9 in the run" in err
+    code, _, err = run(capsys, "eval", str(out), "--set", "size=11")  # asked for: no note
+    assert code == 0 and "edited" not in err
+    code, _, err = run(capsys, "train", "--resume", str(out), "--generations", "3",
+                       "--quiet")
+    assert code == 0 and "size=11 in config.toml, 9 in the run" in err
+    assert "size = 9" in saved.read_text()
+    assert json.loads((out / "settings.json").read_text())["options"]["size"] == 9

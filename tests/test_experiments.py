@@ -6,6 +6,7 @@ import json
 
 from PIL import Image
 
+from samuel.cli import main
 from samuel.domains import make
 from samuel.experiments import table1, table2
 from samuel.lang.parse import load_plan
@@ -29,6 +30,20 @@ def test_table1_writes_the_paper_layout(tmp_path) -> None:
     assert Image.open(tmp_path / "learning_curve.png").size[0] > 100
     load_plan(tmp_path / "best.plan", make("auv"))
     assert summary["protocol"]["runs"] == 2
+
+
+def test_table1s_run_folders_give_samuel_train_and_eval_each_run(tmp_path, capsys) -> None:
+    """runs/run-NN holds the run's best.plan and a config.toml: ``samuel eval`` of the
+    folder tests the plan in its training world, and ``samuel train --config`` of it
+    makes the same run, to the same best plan."""
+    table1.reproduce(TINY1, tmp_path, verbose=False)
+    run = tmp_path / "runs" / "run-01"
+    assert main(["eval", str(run), "--episodes", "5"]) == 0
+    assert capsys.readouterr().out.startswith("auv: success ")
+    again = tmp_path / "again"
+    assert main(["train", "--config", str(run / "config.toml"), "--out", str(again),
+                 "--workers", "1", "--quiet"]) == 0
+    assert (again / "best.plan").read_text() == (run / "best.plan").read_text()
 
 
 def test_table1_tests_the_drifting_mines_at_the_protocols_drift(tmp_path, monkeypatch):

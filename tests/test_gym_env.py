@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import gymnasium
 import numpy as np
 import pytest
@@ -94,6 +96,62 @@ def test_nothing_sensed_is_max_plus_step() -> None:
     assert obs_to_readings(Sonar, obs)[0] == 3
     assert obs_to_readings(Sonar, {"sonar": np.array([99.0])})[0] == 3
     assert obs_to_readings(Sonar, {"sonar": np.array([12.0])})[0] == 1
+
+
+def test_inf_reads_nothing_sensed_nan_and_text_are_refused() -> None:
+    """A hand-built AUV observation: ``inf`` on a sonar cell is "nothing sensed" (as 210,
+    the cell's ``none_reading``, is), not a mine at range 0; NaN or the text "INF" is an
+    error that names the cell."""
+    d = domains.make("auv")
+    names = [s.name for s in d.sensors]
+    obs = readings_to_obs(d, np.zeros(len(d.sensors), dtype=np.int64))
+    for k in range(1, 8):
+        cell = f"asonar{k}"
+        i = names.index(cell)
+        none = d.sensors[i].n_values - 1
+        assert d.sensors[i].value(none) == "INF"
+        for v in (210.0, 1000.0, float("inf"), np.float32("inf"),
+                  np.array([np.inf], dtype=np.float32), np.array([[np.inf]])):
+            assert obs_to_readings(d, {**obs, cell: v})[i] == none
+        for v in (-np.inf, -1e9, np.array([-np.inf], dtype=np.float32)):  # the first bin
+            assert obs_to_readings(d, {**obs, cell: v})[i] == 0
+        for v, shown in ((float("nan"), "nan"), (np.array([np.nan], dtype=np.float32), "nan"),
+                         ("INF", "'INF'"), (np.array(["INF"]), "'INF'"), (None, "None")):
+            with pytest.raises(ValueError, match=re.escape(f"sensor {cell} reads a number, "
+                                                           f"got {shown}")):
+                obs_to_readings(d, {**obs, cell: v})
+    i = names.index("range")  # no "nothing sensed": inf is the last value, as 1e9 is
+    last = d.sensors[i].n_values - 1
+    assert obs_to_readings(d, {**obs, "range": np.inf})[i] == last
+    assert obs_to_readings(d, {**obs, "range": 1e9})[i] == last
+    assert obs_to_readings(d, {**obs, "range": -np.inf})[i] == 0
+
+
+def test_other_sensor_kinds_refuse_nan_inf_and_text() -> None:
+    d = domains.make("reach")
+    corner = d.sensors[3].index("corner")
+    obs = readings_to_obs(d, np.array([2, 3, 9, corner, 4]))
+    for name, v, words in (
+            ("bearing", np.inf, "sensor bearing is cyclic: it reads a finite number, got inf"),
+            ("bearing", -np.inf, "sensor bearing is cyclic: it reads a finite number, got -inf"),
+            ("bearing", np.nan, "sensor bearing reads a number, got nan"),
+            ("bearing", "3", "sensor bearing reads a number, got '3'"),
+            ("bearing", [1.0, 2.0], "sensor bearing reads 1 number, got 2"),
+            ("distance", np.array([], dtype=np.float32), "sensor distance reads 1 number, got 0"),
+            ("zone", np.nan, "sensor zone reads a node index (a whole number), got nan"),
+            ("zone", np.inf, "sensor zone reads a node index (a whole number), got inf"),
+            ("zone", 2.7, "sensor zone reads a node index (a whole number), got 2.7"),
+            ("zone", "corner", "sensor zone reads a number, got 'corner'"),
+            ("walls", [1, np.nan, 0, 1], "sensor walls reads 4 bits (numbers, nonzero is 1), "
+                                         "got [1.0, nan, 0.0, 1.0]"),
+            ("walls", ["1", "0", "0", "1"], "sensor walls reads 4 bits")):
+        with pytest.raises(ValueError, match=re.escape(words)):
+            obs_to_readings(d, {**obs, name: v})
+    # what still reads: a bearing once round the circle (period 8), a whole-number float
+    # node index, nonzero bits as 1
+    r = obs_to_readings(d, {**obs, "bearing": 11.0, "zone": float(corner),
+                            "walls": np.array([True, False, False, 2])})
+    assert list(r) == [2, 3, 9, corner, 4]
 
 
 def _rollout(env, seed: int, actions_seed: int, n: int = 60):

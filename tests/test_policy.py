@@ -153,6 +153,32 @@ def test_bad_readings_are_rejected() -> None:
     assert isinstance(SamuelEnv("reach").action_space.sample(), np.ndarray)
 
 
+def test_inf_on_a_sonar_cell_is_nothing_sensed_for_policy_and_explain() -> None:
+    """A hand-built AUV Dict with ``inf`` on asonar4 decides as with 210 (its "nothing
+    sensed" value): the ``[180 .. INF]`` rule, not the mine-ahead one."""
+    d = domains.make("auv")
+    plan = parse_plan("IF asonar4 is [180 .. INF]\nTHEN turn is [0]\n"
+                      "IF asonar4 is [0 .. 170]\nTHEN turn is [30]\n"
+                      "IF\nTHEN speed is [10]\n", d)
+    policy = Policy(plan, d)
+    obs = readings_to_obs(d, np.zeros(len(d.sensors), dtype=np.int64))
+    sensed = []
+    for v in (210.0, np.array([np.inf], dtype=np.float32), float("inf")):
+        o = {**obs, "asonar4": v}
+        ex = policy.explain(o)
+        assert ex.readings["asonar4"] == "INF"
+        assert ex.controls[0].winner == 0 and ex.controls[0].choice == 0
+        assert list(ex.action) == list(policy(o))
+        sensed.append(list(ex.action))
+    assert sensed[0] == sensed[1] == sensed[2] == [d.controls[0].index(0),
+                                                   d.controls[1].index(10)]
+    for v in (float("nan"), "INF"):
+        with pytest.raises(ValueError, match="sensor asonar4 reads a number"):
+            policy({**obs, "asonar4": v})
+        with pytest.raises(ValueError, match="sensor asonar4 reads a number"):
+            policy.explain({**obs, "asonar4": v})
+
+
 def test_a_plan_that_does_not_fit_the_domain_is_refused() -> None:
     """A plan parsed without its domain is checked by Policy: a condition on a sensor the
     domain lacks would otherwise drop out silently, a wrong control leave it random."""

@@ -119,6 +119,12 @@ def _domain_and_plan(args: argparse.Namespace) -> tuple[Domain, str, dict[str, A
     if target.is_dir() and not known:
         raise SamuelError(f"{target} is a folder without a config.toml: give DOMAIN PLAN, "
                           f"or a run folder that 'samuel train' wrote")
+    if not known and target.is_file():
+        raise SamuelError(f"{target} is a file where the domain goes: give DOMAIN PLAN "
+                          f"(samuel {args.command} DOMAIN {args.domain}), or a run folder")
+    if not known and (os.sep in args.domain or args.domain.startswith(".")) \
+            and not target.exists():
+        raise SamuelError(f"no such run folder: {args.domain}")
     domain = domains.make(args.domain, **options)  # an unknown domain: said first
     if args.plan is None:
         raise SamuelError(f"give a plan file: samuel {args.command} {args.domain} PLAN "
@@ -137,26 +143,38 @@ def _run_folder(folder: Path, plan: str | None,
     would read other things."""
     from samuel import domains
     from samuel.run.checkpoint import FILENAME
-    from samuel.run.config import read_config
+    from samuel.run.config import differences, differences_text, read_config
 
     saved = folder / "config.toml"
     cfg = read_config(saved)
     name = cfg.run.get("domain")
     if not name:
         raise SamuelError(f"{saved} names no domain")
-    domain = domains.make(name, **{**cfg.options, **options})
+    try:
+        state = json.loads((folder / FILENAME).read_text())
+        state = state if isinstance(state, dict) else {}
+    except (OSError, ValueError):
+        state = {}  # no readable checkpoint: config.toml is all there is
+    base = cfg.options
+    if isinstance(state.get("domain"), str) and isinstance(state.get("options"), dict):
+        apart = differences(cfg, state["domain"], state["options"])
+        if apart:  # the run's own world, which --resume continues
+            told = {k: v for k, v in apart.items() if k not in options}
+            if told:
+                print(f"samuel: note: {saved} was edited since the run "
+                      f"({differences_text(told)}); using the run's own options, from its "
+                      f"checkpoint (--set chooses others)", file=sys.stderr)
+            name, base = state["domain"], state["options"]
+    domain = domains.make(name, **{**base, **options})
     if "sensors" not in options:
-        try:
-            digest = json.loads((folder / FILENAME).read_text()).get("source_digest")
-        except (OSError, ValueError, AttributeError):
-            digest = None  # no readable checkpoint: nothing to compare with
+        digest = state.get("source_digest")
         if digest is not None and digest != domain.source_digest:
             raise SamuelError(f"the sensor spec {domain.options.get('sensors')} has changed "
                               f"since the run in {folder} started, so its plans would read "
                               f"other sensors: restore the file, or give --sensors FILE to "
                               f"test them with it anyway")
     defaults = type(domain).resolve({})  # name only what the run set, and --set
-    shown = {k: v for k, v in cfg.options.items() if defaults.get(k) != v}
+    shown = {k: v for k, v in base.items() if defaults.get(k) != v}
     return domain, plan or str(folder / "best.plan"), {**shown, **options}
 
 
@@ -176,7 +194,10 @@ def _domain_options(sub: argparse.ArgumentParser,
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from samuel import __version__
+
     p = _Parser(prog="samuel", description="Learn reactive IF-THEN rules with SAMUEL.")
+    p.add_argument("--version", action="version", version=f"samuel {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     dm = sub.add_parser("domains", help="list the domains with their sensors, controls and "
@@ -242,7 +263,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", metavar="DIR", type=_given,
                    help="output folder (default runs/TABLE)")
     r.add_argument("--quick", action="store_true",
-                   help="a small budget that finishes in a few minutes")
+                   help="a small budget, seconds rather than minutes: the files and their "
+                        "shape, not the paper's figures")
     r.add_argument("--drift", type=_real(0.0, 50.0, above=True), default=None,
                    help="table1: the drifting mines' speed, the AUV's drift option, above "
                         "0 (default 7, the paper's)")
@@ -329,9 +351,11 @@ def _values_text(sensor) -> str:
     return text + (" (wraps)" if sensor.kind == "cyclic" else "")
 
 
-def _print_domain(d: Domain) -> None:
+def _print_domain(d: Domain, detail: bool = False) -> None:
     """A domain's summary, sensors with their values, controls with their settings, and
-    the options it was set up with (made without any: the defaults)."""
+    the options it was set up with (made without any: the defaults). ``detail`` (one
+    domain asked for): each option on a line with its bounds and meaning, and the
+    learning settings the domain sets apart from LearnSettings' defaults."""
     print(f"{d.name}: {d.summary}")
     for sensor in d.sensors:
         print(f"  sensor  {sensor.name:<10} {sensor.kind:<10} {sensor.n_values} values: "
@@ -339,16 +363,29 @@ def _print_domain(d: Domain) -> None:
     for control in d.controls:
         settings = " ".join(str(v) for v in control.settings)
         print(f"  control {control.name:<10} {settings}")
-    opts = ", ".join(f"{k}={v}" for k, v in d.options.items())
-    if opts:
-        print(f"  options {opts}")
+    if not detail:
+        opts = ", ".join(f"{k}={v}" for k, v in d.options.items())
+        if opts:
+            print(f"  options {opts}")
+        return
+    declared = type(d).OPTIONS
+    for key, value in d.options.items():
+        o = declared.get(key)
+        bounds = "" if o is None or (o.lo is None and o.hi is None) else \
+            f"({'' if o.lo is None else f'{o.lo:g}'} .. {'' if o.hi is None else f'{o.hi:g}'}) "
+        about = o.help if o is not None else ""
+        print(f"  option  {f'{key}={value}':<18} {bounds}{about}".rstrip())
+    learn = getattr(d, "learn_defaults", {})
+    if learn:
+        print("  learning (apart from the defaults): "
+              + ", ".join(f"{k}={v}" for k, v in learn.items()))
 
 
 def cmd_domains(args: argparse.Namespace) -> int:
     from samuel import domains
 
     if args.domain:
-        _print_domain(domains.make(args.domain, **_options(args.options)))
+        _print_domain(domains.make(args.domain, **_options(args.options)), detail=True)
         return 0
     if args.options:
         raise SamuelError("--set and --sensors set up one domain: name it (samuel domains "
@@ -380,16 +417,18 @@ def _train_config(args: argparse.Namespace):
                    quiet=True if args.quiet else None)
 
 
-def _summary(out: Path, learner) -> None:
+def _summary(out: Path, learner, seeded: bool) -> None:
+    """The closing lines of a run (``seeded``: its population began from --init-rules)."""
     history = learner.history
     if history and not any(r.get("success_rate", 0) > 0 for r in history):
+        seed = "rules that succeed more often" if seeded else \
+            "rules that succeed now and then (--init-rules FILE)"
         print(f"samuel: note: no training episode of generations 0 to "
               f"{history[-1]['generation']} was a success, so SPECIALIZE and GENERALIZE "
               f"never acted and crossover never "
               f"clustered (paper 2.3.2.1: adaptive initialization needs some successes); "
-              f"seed the population with rules that succeed now and then (--init-rules "
-              f"FILE), train longer, or lower the success level (gym: --set "
-              f"train_success=R)", file=sys.stderr)
+              f"seed the population with {seed}, train longer, or lower the success level "
+              f"(gym: --set train_success=R)", file=sys.stderr)
     success, payoff = learner.best_test
     if success < 0:  # test_episodes 0: kept for its training payoff, never tested
         print(f"best plan: {out / 'best.plan'} (not tested: test_episodes is 0)")
@@ -416,13 +455,16 @@ def cmd_train(args: argparse.Namespace) -> int:
     seed_plan = None
     if cfg.init_rules:
         seed_plan = load_plan(cfg.init_rules, domain, initial_mean=domain.initial_mean())
+        if not seed_plan.rules:
+            print(f"samuel: note: {cfg.init_rules} has no rules: the population starts "
+                  f"from the maximally general rule alone", file=sys.stderr)
     elif not cfg.adaptive and domain.initial_plan_path() is not None:
         seed_plan = load_plan(domain.initial_plan_path(), domain,
                               initial_mean=domain.initial_mean())
     folder = domain.name.replace(":", "-").replace("/", "-")
     out = Path(cfg.out) if cfg.out else Path("runs") / f"{folder}-s{cfg.learn.seed}"
     with hold_run(out):  # before any file is written: one run per folder
-        if (out / "checkpoint.json").exists() and not cfg.quiet:
+        if (out / "checkpoint.json").exists():  # said even with --quiet: work is lost
             print(f"samuel: note: replacing the run in {out} (--resume {out} continues "
                   "it instead)", file=sys.stderr)
         backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)  # a bad one
@@ -432,7 +474,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                 learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,))
         finally:
             backend.close()
-    _summary(out, learner)
+    _summary(out, learner, bool(cfg.init_rules))
     return 0
 
 
@@ -460,6 +502,7 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
 
     saved = out / "config.toml"
     workers, kind, scheduler = args.workers, args.backend, args.scheduler
+    run: dict = {}
     if saved.exists():  # as the run was started, unless said otherwise
         run = read_config(saved).run
         if workers is None and kind is None and scheduler is None:
@@ -470,7 +513,9 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
     ran = _Generations()
     try:
         with make_progress(args.quiet) as progress:
-            learner = resume(out, args.generations, backend, (progress, ran))
+            learner = resume(out, args.generations, backend, (progress, ran),
+                             note=lambda text: print(f"samuel: note: {text}",
+                                                     file=sys.stderr))
     finally:
         backend.close()
     if not ran.count and not args.quiet:
@@ -478,7 +523,7 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
               f"{learner.settings.generations} generations; --generations N, a new total "
               f"above {learner.settings.generations}, continues it (its last generation "
               f"keeps its test)", file=sys.stderr)
-    _summary(out, learner)
+    _summary(out, learner, bool(run.get("init_rules")))
     return 0
 
 
@@ -590,6 +635,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         changes["drift"] = args.drift
     protocol = replace(protocol, seed=args.seed, **changes)
     out = Path(args.out) if args.out else Path("runs") / args.table
+    out.mkdir(parents=True, exist_ok=True)  # a file there, or no right to write: said
+    if not os.access(out, os.W_OK | os.X_OK):  # now, not after the whole experiment
+        raise SamuelError(f"--out {out}: this folder is not writable")
     n_tasks = protocol.runs * (len(experiment.ROWS) if hasattr(experiment, "ROWS") else 1)
     workers = min(args.workers or default_workers(), n_tasks)
     backend = make_backend(workers, backend=args.backend)

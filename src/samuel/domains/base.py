@@ -99,6 +99,9 @@ class Domain:
         for key, raw in options.items():
             if key not in cls.OPTIONS:
                 hint = did_you_mean(key, list(cls.OPTIONS))
+                if key == "sensors" and not hint:  # --sensors FILE is --set sensors=FILE
+                    hint = " (--sensors FILE is for gym: domains and domains that read a " \
+                           "sensor spec)"
                 known = ", ".join(cls.OPTIONS) or "none"
                 raise DomainError(f"domain {cls.name} has no option {key!r}{hint} "
                                   f"(options: {known})")

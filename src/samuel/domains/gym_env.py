@@ -22,6 +22,11 @@ Observations
     - pattern sensors: ``MultiBinary(length)``, the bits as written in a plan (leftmost
       character, the most significant bit, first).
 
+    Read back (``obs_to_readings``, what ``samuel.Policy`` does with such a Dict), a
+    number reads as the nearest of the sensor's values; on a linear sensor ``inf`` reads
+    "nothing sensed" (without one, the last value) and ``-inf`` the first value. NaN, or
+    anything but numbers (the string ``"INF"``), is refused with a ``ValueError``.
+
     Flattened order (``flatten``, ``flat_names``): the sensors in domain order, one float
     per linear, cyclic or structured sensor (the value, or the node index), ``length``
     floats per pattern sensor (its bits). ``gymnasium.spaces.flatten`` also follows
@@ -57,7 +62,9 @@ Rendering
 from __future__ import annotations
 
 import importlib
+import math
 from collections import OrderedDict
+from functools import lru_cache
 from typing import Any
 
 import gymnasium
@@ -82,6 +89,9 @@ ENV_IDS: dict[str, str] = {
 STATUS_NAMES = {RUNNING: "running", SUCCESS: "success", FAILURE: "failure",
                 TIMEOUT: "timeout"}
 
+_NUMERIC = "biuf"
+"""numpy dtype kinds an observation entry may hold: bool, int, uint, float."""
+
 
 def none_reading(sensor: LinearSensor) -> float:
     """The observation value of a linear sensor's "nothing sensed" reading: max + step."""
@@ -90,11 +100,40 @@ def none_reading(sensor: LinearSensor) -> float:
     return float(vals[-1] + step)
 
 
+@lru_cache(maxsize=1024)
 def _value_table(sensor) -> np.ndarray:
+    """The observation values of a linear or cyclic sensor, by reading (read-only: cached,
+    sensors are frozen)."""
     vals = [float(v) for v in sensor.values]
     if isinstance(sensor, LinearSensor) and sensor.none_value:
         vals.append(none_reading(sensor))
-    return np.asarray(vals, dtype=np.float64)
+    table = np.asarray(vals, dtype=np.float64)
+    table.flags.writeable = False
+    return table
+
+
+@lru_cache(maxsize=1024)
+def _period(sensor: CyclicSensor) -> float:
+    """The circumference of a cyclic sensor's values (0: a single value, nothing wraps)."""
+    table = _value_table(sensor)
+    return float((table[-1] - table[0]) + (table[-1] - table[-2])) if len(table) > 1 else 0.0
+
+
+def _shown(v: Any) -> str:
+    """An observation entry as an error message shows it: ``nan``, ``'INF'``, ``[1, 0]``."""
+    if isinstance(v, (np.ndarray, np.generic)):
+        v = v.item() if v.size == 1 else v.tolist()
+    return repr(v)
+
+
+def _number(s, v: Any) -> float:
+    """The one number the entry of a linear, cyclic or structured sensor holds."""
+    a = np.asarray(v)
+    if a.dtype.kind not in _NUMERIC:
+        raise ValueError(f"sensor {s.name} reads a number, got {_shown(v)}")
+    if a.size != 1:
+        raise ValueError(f"sensor {s.name} reads 1 number, got {a.size}: {_shown(v)}")
+    return float(a.item())
 
 
 def observation_space(domain: Domain) -> spaces.Dict:
@@ -135,28 +174,47 @@ def readings_to_obs(domain: Domain, readings: np.ndarray) -> dict[str, Any]:
 
 def obs_to_readings(domain: Domain, obs: dict[str, Any]) -> np.ndarray:
     """Sensor readings (value indices, int64) of a Dict observation: the inverse of
-    ``readings_to_obs``. A numeric value reads as the nearest of the sensor's values
-    (cyclic sensors wrap; ``none_reading`` and above read "nothing sensed")."""
+    ``readings_to_obs``. A number reads as the nearest of the sensor's values (cyclic
+    sensors wrap; ``none_reading`` and above read "nothing sensed"). On a linear sensor
+    ``inf`` reads as the last value ("nothing sensed" if the sensor has it), ``-inf`` as
+    the first. NaN, ``inf`` on any other sensor, a non-number (the string ``"INF"``), a
+    structured node index that is not a whole number, or the wrong count of numbers or
+    bits raise one ``ValueError`` naming the sensor and the value."""
     out = np.empty(len(domain.sensors), dtype=np.int64)
     for i, s in enumerate(domain.sensors):
         if s.name not in obs:
             raise KeyError(f"observation has no sensor {s.name!r}")
         v = obs[s.name]
         if isinstance(s, (LinearSensor, CyclicSensor)):
-            x = float(np.asarray(v, dtype=np.float64).ravel()[0])
+            x = _number(s, v)
             table = _value_table(s)
+            if not math.isfinite(x):  # the cheap check first; the rare cases below
+                if x != x:
+                    raise ValueError(f"sensor {s.name} reads a number, got {_shown(v)}")
+                if isinstance(s, CyclicSensor):
+                    raise ValueError(f"sensor {s.name} is cyclic: it reads a finite number, "
+                                     f"got {_shown(v)}")
+                out[i] = len(table) - 1 if x > 0 else 0
+                continue
             if isinstance(s, CyclicSensor) and len(table) > 1:
-                period = (table[-1] - table[0]) + (table[-1] - table[-2])
+                period = _period(s)
                 d = np.abs((table - x + 0.5 * period) % period - 0.5 * period)
             else:
                 d = np.abs(table - x)
             out[i] = int(d.argmin())
         elif isinstance(s, StructuredSensor):
-            out[i] = int(np.asarray(v).ravel()[0])
+            x = _number(s, v)
+            if not x.is_integer():  # NaN and inf are not either
+                raise ValueError(f"sensor {s.name} reads a node index (a whole number), got "
+                                 f"{_shown(v)}")
+            out[i] = int(x)
         else:
             bits = np.asarray(v).ravel()
             if len(bits) != s.length:
                 raise ValueError(f"sensor {s.name} reads {s.length} bits, got {len(bits)}")
+            if bits.dtype.kind not in _NUMERIC or not np.isfinite(bits).all():
+                raise ValueError(f"sensor {s.name} reads {s.length} bits (numbers, nonzero "
+                                 f"is 1), got {_shown(bits)}")
             out[i] = int(sum(int(b != 0) << (s.length - 1 - k) for k, b in enumerate(bits)))
     return out
 

@@ -29,6 +29,7 @@ from samuel.lang.format import format_plan, save_plan
 from samuel.lang.parse import load_plan, parse_plan
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
+from samuel.run.config import RunConfig, write_config
 
 PAPER_DRIFT = 7.0
 """The paper's drifting mines: "random walks at a speed of seven units" (the AUV's
@@ -69,7 +70,8 @@ class Protocol:
 
 
 QUICK = Protocol(runs=2, generations=20, population=40, episodes=10, test_interval=5)
-"""A setting that finishes in a few minutes on two cores: shows the shape, not the figures."""
+"""A small setting (2 runs of 20 generations: 10 s with one worker, measured 2026-12-25):
+shows the shape and the files, not the figures."""
 
 
 def run_seed(seed: int, run: int) -> int:
@@ -86,16 +88,24 @@ def success_in(plan_text: str, options: dict[str, Any], episodes: int, seed: int
     return evaluate(domain, [plan], seeds, learn=False, record=False)[0].success_rate()
 
 
+def run_settings(protocol: Protocol, run: int) -> LearnSettings:
+    """The learning settings of run ``run``: ``samuel train auv`` with these (its
+    ``config.toml`` in ``runs/run-NN``) makes the same run."""
+    return LearnSettings.for_domain(domains.domain_class("auv"),
+                                    population=protocol.population,
+                                    episodes=protocol.episodes,
+                                    generations=protocol.generations,
+                                    test_interval=protocol.test_interval,
+                                    test_episodes=protocol.test_episodes,
+                                    seed=run_seed(protocol.seed, run))
+
+
 def run_one(task: tuple[Protocol, int, bool]) -> dict[str, Any]:
     """One run: train, then test its best plan and the initial rules in every environment."""
     protocol, run, verbose = task
     domain = domains.make("auv", mines=25)
-    seed = run_seed(protocol.seed, run)
-    settings = LearnSettings.for_domain(domain, population=protocol.population,
-                                        episodes=protocol.episodes,
-                                        generations=protocol.generations,
-                                        test_interval=protocol.test_interval,
-                                        test_episodes=protocol.test_episodes, seed=seed)
+    settings = run_settings(protocol, run)
+    seed = settings.seed
     initial = load_plan(domain.initial_plan_path(), domain, initial_mean=domain.initial_mean())
     learner = Learner(domain, settings, initial_population(domain, settings, initial))
     start = time.perf_counter()
@@ -210,6 +220,8 @@ def reproduce(protocol: Protocol, out: Path, backend: Any = None,
         run_dir = out / "runs" / f"run-{r['run']:02d}"
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "best.plan").write_text(r["best_plan"])
+        write_config(run_dir, RunConfig("auv", domains.make("auv", mines=25).options,
+                                        run_settings(protocol, r["run"])))
     # the initial rules' level (the extracted plan at generation 0 already has the
     # strengths of one evaluation, best of the population: ``Learner.extract``)
     initial = summary["table"]["25 mines"]["initial"]["mean"]

@@ -52,7 +52,8 @@ class Protocol:
 
 
 QUICK = Protocol(runs=2, generations=10, population=30, episodes=10, test_interval=5)
-"""A setting that finishes in a few minutes on two cores: shows the shape, not the figures."""
+"""A small setting (2 runs of 10 generations per domain: 12 s with one worker, measured
+2026-12-25): shows the shape and the files, not the figures."""
 
 
 def run_one(task: tuple[Protocol, str, bool, int, bool]) -> dict[str, Any]:

@@ -303,3 +303,26 @@ def write_config(out: str | PathLike[str], cfg: RunConfig) -> Path:
     Path(out).mkdir(parents=True, exist_ok=True)
     write_atomic(path, dump_config(cfg))
     return path
+
+
+
+def differences(cfg: ConfigFile, domain: str, options: dict[str, Any]) -> dict[str, tuple]:
+    """How a run folder's ``config.toml`` (``cfg``) departs from the run itself, whose
+    checkpoint holds ``domain`` and its resolved ``options``: {key: (config.toml's, the
+    run's)}, with key "domain" for another domain; empty when they agree. A hand-edited
+    ``config.toml`` does not change a run (``--resume`` continues it from its
+    checkpoint), so what reads the folder says so rather than mixing the two."""
+    name = cfg.run.get("domain")
+    if name != domain:
+        return {"domain": (name, domain)}
+    from samuel import domains
+
+    said = domains.domain_class(domain).resolve(cfg.options)
+    # keys of one side only are options added or removed since the run began, not edits
+    return {k: (said[k], options[k]) for k in sorted(set(said) & set(options))
+            if said[k] != options[k]}
+
+
+def differences_text(apart: dict[str, tuple]) -> str:
+    """``differences`` as words: "mines=50 in config.toml, 25 in the run; ..."."""
+    return "; ".join(f"{k}={a} in config.toml, {b} in the run" for k, (a, b) in apart.items())

@@ -67,7 +67,7 @@ def hold_run(out: str | os.PathLike[str]) -> Iterator[None]:
                 if e.errno in _HELD_BY_OTHERS:
                     raise SamuelError(f"{folder} is in use by another samuel run (it holds "
                                       f"{folder / LOCK_NAME}); wait for it to end or stop "
-                                      "it, or choose another --out") from None
+                                      "it (a new run can take another --out)") from None
                 # a file system that cannot lock: go on without
             else:  # the folder is this run's: clear what a killed writer left
                 from samuel.run.checkpoint import remove_temporaries

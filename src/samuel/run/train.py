@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
 from samuel.run.checkpoint import FILENAME as CHECKPOINT
 from samuel.run.checkpoint import Checkpointer, load_checkpoint, write_atomic
-from samuel.run.config import read_config, write_config
+from samuel.run.config import differences, differences_text, read_config, write_config
 from samuel.run.config import resolve as resolve_config
 from samuel.run.lock import hold_existing_run, hold_run
 
@@ -93,7 +94,8 @@ def train(domain: Domain, settings: LearnSettings, seed_plan: Plan | None = None
 
 
 def resume(out: Path, generations: int | None = None, backend: Any = None,
-           observers: tuple[Any, ...] = ()) -> Learner:
+           observers: tuple[Any, ...] = (), note: Callable[[str], None] | None = None
+           ) -> Learner:
     """Continue the run in ``out`` from its checkpoint (to ``generations`` if given).
 
     ``log.csv`` is rewritten from the checkpoint's history and then appended to, and
@@ -105,22 +107,36 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
     and may have given the kept plan. The extended run equals a longer run exactly when
     the old total is a multiple of ``test_interval`` (100 of 10: yes; 6 of 10: no). Going
     back before the checkpoint is refused.
+
+    A ``config.toml`` whose domain or options were edited since the run began is
+    rewritten to the run's own (the checkpoint's), and ``note`` is told: the run goes
+    on as it was set up, and its folder says so.
     """
     out = Path(out)
     with hold_existing_run(out, CHECKPOINT):
         learner = load_checkpoint(out / CHECKPOINT, backend=backend)
         g = learner.generation
-        if generations is not None and generations != learner.settings.generations:
+        saved = out / "config.toml"
+        file = read_config(saved) if saved.exists() else None
+        apart = differences(file, learner.domain.name, learner.domain.options) if file \
+            else {}
+        if apart and note is not None:
+            note(f"{saved} was edited since the run began ({differences_text(apart)}); "
+                 f"the run goes on with its own options, which config.toml says again")
+        extended = generations is not None and generations != learner.settings.generations
+        if extended:
             if generations < g:
                 raise SamuelError(f"the run in {out} has done generations 0 .. {g - 1} of "
                                   f"{learner.settings.generations}: --generations must be at "
                                   f"least {g} to continue it (or {learner.settings.generations}, "
                                   f"as it was set up)")
             learner.settings = learner.settings.replace(generations=generations)
-            saved = out / "config.toml"
-            if saved.exists():
-                cfg = resolve_config(read_config(saved))
-                write_config(out, replace(cfg, learn=learner.settings))
+        if file is not None and (apart or extended):
+            if "domain" in apart:  # the edited file's options are another domain's
+                file = replace(file, options={})
+            cfg = resolve_config(file, domain=learner.domain.name,
+                                 options=learner.domain.options)
+            write_config(out, replace(cfg, learn=learner.settings))
         write_settings(out, learner.domain, learner.settings)
         learner.observers = [RunWriter(out, learner.history), Checkpointer(out / CHECKPOINT),
                              *observers]
