@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import json
 from types import SimpleNamespace
 
 import pytest
 
+from samuel import domains
+from samuel.cli import main
 from samuel.errors import RuleSyntaxError, SamuelError
-from samuel.lang.parse import parse_plan
+from samuel.lang.parse import SHOWN_WIDTH, parse_plan
 from samuel.lang.sensors import (
     Control,
     CyclicSensor,
@@ -226,3 +229,90 @@ def test_keywords_are_whole_words():
     err = error(text)
     assert err.reason == "expected a number, `born`, `IF` or `THEN`, found 'bornn'"
     at(err, text, "bornn")
+
+
+def test_a_long_line_is_shown_cut_around_the_column():
+    """A JSON file given as a plan is one long line: about 100 characters of it are shown,
+    with ``...`` where cut, the caret under the right character."""
+    text = json.dumps({"format": "samuel-checkpoint", "population": ["RULE 1 born 0\n" * 3000]})
+    assert len(text) > 42000
+    shown = str(error(text)).splitlines()
+    assert shown[0] == "test.plan:1:1: unexpected character '{'; expected `IF`, `THEN`, " \
+                       "`RULE` or end of file"
+    assert shown[1] == "    " + text[:SHOWN_WIDTH] + "..." and shown[2] == "    ^"
+    assert len(shown) == 3
+    middle = "IF asonar4 is [0 .. 10]" + " " * 300 + "AND bearing is [1 .. 2] x THEN turn is [0]"
+    middle += " " * 300 + "# the end"
+    err = error(middle)
+    assert (err.line, err.column) == (1, middle.index(" x ") + 2)
+    line, caret = str(err).splitlines()[1:]
+    assert line.startswith("    ...") and line.endswith("...")
+    assert len(line) == 4 + 3 + SHOWN_WIDTH + 3
+    assert caret.index("^") == line.index(" x ") + 1
+    tail = "IF asonar4 is [0 .. 10] THEN turn is [0]" + " " * 300 + "x"  # at the end
+    line, caret = str(error(tail)).splitlines()[1:]
+    assert line == "    ..." + tail[-SHOWN_WIDTH:] and caret.index("^") == len(line) - 1
+    exact = "IF asonar4 is [0 .. 10] THEN turn is [0]" + " " * 59 + "x"  # 100: all of it
+    assert len(exact) == SHOWN_WIDTH
+    at(error(exact), exact, "x")
+
+
+def test_the_cli_shows_a_json_file_cut(tmp_path, capsys):
+    path = tmp_path / "checkpoint.json"
+    path.write_text(json.dumps({"population": ["RULE 1 born 0\nIF\nTHEN move is ANY\n"] * 999}))
+    assert main(["show", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}:1:1: unexpected character" in err and max(map(len, err.splitlines())) < 200
+
+
+@pytest.mark.parametrize(("text", "word", "hint"), [
+    ("IF asonar4 is [180 .. inf] THEN turn is [0]", "inf",
+     "'inf' is not a value of linear sensor asonar4 (did you mean INF? keywords are upper "
+     "case)"),
+    ("IF asonar4 is [180 .. Inf] THEN turn is [0]", "Inf", "(did you mean INF?"),
+    ("IF time is [2 .. inf] THEN turn is [0]", "inf",
+     "(INF, in capitals, stands for 'nothing sensed', a value time does not have)"),
+    ("IF asonar4 is any THEN turn is [0]", "any", "write `ANY`"),
+    ("IF THEN turn is Any", "Any", "write `ANY`"),
+    ("if asonar4 is [0 .. 10] THEN turn is [0]", "if", "write `IF`"),
+    ("IF asonar4 is [0 .. 10] then turn is [0]", "then", "write `THEN`"),
+    ("IF asonar4 is [0 .. 10]\n  and bearing is [1 .. 2] THEN turn is [0]", "and",
+     "write `AND`"),
+    ("IF THEN turn is [0] and speed is [low]", "and", "write `AND`"),
+    ("IF asonar4 IS [0 .. 10] THEN turn is [0]", "IS", "write `is`"),
+    ("rule 1 born 0\nIF THEN turn is [0]", "rule", "write `RULE`"),
+    ("RULE 1 Born 0\nIF THEN turn is [0]", "Born", "write `born`"),
+    ("IF THEN turn is [0]\nstats turn mean 0.5", "stats", "write `STATS`"),
+    ("IF THEN turn is [0]\nSTATS turn Mean 0.5", "Mean", "write `mean`"),
+])
+def test_a_keyword_in_the_wrong_case_is_named(text, word, hint):
+    err = error(text)
+    assert hint in err.reason, err.reason
+    assert "missing" not in err.reason  # not "(missing `THEN`?)" for a lower-case then
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if word in t.split()
+                or f"{word}]" in t)
+    at(err, text, word, line=line)
+
+
+def test_a_control_named_in_a_condition_is_called_a_control():
+    auv = domains.make("auv")
+    text = "IF turn is [0] THEN speed is ANY"
+    err = error(text, auv)
+    assert err.reason == ("'turn' is a control, not a sensor: conditions name sensors (did "
+                          "you mean 'last-turn'?)")
+    at(err, text, "turn")
+    err = error("IF speed is [low] THEN turn is [0]")  # closest sensor: none
+    assert err.reason.startswith("'speed' is a control, not a sensor: conditions name "
+                                 "sensors (the sensors: time, asonar4,")
+
+
+def test_a_sensor_named_in_an_action_is_called_a_sensor():
+    text = "IF THEN bearing is [1]"
+    err = error(text)
+    assert err.reason == ("'bearing' is a sensor, not a control: actions name controls (the "
+                          "controls: turn, speed)")
+    at(err, text, "bearing")
+    auv = domains.make("auv")
+    assert error("IF THEN last-turn is [0]", auv).reason == (
+        "'last-turn' is a sensor, not a control: actions name controls (did you mean "
+        "'turn'?)")

@@ -42,6 +42,19 @@ towards payoffs (at most 1000), puts the square of the payoff minus the mean (be
 square root of var: so learning from numbers within the bounds stays finite, and what it
 makes of them is within the bounds too (a plan learnt from a file loads again)."""
 
+MAX_STRENGTH_BIAS = 100.0
+"""The largest ``strength_bias`` a run may have (``samuel.learn.settings``): the most a
+rule's strength can lie below its mean, in standard deviations."""
+
+STAT_SLACK = 1e-4
+"""How far beyond the payoff range, as a fraction of the payoffs' scale, ``Learnable``
+lets a mean go: rounding. Profit sharing's ``(1 - a) m + a r`` with ``m`` and ``r`` at the
+top of the range rounds up to a unit in the last place above it at some rates (for a top
+of 1000, about one random rate in twelve; for a top of 1, never), and can again at each
+update, until the pull of ``a`` times the excess matches it. Each update adds at most
+two units (4.4e-16 of the scale), and a run gets at most 1e11 updates to one rule (1e6
+generations of 1e5 episodes, the settings' limits): 4.4e-5, within the slack."""
+
 MAX_PLAN_BYTES = 64 * 2**20
 """The largest plan file ``load_plan`` reads (an AUV population checkpoint of 100 plans
 is under 2 MB), so that ``/dev/zero`` or a wrong path to a huge file fails at once."""
@@ -74,7 +87,10 @@ def parse_plan(text: str, domain: semantics.Signature | None = None, *,
     """Parse plan text; with ``domain``, also check every condition and action against it.
 
     ``stat_bounds``: also reject a mean, var or strength beyond ``STAT_BOUNDS``, which
-    learning could not update without overflow (``load_plan`` sets it).
+    learning could not update without overflow (``load_plan`` sets it); with a domain
+    that has a ``payoff_range``, also statistics no learning in it could give
+    (``Learnable``: a mean outside the payoff range, a strength above the mean, active
+    above matched, ...).
 
     A rule without a ``RULE`` header gets the largest id seen so far plus one; a control
     without a ``STATS`` line gets ``ControlStats.fresh(initial_mean, strength_bias)``,
@@ -103,13 +119,115 @@ def starting_mean(domain: object, initial_mean: float | None) -> float:
 
 def load_plan(path: str | PathLike[str], domain: semantics.Signature | None = None,
               **kw) -> Plan:
-    """Read and parse a plan file, statistics within ``STAT_BOUNDS``; an unreadable
+    """Read and parse a plan file, statistics within ``STAT_BOUNDS`` (and, with a
+    domain, within what learning in it can give: ``Learnable``); an unreadable
     file, or one larger than ``MAX_PLAN_BYTES`` (only that much and one byte more is
     read), raises ``SamuelError``."""
     text = read_text(path, MAX_PLAN_BYTES, "plan file")
     kw.setdefault("filename", str(path))
     kw.setdefault("stat_bounds", True)
     return parse_plan(text, domain, **kw)
+
+
+_ALL_STATS = frozenset(("mean", "var", "strength"))
+
+
+def _g(x: float) -> str:
+    """A bound as a message quotes it: six significant digits, ``1e6`` not ``1e+06``."""
+    return re.sub(r"e([+-])0*(?=[0-9])", lambda m: "e" if m[1] == "+" else "e-", f"{x:.6g}")
+
+
+class Learnable:
+    """What learning can make of a rule's statistics in a domain with payoffs in lo .. hi.
+
+    Profit sharing (``samuel.cps.decide._share``) moves a mean towards each payoff at a
+    rate in 0 .. 1, so it stays in lo .. hi, and var towards the square of the payoff
+    minus the old mean, so it stays in 0 .. (hi - lo)**2; strength is the mean less
+    ``strength_bias`` (0 .. ``MAX_STRENGTH_BIAS``) standard deviations. The operators
+    only copy these, average two means and take the larger var (MERGE), or move a mean
+    towards a payoff (SPECIALIZE), and set counters to 0. A rule is active only at
+    decisions where it matched, and fires (is credited) once per episode it was active
+    in, so active <= matched and fired <= active. ``check`` says what breaks these, give
+    or take rounding (``STAT_SLACK``); every plan and checkpoint samuel writes passes.
+    """
+
+    __slots__ = ("lo", "hi", "tol", "var_hi", "var_top", "strength_lo", "strength_least",
+                 "range", "payoffs")
+
+    def __init__(self, lo: float, hi: float) -> None:
+        self.lo, self.hi = lo, hi
+        self.tol = tol = STAT_SLACK * max(hi - lo, abs(lo), abs(hi))
+        self.var_hi = (hi - lo) ** 2  # what a message quotes; the var of a payoff from a
+        # mean up to tol outside the range is up to this, which rounds up as a mean does:
+        self.var_top = (hi - lo + tol) ** 2 * (1.0 + STAT_SLACK)
+        self.strength_lo = lo - MAX_STRENGTH_BIAS * (hi - lo)
+        self.strength_least = lo - tol - MAX_STRENGTH_BIAS * math.sqrt(self.var_top) - tol
+        self.range = f"{_g(lo)} .. {_g(hi)}"
+        self.payoffs = f"payoffs in {self.range}"
+
+    @staticmethod
+    def of(domain: object) -> Learnable | None:
+        """For a domain's ``payoff_range``; None for a signature without one."""
+        try:
+            lo, hi = (float(x) for x in getattr(domain, "payoff_range", None))
+        except (TypeError, ValueError):
+            return None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            return None
+        return Learnable(lo, hi)
+
+    def check(self, mean: float, var: float, strength: float, matched: int, active: int,
+              fired: int, given=_ALL_STATS, text: dict[str, str] | None = None
+              ) -> tuple[str, str] | None:
+        """None, or the field that learning could not give (``mean``, ``var``,
+        ``strength``, ``active`` or ``fired``) and what is wrong. Only the mean, var and
+        strength in ``given`` are checked (a mean left out and derived from the strength
+        counts as the strength's); ``text``: how the numbers were written."""
+        lo, hi, tol = self.lo, self.hi, self.tol
+        if lo - tol <= mean <= hi + tol and var <= self.var_top and \
+                mean - MAX_STRENGTH_BIAS * math.sqrt(var) - tol <= strength <= mean + tol \
+                and active <= matched and fired <= active:
+            return None  # the usual case: no message to build
+        written = text or {}
+        m, v, s = (written.get(k) or _g(x) for k, x in (("mean", mean), ("var", var),
+                                                         ("strength", strength)))
+        if "mean" in given and not lo - tol <= mean <= hi + tol:
+            return "mean", (f"mean {m} is outside the payoff range {self.range} (learning "
+                            f"averages payoffs, so a mean stays within it)")
+        if "var" in given and var > self.var_top:
+            return "var", (f"var {v} is outside what {self.payoffs} can give (at most "
+                           f"{_g(self.var_hi)}, the square of their range)")
+        if "strength" in given:
+            if strength > hi + tol:
+                return "strength", (f"strength {s} is outside what {self.payoffs} can give "
+                                    f"(at most {_g(hi)})")
+            if strength < self.strength_least:
+                return "strength", (f"strength {s} is outside what {self.payoffs} can give "
+                                    f"(at least {_g(self.strength_lo)}, with strength_bias "
+                                    f"at most {_g(MAX_STRENGTH_BIAS)})")
+            if "mean" not in given and not lo - tol <= mean <= hi + tol:  # mean from it
+                return "strength", (f"strength {s} with var {v} stands for a mean of "
+                                    f"{_g(mean)}, outside what {self.payoffs} can give (at "
+                                    f"{'least' if mean < lo else 'most'} "
+                                    f"{_g(lo if mean < lo else hi)})")
+            if strength > mean + tol:
+                return "strength", (f"strength {s} is above its mean {m}: learning makes "
+                                    f"a strength its mean less strength_bias standard "
+                                    f"deviations, never more")
+            least = mean - MAX_STRENGTH_BIAS * math.sqrt(var)
+            if strength < least - tol:
+                return "strength", (f"strength {s} is below what its mean {m} and var {v} "
+                                    f"can give (at least {_g(least)}: the mean less "
+                                    f"strength_bias, at most {_g(MAX_STRENGTH_BIAS)}, "
+                                    f"standard deviations)")
+        if active > matched:
+            return "active", (f"active {active} is above matched {matched}: a rule is "
+                              f"active only at decisions where it matched")
+        if fired > active:
+            return "fired", (f"fired {fired} is above active {active}: a rule fires (is "
+                             f"credited) once per episode in which it was active, so at "
+                             f"most as often")
+        return None
 
 
 def _fill_stats(actions: dict, stats: dict[str, ControlStats], initial_mean: float,
@@ -160,6 +278,7 @@ class PlanReader:
         self.initial_mean = starting_mean(domain, initial_mean)
         self.strength_bias = strength_bias
         self.stat_bounds = stat_bounds
+        self._learnable = Learnable.of(domain) if stat_bounds else None
         self._bodies: dict[str, tuple[dict, dict] | None] = {}
 
     def __call__(self, text: str, filename: str = "<plan>") -> Plan:
@@ -206,7 +325,11 @@ class PlanReader:
             values = {"mean": mean, "var": var, "strength": strength}
             if self.stat_bounds and any(abs(values[k]) > b for k, b in STAT_BOUNDS.items()):
                 return None  # parse_plan names the number
-            stats[m[1]] = ControlStats(mean, var, strength, _int(m[5]), _int(m[6]), _int(m[7]))
+            counts = _int(m[5]), _int(m[6]), _int(m[7])
+            if self._learnable is not None and \
+                    self._learnable.check(mean, var, strength, *counts) is not None:
+                return None  # parse_plan says what
+            stats[m[1]] = ControlStats(mean, var, strength, *counts)
         _fill_stats(actions, stats, self.initial_mean, self.strength_bias)
         numbers = [head[1], head[3], *(head[2].split() if head[2] else ())]
         if not all(map(_count_ok, numbers)):
@@ -229,6 +352,46 @@ class PlanReader:
 
 
 # ----------------------------------------------------------------------------- syntax errors
+
+SHOWN_WIDTH = 100
+"""The most characters of a source line an error shows (a JSON file given as a plan is one
+line of tens of thousands): a longer one is cut around the column, with ``...`` marks."""
+
+
+def _rule_error(message: str, filename: str, line: int, column: int,
+                source: str) -> RuleSyntaxError:
+    """``RuleSyntaxError`` as ``samuel.errors`` makes it, a long line shown cut to
+    ``SHOWN_WIDTH`` characters around the column, the caret still under it."""
+    lines = source.split("\n")  # as RuleSyntaxError counts lines
+    text = lines[line - 1].removesuffix("\r") if 1 <= line <= len(lines) else ""
+    if len(text) <= SHOWN_WIDTH:
+        return RuleSyntaxError(message, filename=filename, line=line, column=column,
+                               source=source)
+    at = max(column - 1, 0)
+    start = min(max(at - SHOWN_WIDTH // 2, 0), len(text) - SHOWN_WIDTH)
+    end = start + SHOWN_WIDTH
+    head, tail = ("..." if start > 0 else ""), ("..." if end < len(text) else "")
+    shown = "".join(c if c.isprintable() else "\ufffd"
+                    for c in text[start:end].expandtabs(1))
+    caret = " " * (len(head) + at - start) + "^"
+    err = RuleSyntaxError(message, filename=filename, line=line, column=column)
+    err.args = (f"{err.args[0]}\n    {head}{shown}{tail}\n    {caret}",)
+    return err
+
+
+_KEYWORDS = {"RULE": "RULE", "PARENTS": "parents", "BORN": "born", "IF": "IF",
+             "THEN": "THEN", "AND": "AND", "IS": "is", "ANY": "ANY", "INF": "INF",
+             "STATS": "STATS", **{name.upper(): name for name in _STAT_NAMES}}
+"""Each keyword's terminal and spelling, for a word that is one but for its case."""
+
+
+def _keyword_case(word: str, expected: set[str]) -> str:
+    """' (keywords are case-sensitive: write `THEN`)' for ``then`` where `THEN` fits."""
+    for terminal, keyword in _KEYWORDS.items():
+        if terminal in expected and word != keyword and word.lower() == keyword.lower():
+            return f" (keywords are case-sensitive: write `{keyword}`)"
+    return ""
+
 
 def _expected(names) -> str:
     names = set(names)
@@ -268,10 +431,13 @@ def _accepts_before(text: str, pos: int) -> set[str] | None:
         return None
 
 
+_WORD_TYPES = ("SENSOR", "CONTROL", "SYMBOL")
+
+
 def _found(tok: Token) -> str:
     if tok.type == "$END":
         return "end of file"
-    if tok.type in ("SENSOR", "CONTROL", "SYMBOL"):
+    if tok.type in _WORD_TYPES:
         return repr(str(tok))
     if tok.type == "NUMBER":
         return f"number {tok}"
@@ -288,7 +454,10 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str) -> RuleSyntaxErr
             line, column = tok.end_line, tok.end_column
         expected = _accepts(e)
         message = f"expected {_expected(expected)}, found {_found(tok)}"
-        if tok.type in ("SENSOR", "CONTROL", "SYMBOL"):
+        case = _keyword_case(str(tok), expected) if tok.type in _WORD_TYPES else ""
+        if case:
+            message += case
+        elif tok.type in _WORD_TYPES:
             if "MEAN" in expected:
                 message += did_you_mean(str(tok), _STAT_NAMES)
             elif "AND" in expected:
@@ -307,7 +476,7 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str) -> RuleSyntaxErr
         message = f"unexpected end of file; expected {_expected(e.expected)}"
     if not isinstance(line, int) or line < 1:
         line, column = 1, 1
-    return RuleSyntaxError(message, filename=filename, line=line, column=column, source=text)
+    return _rule_error(message, filename, line, column, text)
 
 
 # ----------------------------------------------------------------------------- tree -> Plan
@@ -334,10 +503,10 @@ class _Builder:
         self.text, self.filename, self.domain = text, filename, domain
         self.initial_mean, self.strength_bias = initial_mean, strength_bias
         self.stat_bounds = stat_bounds
+        self.learnable = Learnable.of(domain) if stat_bounds else None
 
     def error(self, message: str, tok: Token, shift: int = 0) -> RuleSyntaxError:
-        return RuleSyntaxError(message, filename=self.filename, line=tok.line,
-                               column=tok.column + shift, source=self.text)
+        return _rule_error(message, self.filename, tok.line, tok.column + shift, self.text)
 
     def check(self, fn, where: dict, *args):
         """Run a semantics check; turn its ``Problem`` into an error at the right token."""
@@ -467,11 +636,13 @@ class _Builder:
         if control in into:
             raise self.error(f"second STATS line for {control!r} in this rule", control_tok)
         got: dict[str, float | int] = {}
+        toks: dict[str, Token] = {}
         for field in fields:
             key_tok, num_tok = field.children
             key = str(key_tok)
             if key in got:
                 raise self.error(f"{key} given twice for {control!r}", key_tok)
+            toks[key] = num_tok
             if key in _FLOAT_STATS:
                 got[key] = float(num_tok)
                 if not math.isfinite(got[key]):
@@ -496,4 +667,10 @@ class _Builder:
             mean = self.initial_mean
         if "strength" not in got:  # as ControlStats.fresh, tolerating rounding below 0
             got["strength"] = mean - self.strength_bias * math.sqrt(max(var, 0.0))
-        into[control] = ControlStats(mean=mean, var=var, **got)
+        stats = ControlStats(mean=mean, var=var, **got)
+        if self.learnable is not None:
+            bad = self.learnable.check(*stats.values(), given=toks.keys(),
+                                       text={k: _shown(t) for k, t in toks.items()})
+            if bad is not None:
+                raise self.error(bad[1], toks.get(bad[0], control_tok))
+        into[control] = stats

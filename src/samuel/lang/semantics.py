@@ -54,6 +54,8 @@ def sensor_named(sig: Signature, name: str) -> Sensor:
             return s
     names = [s.name for s in sig.sensors]
     hint = did_you_mean(name, names) or f" (the sensors: {', '.join(names)})"
+    if any(c.name == name for c in sig.controls):
+        raise Problem(f"{name!r} is a control, not a sensor: conditions name sensors{hint}")
     raise Problem(f"unknown sensor {name!r}{hint}")
 
 
@@ -63,6 +65,8 @@ def control_named(sig: Signature, name: str) -> Control:
             return c
     names = [c.name for c in sig.controls]
     hint = did_you_mean(name, names) or f" (the controls: {', '.join(names)})"
+    if any(s.name == name for s in sig.sensors):
+        raise Problem(f"{name!r} is a sensor, not a control: actions name controls{hint}")
     raise Problem(f"unknown control {name!r}{hint}")
 
 
@@ -74,13 +78,26 @@ def _legal(sensor: Sensor | Control) -> str:
     return ", ".join(shown)
 
 
+def _inf_hint(sensor: LinearSensor | CyclicSensor, value: str) -> str:
+    """For ``inf`` or ``Inf``: the keyword is ``INF`` (keywords are upper case)."""
+    if value.upper() != INF:
+        return ""
+    try:
+        sensor.index(INF)
+    except (KeyError, ValueError):
+        return (f" (INF, in capitals, stands for 'nothing sensed', a value {sensor.name} "
+                f"does not have)")
+    return " (did you mean INF? keywords are upper case)"
+
+
 def _index(sensor: LinearSensor | CyclicSensor | StructuredSensor, value: Value, part) -> int:
     try:
         return sensor.index(value)
     except (KeyError, ValueError):
         pass
     if isinstance(value, str) and not isinstance(sensor, StructuredSensor) and value != INF:
-        raise Problem(f"{value!r} is not a value of {sensor.kind} sensor {sensor.name}", part)
+        raise Problem(f"{value!r} is not a value of {sensor.kind} sensor {sensor.name}"
+                      f"{_inf_hint(sensor, value)}", part)
     if value == INF:
         raise Problem(f"INF is only an upper bound, on a sensor with a 'nothing sensed' value "
                       f"({sensor.name} has none)", part)
