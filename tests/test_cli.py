@@ -608,3 +608,17 @@ def test_an_edited_config_toml_is_said_and_the_run_keeps_its_own_options(capsys,
     assert code == 0 and "size=11 in config.toml, 9 in the run" in err
     assert "size = 9" in saved.read_text()
     assert json.loads((out / "settings.json").read_text())["options"]["size"] == 9
+
+
+@pytest.mark.parametrize("domain, sets, words", [
+    ("evasion", ("min_speed=900", "max_speed=600"), "min_speed=900 must not exceed max_speed=600"),
+    ("evasion", ("min_range=3000", "max_range=2000"), "min_range=3000 must not exceed max_range"),
+    ("tracking", ("min_range=5000",), "min_range=5000 must not exceed max_range="),
+    ("dogfight", ("min_range=5000",), "min_range=5000 must not exceed max_range="),
+])
+def test_a_reversed_option_range_names_the_pair(capsys, domain, sets, words):
+    argv = ["domains", domain]
+    for s in sets:
+        argv += ["--set", s]
+    code, _, err = run(capsys, *argv)
+    assert words in assert_usage_error(code, err)

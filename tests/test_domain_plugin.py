@@ -109,7 +109,7 @@ def test_a_domain_that_fails_to_set_up_is_one_line(tmp_path):
     assert len(done.stderr.strip().splitlines()) == 1
     assert "failed to set up: ValueError: boom" in done.stderr
     listed = _samuel(site, tmp_path, "domains")
-    assert listed.returncode == 0 and "broken: samuel: error:" in listed.stdout
+    assert listed.returncode == 0 and "broken: does not load: " in listed.stdout
 
 
 def test_entry_points_that_cannot_be_read_are_no_plugins(monkeypatch):

@@ -73,6 +73,8 @@ def test_explanations_agree_with_trace(dom, plan):
                     best = max(b for b in bids.values() if b is not None)
                     assert bids[d.chosen] == best
                     assert d.winner in d.active and set(d.active) <= set(d.candidates)
+                    own = dict(zip(d.candidates, d.strengths, strict=True))
+                    assert own[d.winner] == best  # the bid is the winner's own strength
             for r, s in zip(ex.readings, dom.sensors, strict=True):
                 x = int(trace.readings[0, step, dom.sensor_index(s.name)])
                 assert r.sensor == s.name and r.index == x
@@ -167,3 +169,22 @@ def test_rule_stats_count_a_two_control_rules_decisions_once(capsys, tmp_path):
     assert main(["show", str(path), "--domain", "auv", "--stats"]) == 0
     out = capsys.readouterr().out
     assert "THEN turn is [0] AND speed is [40]" in out  # the whole rule, not cut at 60
+    assert out.splitlines()[-1].startswith("(a rule naming several controls: strength")
+
+
+def test_each_control_lists_its_candidates_own_strengths():
+    """A two-control rule bids with each control's strength, not with its overall one
+    (the match set's column): the explanation shows the ones the bids are made of."""
+    from samuel.domains import make
+    from samuel.lang.parse import parse_plan
+
+    auv = make("auv")
+    plan = parse_plan("IF THEN turn is ANY AND speed is [10 .. 20]\n"
+                      "STATS turn strength 0.3\nSTATS speed strength 0.7\n"
+                      "IF THEN speed is [30]\nSTATS speed strength 0.6\n", auv)
+    ex = explain(auv, plan, step=0)
+    turn, speed = ex.decisions
+    assert turn.strengths == (0.3,) and speed.strengths == (0.7, 0.6)
+    assert dict(speed.bids)[10] == 0.7 and dict(speed.bids)[30] == 0.6
+    assert "with their strength for speed: 1 (0.7000), 2 (0.6000)" in \
+        format_explanation(ex)

@@ -96,6 +96,24 @@ def test_plot_default_png(capsys, run_dir):
     not_blank(img)
 
 
+def test_plot_of_several_runs_compares_them(capsys, run_dir, tmp_path, monkeypatch):
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "log.csv").write_text((run_dir / "log.csv").read_text())
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "plot", str(run_dir), str(other))
+    assert code == 0 and "wrote comparison.png" in out, err
+    img = Image.open(tmp_path / "comparison.png")
+    assert img.format == "PNG" and img.size == (680, 420)
+    not_blank(img)
+    code, _, err = run(capsys, "plot", str(run_dir), str(tmp_path / "gone"), "--out",
+                       "c2.png")
+    assert "no such folder" in usage_error(code, err)
+    assert not (tmp_path / "c2.png").exists()  # every folder is read before drawing
+    code, _, err = run(capsys, "plot", str(run_dir), str(other), "--out", "c.jpg")
+    assert "extension" in usage_error(code, err)
+
+
 def test_plot_svg(capsys, run_dir, tmp_path):
     out = tmp_path / "pics" / "curve.svg"
     code, _, err = run(capsys, "plot", str(run_dir), "--out", str(out))

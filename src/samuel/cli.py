@@ -316,10 +316,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the pruned plan (default: beside PLAN, PLANNAME_pruned.plan)")
     pr.add_argument("--json", action="store_true", help="print one JSON object")
 
-    pl = sub.add_parser("plot", help="draw the learning curve of a run folder")
-    pl.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by 'samuel train'")
+    pl = sub.add_parser("plot", help="draw the learning curve of a run folder, or compare "
+                                     "several")
+    pl.add_argument("run_dir", metavar="RUN_DIR", nargs="+",
+                    help="a folder written by 'samuel train'; several: their test curves "
+                         "side by side")
     pl.add_argument("--out", metavar="FILE", type=_given,
-                    help="PNG or SVG by the extension (default RUN_DIR/learning_curve.png)")
+                    help="PNG or SVG by the extension (default RUN_DIR/learning_curve.png; "
+                         "several folders: comparison.png here)")
 
     rd = sub.add_parser("render", help="draw one episode of a plan (frozen strengths)")
     _plan_target(rd)
@@ -394,7 +398,7 @@ def cmd_domains(args: argparse.Namespace) -> int:
         try:
             d = domains.make(name)
         except SamuelError as e:  # an installed package's domain that does not load
-            print(f"{name}: samuel: error: {e}")
+            print(f"{name}: does not load: {e}")
             continue
         _print_domain(d)
     print("gym:ENV_ID: any Gymnasium environment with Box, Discrete, MultiDiscrete or "
@@ -590,7 +594,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     if args.stats:
         from samuel.cps.explain import format_rule_stats, rule_stats
 
-        sys.stdout.write(format_rule_stats(rule_stats(plan, domain, width=None)))
+        sys.stdout.write(format_rule_stats(rule_stats(plan, domain, width=None),
+                                           max((len(r.actions) for r in plan.rules),
+                                               default=1)))
         return 0
     sys.stdout.write(format_plan(plan, domain))
     return 0
@@ -709,9 +715,12 @@ def cmd_prune(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from samuel.viz.plot import plot_run
+    from samuel.viz.plot import compare_runs, plot_run
 
-    print(f"wrote {plot_run(args.run_dir, args.out)}")
+    if len(args.run_dir) == 1:
+        print(f"wrote {plot_run(args.run_dir[0], args.out)}")
+    else:
+        print(f"wrote {compare_runs(args.run_dir, args.out)}")
     return 0
 
 

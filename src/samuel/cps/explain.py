@@ -69,6 +69,9 @@ class ControlDecision:
     """Rule ids of the candidates recommending the chosen setting."""
     winner: int | None
     """The strongest active rule (None when random)."""
+    strengths: tuple[float, ...] = ()
+    """Each candidate's strength for this control, in ``candidates``' order: the bids are
+    made of these, not of a two-control rule's overall strength."""
 
 
 @dataclass(frozen=True)
@@ -165,7 +168,8 @@ def explain(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0, step
             control.name, tuple(rules[i].id for i in cands), top == best,
             tuple(zip(control.settings, bids, strict=True)), chosen, False,
             tuple(rules[i].id for i in active),
-            None if winner is None else rules[winner].id))
+            None if winner is None else rules[winner].id,
+            tuple(strength[i] for i in cands)))
     return Explanation(domain.name, episode, step, n_steps, status, float(trace.payoffs[0]),
                        readings, best == n_s, best, n_s, ranked, match_set, tuple(decisions))
 
@@ -193,7 +197,10 @@ def format_explanation(ex: Explanation) -> str:
         else:
             where = "in the match set" if d.from_match_set else \
                 "best-scoring rules naming it (none in the match set does)"
-            out.append(f"  candidates ({where}): " + ", ".join(str(i) for i in d.candidates))
+            listed = [f"{i} ({st:.4f})" for i, st in zip(d.candidates, d.strengths, strict=True)] \
+                if d.strengths else [str(i) for i in d.candidates]
+            out.append(f"  candidates ({where}), with their strength for {d.control}: "
+                       + ", ".join(listed))
             sw = max(len(value_text(s)) for s, _ in d.bids)
             for s, bid in d.bids:
                 mark = "  <- chosen" if s == d.chosen and type(s) is type(d.chosen) else ""
@@ -246,13 +253,19 @@ def rule_stats(plan: Plan, domain: Signature | None = None,
     return rows
 
 
-def format_rule_stats(rows: list[RuleStat]) -> str:
+def format_rule_stats(rows: list[RuleStat], controls: int = 1) -> str:
+    """The table of ``samuel show --stats``; with ``controls`` above 1 (some rule names
+    two controls or more), a last line says how a rule's controls are combined."""
     head = (f"{'id':>6} {'strength':>9} {'mean':>8} {'sd':>8} {'fired':>7} {'active':>8} "
             f"{'matched':>8} {'born':>5}  rule")
     out = [head]
     for s in rows:
         out.append(f"{s.id:>6} {s.strength:>9.4f} {s.mean:>8.4f} {s.sd:>8.4f} {s.fired:>7} "
                    f"{s.active:>8} {s.matched:>8} {s.born:>5}  {s.text}")
+    if controls > 1:
+        out.append("(a rule naming several controls: strength, mean and sd are the mean "
+                   "over them, fired, active and matched the most; each control bids with "
+                   "its own, as its STATS line and 'samuel explain' show)")
     return "\n".join(out) + "\n"
 
 

@@ -464,7 +464,8 @@ class DogfightDomain(Domain):
         if o["min_range"] > o["max_range"]:
             from samuel.errors import DomainError
 
-            raise DomainError("dogfight: min_range must not exceed max_range")
+            raise DomainError(f"dogfight: min_range={o['min_range']:g} must not exceed "
+                              f"max_range={o['max_range']:g}")
         self.steps = int(self.cfg["steps"])
         self.binnings = binnings(self.cfg)
         self.sensors = tuple(b.sensor for b in self.binnings)

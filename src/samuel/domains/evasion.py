@@ -391,10 +391,11 @@ class EvasionDomain(Domain):
 
     def setup(self) -> None:
         o = self.options
-        if o["min_range"] > o["max_range"] or o["min_speed"] > o["max_speed"]:
-            from samuel.errors import DomainError
+        for lo, hi in (("min_range", "max_range"), ("min_speed", "max_speed")):
+            if o[lo] > o[hi]:
+                from samuel.errors import DomainError
 
-            raise DomainError("evasion: min_range/min_speed must not exceed max_range/max_speed")
+                raise DomainError(f"evasion: {lo}={o[lo]:g} must not exceed {hi}={o[hi]:g}")
         self.steps = int(self.cfg["steps"])
         self.sensors = tuple(b.sensor for b in BINNINGS)
         self.controls = (Control("turn", TURN_SETTINGS),)

@@ -23,6 +23,7 @@ def plot_learning_curve(generations: Sequence[int], runs: Sequence[Sequence[floa
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     g = np.asarray(generations, dtype=float)
     y = np.asarray(runs, dtype=float) * 100.0
@@ -39,6 +40,7 @@ def plot_learning_curve(generations: Sequence[int], runs: Sequence[Sequence[floa
         ax.axhline(initial * 100.0, color="tab:red", ls="--", lw=1.2,
                    label=f"initial level ({initial:.0%})")
     ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # no generation 0.5
     ax.set_ylabel(f"{ylabel} (%)")
     ax.set_ylim(0, 100)
     lo = g.min() if len(g) else 0

@@ -1,4 +1,5 @@
-"""The learning curve of one run folder (``samuel plot RUN_DIR``), from its ``log.csv``.
+"""The learning curve of one run folder (``samuel plot RUN_DIR``), from its ``log.csv``;
+with several folders (``samuel plot A B ...``), their test curves side by side.
 
 The thick line is the test success of the extracted plan (the generations where it was
 tested: the ``test_success`` column is blank in the others); the thinner lines are the
@@ -20,6 +21,8 @@ from samuel.learn.settings import MAX_GENERATIONS
 
 FORMATS = (".png", ".svg")
 DEFAULT_NAME = "learning_curve.png"
+COMPARISON_NAME = "comparison.png"
+"""Where ``samuel plot A B ...`` draws by default: the current folder."""
 REQUIRED = ("generation", "success_rate", "mean_payoff", "test_success")
 _MAX_GENERATION = MAX_GENERATIONS + 1
 """The bound a checkpoint's generation has too (``samuel.run.checkpoint``): a bigger
@@ -115,6 +118,7 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     g = log.generation
     tested = [(x, y * 100.0) for x, y in zip(g, log.test_success, strict=True)
@@ -127,6 +131,7 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
         ax.plot(tx, ty, color="tab:blue", lw=2.2, marker="o", ms=5,
                 label="extracted plan, test success")
     ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # no generation 0.5
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 100)
     ax.set_xlim(min(g), max(max(g), min(g) + 1))
@@ -148,6 +153,55 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     if best is not None:
         title += f": best test success {best:.0f}%"
     ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None) -> Path:
+    """Draw the test success of several runs on one axis (each run's tested generations,
+    labelled by its folder with its best test) and, thin and dashed in the same colour,
+    its population's training success; returns the picture's path (default
+    ``comparison.png`` here). Folders are read, and refused, before anything is drawn."""
+    logs = [(Path(d), read_log(d)) for d in run_dirs]
+    path = Path(out) if out else Path(COMPARISON_NAME)
+    if path.suffix.lower() not in FORMATS:
+        raise SamuelError(f"--out {path}: the picture format follows the extension, which "
+                          f"must be one of {', '.join(FORMATS)}")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    fig, ax = plt.subplots(figsize=(6.8, 4.2), dpi=100)
+    lo, hi = math.inf, -math.inf
+    for k, (run, log) in enumerate(logs):
+        color = f"C{k % 10}"
+        g = log.generation
+        lo, hi = min(lo, g[0]), max(hi, g[-1])
+        tested = [(x, y * 100.0) for x, y in zip(g, log.test_success, strict=True)
+                  if not math.isnan(y)]
+        best = max((y for _, y in tested), default=None)
+        label = run.name or str(run)
+        label += f" (best test {best:.0f}%)" if best is not None else " (not tested)"
+        if tested:
+            tx, ty = zip(*tested, strict=True)
+            ax.plot(tx, ty, color=color, lw=2.0, marker="o", ms=4, label=label)
+        ax.plot(g, [y * 100.0 for y in log.success_rate], color=color, lw=0.8, ls="--",
+                alpha=0.6, label=None if tested else label)
+    ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 100)
+    ax.set_xlim(lo, max(hi, lo + 1))
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    domains = sorted({log.domain for _, log in logs if log.domain})
+    ax.set_title(f"{', '.join(domains) or 'runs'}: test success of {len(logs)} runs "
+                 f"(dashed: population training success)", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
