@@ -185,6 +185,14 @@ def _plan_target(sub: argparse.ArgumentParser) -> None:
                      help="a plan file (default with RUN_DIR: RUN_DIR/best.plan)")
 
 
+def _one_episode(sub: argparse.ArgumentParser) -> None:
+    """``--seed S --episode E``: episode E of those ``samuel eval --seed S`` runs."""
+    sub.add_argument("--seed", type=_seed, default=0,
+                     help="episode seeds as in 'samuel eval --seed' (default 0)")
+    sub.add_argument("--episode", type=_episode, default=0,
+                     help="episode number (default 0)")
+
+
 def _domain_options(sub: argparse.ArgumentParser,
                     sensors: str = "gym: domains: a sensor spec file") -> None:
     """``--set KEY=VALUE ...`` and ``--sensors FILE``, the domain's options."""
@@ -296,12 +304,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     x = sub.add_parser("explain", help="take one decision of an episode apart")
     _plan_target(x)
-    x.add_argument("--seed", type=_seed, default=0,
-                   help="episode seeds as in 'samuel eval --seed' (default 0)")
-    x.add_argument("--episode", type=_episode, default=0,
-                    help="episode number (default 0)")
+    _one_episode(x)
     x.add_argument("--step", type=_nonneg, default=0, help="decision number (default 0)")
     _domain_options(x)
+
+    tr = sub.add_parser("trace", help="one episode decision by decision: readings, "
+                                      "settings and the rules that acted")
+    _plan_target(tr)
+    _one_episode(tr)
+    _domain_options(tr)
+    tr.add_argument("--json", action="store_true", help="print one JSON object")
 
     pr = sub.add_parser("prune", help="keep only the rules that decide: drop every action "
                                       "that never won a decision")
@@ -327,10 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rd = sub.add_parser("render", help="draw one episode of a plan (frozen strengths)")
     _plan_target(rd)
-    rd.add_argument("--seed", type=_seed, default=0,
-                    help="episode seeds as in 'samuel eval --seed' (default 0)")
-    rd.add_argument("--episode", type=_episode, default=0,
-                    help="episode number (default 0)")
+    _one_episode(rd)
     _domain_options(rd, "a sensor spec file, for a domain that reads one (gym: domains "
                         "have no renderer)")
     rd.add_argument("--out", metavar="FILE.gif|FILE.png", type=_given,
@@ -668,6 +677,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_trace(args: argparse.Namespace) -> int:
+    from samuel.cps.replay import format_replay, replay, replay_json
+    from samuel.lang.parse import load_plan
+
+    domain, plan_file, _ = _domain_and_plan(args)
+    plan = load_plan(plan_file, domain, initial_mean=domain.initial_mean())
+    r = replay(domain, plan, seed=args.seed, episode=args.episode)
+    sys.stdout.write(json.dumps(replay_json(r)) + "\n" if args.json else format_replay(r))
+    return 0
+
+
 def _score_json(score) -> dict[str, float]:
     """A ``samuel.cps.prune.Score`` as JSON: ``mean_return`` only where there is one."""
     return {k: v for k, v in vars(score).items() if v is not None}
@@ -752,7 +772,8 @@ def _on_sigterm(signum: int, frame: object) -> None:
 
 COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show": cmd_show,
             "reproduce": cmd_reproduce, "explain": cmd_explain, "bench": cmd_bench,
-            "plot": cmd_plot, "render": cmd_render, "prune": cmd_prune}
+            "plot": cmd_plot, "render": cmd_render, "prune": cmd_prune,
+            "trace": cmd_trace}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,85 @@
+"""``replay`` / ``samuel trace``: one episode decision by decision, as eval and explain see it."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from samuel.cli import main
+from samuel.cps.evaluate import evaluate
+from samuel.cps.explain import EVAL_STREAM, explain
+from samuel.cps.replay import format_replay, replay
+from samuel.cps.rng import episode_seeds
+from samuel.domains import make
+from samuel.lang.parse import parse_plan
+
+# reach: a plan that often matches only partly, with a pattern sensor and a structured
+# one among the readings
+PLAN = """\
+RULE 1
+IF bearing is [8 .. 2] THEN move is [north]
+STATS move strength 0.89
+RULE 2
+IF bearing is [3 .. 5] AND walls is "#0##" THEN move is [east, south]
+STATS move strength 0.68
+RULE 3
+IF zone is [corner, near] THEN move is ANY
+STATS move strength 0.4
+"""
+
+
+@pytest.fixture(scope="module")
+def dom():
+    return make("reach")
+
+
+def test_each_decision_is_the_one_explain_takes_apart(dom):
+    plan = parse_plan(PLAN, dom)
+    for seed, episode in [(0, 0), (1, 4)]:
+        r = replay(dom, plan, seed=seed, episode=episode)
+        assert r.decisions and [d.step for d in r.decisions] == list(range(len(r.decisions)))
+        for d in r.decisions:
+            ex = explain(dom, plan, seed=seed, episode=episode, step=d.step)
+            assert d.readings == ex.readings
+            assert d.settings == tuple(ex.chosen().values())
+            assert d.winners == tuple(c.winner for c in ex.decisions)
+            assert d.partial == (not ex.full_match)
+        assert r.status == ex.status and r.payoff == ex.payoff
+
+
+def test_the_episode_is_samuel_evals(dom):
+    plan = parse_plan(PLAN, dom)
+    seeds = episode_seeds(2, 0, 0, 6, stream=EVAL_STREAM)[None]
+    trace = evaluate(dom, [plan], seeds, learn=False, record=False)[0]
+    for e in range(6):
+        r = replay(dom, plan, seed=2, episode=e)
+        assert len(r.decisions) == int(trace.steps[e]) and r.payoff == trace.payoffs[e]
+
+
+def test_format_has_a_line_per_decision_and_says_random_settings():
+    auv = make("auv")
+    plan = parse_plan("IF bearing is [11 .. 1] THEN turn is [0]\n", auv)  # speed: random
+    r = replay(auv, plan, seed=0, episode=1)
+    lines = format_replay(r).splitlines()
+    assert lines[0].startswith("auv: episode 1 of --seed 0: ")
+    assert lines[1].split() == ["step", *r.sensors, *r.controls]
+    assert len(lines) == 2 + len(r.decisions)
+    assert "(random)" in lines[2] and "(rule 1)" in format_replay(r)
+
+
+def test_cli_trace_table_json_and_run_folder(capsys, tmp_path):
+    path = tmp_path / "p.plan"
+    path.write_text(PLAN)
+    assert main(["trace", "reach", str(path), "--episode", "3", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["episode"] == 3 and data["controls"] == ["move"]
+    first = data["decisions"][0]
+    assert set(first) == {"step", "readings", "settings", "winners", "partial"}
+    assert len(first["readings"]) == len(data["sensors"])
+    out = tmp_path / "run"
+    assert main(["train", "reach", "--generations", "1", "--population", "4", "--episodes",
+                 "2", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["trace", str(out)]) == 0
+    assert capsys.readouterr().out.startswith("reach: episode 0 of --seed 0: ")
