@@ -608,6 +608,13 @@ def test_an_edited_config_toml_is_said_and_the_run_keeps_its_own_options(capsys,
     assert code == 0 and "size=11 in config.toml, 9 in the run" in err
     assert "size = 9" in saved.read_text()
     assert json.loads((out / "settings.json").read_text())["options"]["size"] == 9
+    text = saved.read_text()  # the learning settings and the seed too
+    saved.write_text(text.replace("psp_rate = 0.01", "psp_rate = 0.5")
+                     .replace("generations = 3", "generations = 9"))
+    code, _, err = run(capsys, "train", "--resume", str(out), "--quiet")
+    assert code == 0 and "psp_rate=0.5 in config.toml, 0.01 in the run" in err
+    assert "generations=9 in config.toml, 3 in the run" in err and "--generations N" in err
+    assert saved.read_text() == text
 
 
 @pytest.mark.parametrize("domain, sets, words", [

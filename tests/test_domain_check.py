@@ -84,3 +84,21 @@ def test_a_breach_of_the_protocol_is_one_line(tmp_path, monkeypatch, changes, wo
         check_world(domain)
     msg = str(info.value)
     assert "\n" not in msg and msg.startswith("domain docking: ") and words in msg, msg
+
+
+def test_learning_stops_at_a_payoff_outside_the_payoff_range(tmp_path, monkeypatch):
+    """A payoff that only good plans reach passes check_world's random walks; the run
+    stops at the first one, before a checkpoint or plan holds statistics that would not
+    read back."""
+    from samuel.errors import EvaluationError
+    from samuel.learn.loop import Learner, initial_population
+    from samuel.learn.settings import LearnSettings
+
+    d = _domain(tmp_path, monkeypatch)
+    lo, hi = d.payoff_range
+    d.payoff_range = (lo, lo + 0.5 * (hi - lo))  # successes (payoff hi) now lie beyond it
+    s = LearnSettings(population=8, episodes=10, generations=30, seed=1, test_episodes=0)
+    learner = Learner(d, s, initial_population(d, s))
+    with pytest.raises(EvaluationError, match=r"payoff 1 is outside the domain's "
+                                              r"payoff_range 0 \.\. 0\.5"):
+        learner.run()

@@ -110,10 +110,10 @@ def test_inf_reads_nothing_sensed_nan_and_text_are_refused() -> None:
         i = names.index(cell)
         none = d.sensors[i].n_values - 1
         assert d.sensors[i].value(none) == "INF"
-        for v in (210.0, 1000.0, float("inf"), np.float32("inf"),
-                  np.array([np.inf], dtype=np.float32), np.array([[np.inf]])):
+        for v in (210.0, 1000.0, float("inf"), np.float32("inf"), 1e20, 1e308,
+                  np.float32(3e38), np.array([np.inf], dtype=np.float32), np.array([[np.inf]])):
             assert obs_to_readings(d, {**obs, cell: v})[i] == none
-        for v in (-np.inf, -1e9, np.array([-np.inf], dtype=np.float32)):  # the first bin
+        for v in (-np.inf, -1e9, -1e300, np.array([-np.inf], dtype=np.float32)):  # the first
             assert obs_to_readings(d, {**obs, cell: v})[i] == 0
         for v, shown in ((float("nan"), "nan"), (np.array([np.nan], dtype=np.float32), "nan"),
                          ("INF", "'INF'"), (np.array(["INF"]), "'INF'"), (None, "None")):
@@ -125,6 +125,9 @@ def test_inf_reads_nothing_sensed_nan_and_text_are_refused() -> None:
     assert obs_to_readings(d, {**obs, "range": np.inf})[i] == last
     assert obs_to_readings(d, {**obs, "range": 1e9})[i] == last
     assert obs_to_readings(d, {**obs, "range": -np.inf})[i] == 0
+    i = names.index("bearing")  # cyclic: far turns round the clock wrap back
+    assert [obs_to_readings(d, {**obs, "bearing": v})[i] for v in (12, 24, 36e6, -11, 13)] \
+        == [11, 11, 11, 0, 0]
 
 
 def test_other_sensor_kinds_refuse_nan_inf_and_text() -> None:

@@ -108,6 +108,10 @@ def test_cli_prune_writes_the_pruned_plan_and_reports_both_plans(tmp_path, capsy
     assert set(data["before"]) == {"success_rate", "mean_payoff"}
     assert main(["prune", "auv", str(src), "--out", str(src)]) == 2
     assert "is the plan being pruned" in capsys.readouterr().err
+    assert main(["prune", "auv", str(src), "--out", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert main(["prune", "auv", str(src), "--out", str(tmp_path / "no" / "p.plan")]) == 2
+    assert "does not exist" in capsys.readouterr().err
 
 
 def test_cli_prune_takes_a_run_folder(tmp_path, capsys):
@@ -138,3 +142,52 @@ def test_cli_prune_of_a_gymnasium_plan_gives_the_mean_return_too(tmp_path, capsy
     data = json.loads(capsys.readouterr().out)
     assert data["rules"] == [1, 1]
     assert data["after"]["mean_return"] == pytest.approx(data["after"]["mean_payoff"] * 500)
+
+
+TIE = (PLANS / "auv_initial.plan").read_text() + "IF time is [0] THEN turn is [-5]\n"
+"""At decision 0, `turn 0` and `turn -5` tie (equal strengths): the second loses the draw
+on episode 0 of --seed 3, so it never wins; dropped, the draw is not taken and the
+random stream, which the sonar noise and drift share, goes otherwise from there."""
+
+
+def test_a_rule_that_only_ties_is_kept_so_that_the_episodes_go_as_they_did():
+    d = domains.make("auv")
+    plan = parse_plan(TIE, d, initial_mean=d.initial_mean())
+    seeds = episode_seeds(3, 0, 0, 1, stream=9)[None]
+    bare = keep_winners(plan, d, winners(
+        evaluate(d, [plan], seeds, learn=False, record=True)[0], 2))
+    a = evaluate(d, [plan], seeds, learn=False, record=True)[0]
+    b = evaluate(d, [bare], seeds, learn=False, record=True)[0]
+    assert _decisions(a, plan) != _decisions(b, bare)  # winners alone: it goes otherwise
+    result = prune(d, plan, seeds)
+    assert result.exact and result.restored >= 1
+    c = evaluate(d, [result.plan], seeds, learn=False, record=True)[0]
+    assert _decisions(a, plan) == _decisions(c, result.plan)
+
+
+def test_pruning_in_chunks_gives_the_same_plan(monkeypatch):
+    from samuel.cps import prune as module
+    from samuel.lang.format import format_plan
+
+    d = domains.make("auv")
+    plan = parse_plan(TIE, d, initial_mean=d.initial_mean())
+    seeds = episode_seeds(3, 0, 0, 30, stream=9)[None]
+    whole = prune(d, plan, seeds)
+    monkeypatch.setattr(module, "CHUNK", 7)
+    parts = prune(d, plan, seeds)
+    assert format_plan(parts.plan, d) == format_plan(whole.plan, d)
+    assert parts.before == whole.before and parts.after == whole.after
+
+
+def test_a_plan_beyond_the_logs_rule_indices_is_refused():
+    """Winners are logged as 16-bit rule indices: a bigger plan would read as 'random'
+    (and prune as never winning), so it is refused with one message."""
+    from samuel.cps.compile import MAX_PLAN_RULES, compile_plans
+    from samuel.errors import SamuelError
+    from samuel.lang.rule import Plan, general_rule
+
+    d = domains.make("reach")
+    rule = general_rule(["move"])
+    compile_plans([Plan([rule] * 3)], d)
+    with pytest.raises(SamuelError, match="at most 32,767"):
+        compile_plans([Plan([rule] * (MAX_PLAN_RULES + 1))], d)

@@ -45,6 +45,9 @@ def test_each_decision_is_the_one_explain_takes_apart(dom):
             assert d.settings == tuple(ex.chosen().values())
             assert d.winners == tuple(c.winner for c in ex.decisions)
             assert d.partial == (not ex.full_match)
+            score = {m.id: m.score for m in ex.scores}
+            assert d.full == tuple(w is not None and score[w] == ex.n_sensors
+                                   for w in d.winners)
         assert r.status == ex.status and r.payoff == ex.payoff
 
 
@@ -68,6 +71,19 @@ def test_format_has_a_line_per_decision_and_says_random_settings():
     assert "(random)" in lines[2] and "(rule 1)" in format_replay(r)
 
 
+def test_a_setting_decided_by_a_partial_match_is_marked_where_another_matched_fully():
+    """speed's general rule matches every decision fully; turn's rule only when the goal
+    is ahead: its other decisions are partial matches, marked on turn alone."""
+    auv = make("auv")
+    plan = parse_plan("IF bearing is [11 .. 1] THEN turn is [0]\nIF THEN speed is ANY\n", auv)
+    r = replay(auv, plan, seed=0, episode=12)
+    partial_turns = [d for d in r.decisions if d.full == (False, True)]
+    assert partial_turns and not any(d.partial for d in partial_turns)
+    line = format_replay(r).splitlines()[2 + partial_turns[0].step]
+    assert line.split()[0] == str(partial_turns[0].step)  # the step is not marked
+    assert ")*" in line and line.count("*") == 1
+
+
 def test_cli_trace_table_json_and_run_folder(capsys, tmp_path):
     path = tmp_path / "p.plan"
     path.write_text(PLAN)
@@ -75,7 +91,7 @@ def test_cli_trace_table_json_and_run_folder(capsys, tmp_path):
     data = json.loads(capsys.readouterr().out)
     assert data["episode"] == 3 and data["controls"] == ["move"]
     first = data["decisions"][0]
-    assert set(first) == {"step", "readings", "settings", "winners", "partial"}
+    assert set(first) == {"step", "readings", "settings", "winners", "partial", "full"}
     assert len(first["readings"]) == len(data["sensors"])
     out = tmp_path / "run"
     assert main(["train", "reach", "--generations", "1", "--population", "4", "--episodes",

@@ -343,3 +343,11 @@ def test_a_domain_of_ones_own_is_drawn_by_its_scene_or_its_readings(tmp_path):
         for suffix in (".png", ".gif"):
             path, ep = render(d, plan, tmp_path / f"{d.name}{suffix}", seed=1)
             assert path.stat().st_size > 1000 and ep.steps > 0
+
+
+def test_compared_runs_are_labelled_by_the_path_tails_that_tell_them_apart():
+    from samuel.viz.plot import _labels
+
+    assert _labels([Path("t1/runs/run-00"), Path("t2/runs/run-00")]) == \
+        ["t1/runs/run-00", "t2/runs/run-00"]
+    assert _labels([Path("a/seed1"), Path("a/seed2")]) == ["seed1", "seed2"]

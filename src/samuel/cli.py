@@ -695,7 +695,7 @@ def _score_json(score) -> dict[str, float]:
 
 def cmd_prune(args: argparse.Namespace) -> int:
     from samuel.cps.explain import EVAL_STREAM
-    from samuel.cps.prune import prune
+    from samuel.cps.prune import MAX_ROUNDS, prune
     from samuel.cps.rng import episode_seeds
     from samuel.lang.format import save_plan
     from samuel.lang.parse import load_plan
@@ -705,6 +705,10 @@ def cmd_prune(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else plan_path.with_name(f"{plan_path.stem}_pruned.plan")
     if out.resolve() == plan_path.resolve():
         raise SamuelError(f"--out {out} is the plan being pruned: give another file")
+    if out.is_dir() or not out.parent.is_dir():  # said before the episodes run
+        why = "is a folder" if out.is_dir() else \
+            f"is in a folder that does not exist ({out.parent})"
+        raise SamuelError(f"--out {out} {why}: give a plan file's name")
     plan = load_plan(plan_path, domain, initial_mean=domain.initial_mean())
     fresh_seed = args.seed + 1 if args.seed < MAX_SEED else 0
     seeds = episode_seeds(args.seed, 0, 0, args.episodes, stream=EVAL_STREAM)[None]
@@ -716,12 +720,17 @@ def cmd_prune(args: argparse.Namespace) -> int:
             "domain": domain.name, "plan": str(plan_path), "out": str(out),
             "episodes": args.episodes, "seed": args.seed, "fresh_seed": fresh_seed,
             "rules": list(result.rules), "actions": list(result.actions),
+            "exact": result.exact, "restored": result.restored,
             **{k: _score_json(getattr(result, k))
                for k in ("before", "after", "fresh_before", "fresh_after")}}))
         return 0
     (kr, tr), (ka, ta) = result.rules, result.actions
+    ties = f", {result.restored} more to keep ties as they were" if result.restored else ""
     print(f"{domain.name}: kept {kr} of {tr} rules ({ka} of {ta} actions): those that won "
-          f"a decision in {args.episodes} episodes of --seed {args.seed}")
+          f"a decision in {args.episodes} episodes of --seed {args.seed}{ties}")
+    if not result.exact:
+        print(f"samuel: note: after {MAX_ROUNDS} rounds some of those episodes still go "
+              f"otherwise with the pruned plan", file=sys.stderr)
     for label, seed, a, b in (("those episodes", args.seed, result.before, result.after),
                               ("fresh episodes", fresh_seed, result.fresh_before,
                                result.fresh_after)):

@@ -18,6 +18,7 @@ from itertools import chain
 import numpy as np
 from numba import njit, uint64
 
+from samuel.errors import SamuelError
 from samuel.lang.rule import Action, Condition, ControlStats, Plan, Rule
 from samuel.lang.semantics import Signature, action_mask, condition_mask, pattern_bits
 from samuel.lang.sensors import Control, PatternSensor, Sensor
@@ -213,6 +214,10 @@ def _scatter_stats(rows, at_p, at_r, t_act, values, mean, var, strength, matched
             fired[p, r, c] = np.int64(values[i, c, 5] * k)
 
 
+MAX_PLAN_RULES = 2**15 - 1
+"""The most rules a plan may have: the step logs record winners as 16-bit rule indices."""
+
+
 def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
     """Arrays for ``plans`` over the domain signature ``sig`` (conditions must be legal).
 
@@ -222,6 +227,10 @@ def compile_plans(plans: Sequence[Plan], sig: Signature) -> CompiledPlans:
     table = _table(sig)
     n_p, n_c = len(plans), len(sig.controls)
     r_max = max(max((len(p.rules) for p in plans), default=0), 1)
+    if r_max > MAX_PLAN_RULES:  # step logs hold rule indices as int16
+        raise SamuelError(f"a plan of {r_max} rules: the performance module takes at most "
+                          f"{MAX_PLAN_RULES:,} (learning keeps plans to max_rules, at most "
+                          f"4,096)")
     n_w = (r_max + 63) // 64
     cond = np.zeros((n_p, table.n_rows, r_max), dtype=np.uint8)
     care = np.zeros((n_p, table.care.shape[1], r_max), dtype=np.uint64)

@@ -23,7 +23,7 @@ from samuel.errors import SamuelError
 from samuel.lang.format import format_rule
 from samuel.lang.rule import Plan, Rule
 from samuel.lang.semantics import Signature, action_mask, matches
-from samuel.lang.sensors import PatternSensor, Value, value_text
+from samuel.lang.sensors import Control, PatternSensor, Value, value_text
 
 EVAL_STREAM = 9
 """Episode seeds of ``samuel eval`` and ``samuel explain``: episode E is the same in both."""
@@ -114,6 +114,27 @@ def _reading(sensor, index: int) -> Reading:
     return Reading(sensor.name, sensor.kind, int(index), value)
 
 
+def control_bids(control: Control, rules: list[Rule], score: list[int]
+                 ) -> tuple[list[int], dict[int, list[bool]], dict[int, float],
+                            list[float | None]]:
+    """What the kernel computes for one control at a decision whose match scores are
+    ``score``: the candidates (indices of the top-scoring rules naming the control), each
+    one's settings mask and strength for it, and each setting's bid (the strongest
+    candidate offering it; None: none does). Empty when no rule names the control."""
+    naming = [i for i, r in enumerate(rules) if control.name in r.actions]
+    if not naming:
+        return [], {}, {}, [None] * control.n_settings
+    top = max(score[i] for i in naming)
+    cands = [i for i in naming if score[i] == top]
+    masks = {i: action_mask(control, rules[i].actions[control.name]) for i in cands}
+    strength = {i: rules[i].stats[control.name].strength for i in cands}
+    bids: list[float | None] = []
+    for k in range(control.n_settings):
+        offers = [strength[i] for i in cands if masks[i][k]]
+        bids.append(max(offers) if offers else None)
+    return cands, masks, strength, bids
+
+
 def explain(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0, step: int = 0,
             settings: CPSSettings = _DEFAULT_CPS) -> Explanation:
     """Take decision ``step`` of episode ``episode`` (seeded as in ``samuel eval``) apart."""
@@ -151,13 +172,7 @@ def explain(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0, step
                                              chosen, True, (), None))
             continue
         top = max(score[i] for i in naming)
-        cands = [i for i in naming if score[i] == top]
-        masks = {i: action_mask(control, rules[i].actions[control.name]) for i in cands}
-        strength = {i: rules[i].stats[control.name].strength for i in cands}
-        bids: list[float | None] = []
-        for k in range(control.n_settings):
-            offers = [strength[i] for i in cands if masks[i][k]]
-            bids.append(max(offers) if offers else None)
+        cands, masks, strength, bids = control_bids(control, rules, score)
         active = [i for i in cands if masks[i][k_sel]]
         winner = None
         w_st = -math.inf

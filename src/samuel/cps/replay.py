@@ -31,6 +31,10 @@ class Decision:
     """Rule id that won each control; None: drawn at random (no rule names it)."""
     partial: bool
     """No rule matched every sensor (the match set is the best partial matches)."""
+    full: tuple[bool, ...] | None = None
+    """Per control: its winner matched every sensor (a control no fully matching rule
+    names is decided by partial matches even when another control's rule matches
+    fully). None where the episode loop does not record it (Python domains)."""
 
 
 @dataclass(frozen=True)
@@ -63,7 +67,8 @@ def replay(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0,
         chosen = tuple(c.settings[int(k)]
                        for c, k in zip(domain.controls, trace.actions[0, t], strict=True))
         won = tuple(None if int(w) < 0 else ids[int(w)] for w in trace.winners[0, t])
-        decisions.append(Decision(t, readings, chosen, won, bool(trace.partial[0, t])))
+        full = None if trace.full is None else tuple(bool(f) for f in trace.full[0, t])
+        decisions.append(Decision(t, readings, chosen, won, bool(trace.partial[0, t]), full))
     status = STATUS_NAMES.get(int(trace.status[0]), str(int(trace.status[0])))
     return EpisodeReplay(domain.name, seed, episode, status, float(trace.payoffs[0]),
                          tuple(s.name for s in domain.sensors),
@@ -73,18 +78,22 @@ def replay(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0,
 def format_replay(r: EpisodeReplay) -> str:
     """The replay as a table: a decision a line, readings then each control's setting
     and, in brackets, the rule that won it (``random``: no rule named it); ``*`` marks a
-    partial match."""
+    setting decided by a partial match (where the loop does not record that per control,
+    the decision's step: no rule matched fully)."""
     head = [*r.sensors, *r.controls]
     rows = []
     for d in r.decisions:
-        acted = [f"{value_text(v)} ({'random' if w is None else f'rule {w}'})"
-                 for v, w in zip(d.settings, d.winners, strict=True)]
-        rows.append([str(d.step) + ("*" if d.partial else ""),
-                     *(x.value for x in d.readings), *acted])
+        marks = ["*" if d.full is not None and w is not None and not f else ""
+                 for w, f in zip(d.winners, d.full or [True] * len(d.winners), strict=True)]
+        acted = [f"{value_text(v)} ({'random' if w is None else f'rule {w}'}){m}"
+                 for v, w, m in zip(d.settings, d.winners, marks, strict=True)]
+        step = str(d.step) + ("*" if d.full is None and d.partial else "")
+        rows.append([step, *(x.value for x in d.readings), *acted])
     widths = [max([len("step"), *(len(row[0]) for row in rows)])]
     widths += [max([len(h), *(len(row[k + 1]) for row in rows)]) for k, h in enumerate(head)]
     lines = [f"{r.domain}: episode {r.episode} of --seed {r.seed}: {r.status} after "
-             f"{len(r.decisions)} decisions, payoff {r.payoff:.4f} (* partial match)",
+             f"{len(r.decisions)} decisions, payoff {r.payoff:.4f} "
+             f"(*: decided by a partial match)",
              "  ".join(h.rjust(w) for h, w in zip(["step", *head], widths, strict=True))]
     for row in rows:
         lines.append("  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)))
@@ -98,5 +107,6 @@ def replay_json(r: EpisodeReplay) -> dict:
             "payoff": r.payoff, "sensors": list(r.sensors), "controls": list(r.controls),
             "decisions": [{"step": d.step, "readings": [x.value for x in d.readings],
                            "settings": [value_text(v) for v in d.settings],
-                           "winners": list(d.winners), "partial": d.partial}
+                           "winners": list(d.winners), "partial": d.partial,
+                           "full": None if d.full is None else list(d.full)}
                           for d in r.decisions]}

@@ -198,9 +198,10 @@ def obs_to_readings(domain: Domain, obs: dict[str, Any]) -> np.ndarray:
                 continue
             if isinstance(s, CyclicSensor) and len(table) > 1:
                 period = _period(s)
+                x = table[0] + math.fmod(x - table[0], period)  # exact: 1e20 wraps too
                 d = np.abs((table - x + 0.5 * period) % period - 0.5 * period)
-            else:
-                d = np.abs(table - x)
+            else:  # clipped first: beyond 1e19 every distance would round alike
+                d = np.abs(table - min(max(x, table[0]), table[-1]))
             out[i] = int(d.argmin())
         elif isinstance(s, StructuredSensor):
             x = _number(s, v)

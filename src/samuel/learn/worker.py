@@ -191,6 +191,7 @@ def _generation(domain: Domain, plans: list[Plan], seeds: np.ndarray,
     traces = yield from run_episodes_steps(domain, plans, seeds, cps, learn=True,
                                            record="successes", label=label,
                                            hold=None if gate is None else gate.wait)
+    _check_payoffs(domain, traces, seeds, label)
     out = []
     for k, (plan, trace) in enumerate(zip(plans, traces, strict=True)):
         rng = np.random.default_rng([settings.seed, OPS_STREAM, generation, label + k])
@@ -203,6 +204,24 @@ def _generation(domain: Domain, plans: list[Plan], seeds: np.ndarray,
                              trace.success_rate(), fired_in_successes(plan, trace),
                              _offspring(plan, modified), plan if in_place else None))
     return out
+
+
+def _check_payoffs(domain: Domain, traces: list[Trace], seeds: np.ndarray,
+                   label: int) -> None:
+    """Stop a run whose world gave a payoff outside its ``payoff_range``: rule means
+    learnt from it leave the range, and plan files and checkpoints that hold them do not
+    read back (``samuel.lang.parse.Learnable``). Raised before this generation's
+    checkpoint, so the last one is intact. (A plugin's ``check_world`` plays only random
+    walks, which may never reach such a payoff.)"""
+    lo, hi = (float(x) for x in domain.payoff_range)
+    for k, trace in enumerate(traces):
+        p = trace.payoffs
+        if p.size and (p.min() < lo or p.max() > hi):
+            e = int(np.flatnonzero((p < lo) | (p > hi))[0])
+            raise EvaluationError(
+                f"{domain.name}: plan {label + k}, episode seed {int(seeds[k, e])}: payoff "
+                f"{float(p[e]):g} is outside the domain's payoff_range {lo:g} .. {hi:g}, "
+                f"which must bound every payoff (docs/domains.md)")
 
 
 def cps_settings(s: LearnSettings) -> CPSSettings:

@@ -120,9 +120,16 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
         file = read_config(saved) if saved.exists() else None
         apart = differences(file, learner.domain.name, learner.domain.options) if file \
             else {}
+        if file is not None and "domain" not in apart:  # and the learning settings
+            said = resolve_config(file).learn.to_dict()
+            run = learner.settings.to_dict()
+            apart.update({k: (said[k], run[k]) for k in sorted(said)
+                          if said[k] != run.get(k) and not (k == "generations"
+                                                            and generations is not None)})
         if apart and note is not None:
             note(f"{saved} was edited since the run began ({differences_text(apart)}); "
-                 f"the run goes on with its own options, which config.toml says again")
+                 f"the run goes on as it was set up, which config.toml says again"
+                 + (" (--generations N extends it)" if "generations" in apart else ""))
         extended = generations is not None and generations != learner.settings.generations
         if extended:
             if generations < g:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -160,12 +161,24 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     return path
 
 
+def _labels(runs: list[Path]) -> list[str]:
+    """The shortest tails of the folders' paths that tell them apart (``a/run-00`` and
+    ``b/run-00``, not ``run-00`` twice)."""
+    parts = [Path(os.path.abspath(r)).parts for r in runs]
+    for k in range(1, max(len(p) for p in parts) + 1):
+        tails = ["/".join(p[-k:]) for p in parts]
+        if len(set(tails)) == len(tails):
+            return tails
+    return [str(r) for r in runs]  # the same folder twice
+
+
 def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None) -> Path:
     """Draw the test success of several runs on one axis (each run's tested generations,
     labelled by its folder with its best test) and, thin and dashed in the same colour,
     its population's training success; returns the picture's path (default
     ``comparison.png`` here). Folders are read, and refused, before anything is drawn."""
     logs = [(Path(d), read_log(d)) for d in run_dirs]
+    labels = _labels([run for run, _ in logs])
     path = Path(out) if out else Path(COMPARISON_NAME)
     if path.suffix.lower() not in FORMATS:
         raise SamuelError(f"--out {path}: the picture format follows the extension, which "
@@ -178,14 +191,14 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None) -> P
 
     fig, ax = plt.subplots(figsize=(6.8, 4.2), dpi=100)
     lo, hi = math.inf, -math.inf
-    for k, (run, log) in enumerate(logs):
+    for k, (_, log) in enumerate(logs):
         color = f"C{k % 10}"
         g = log.generation
         lo, hi = min(lo, g[0]), max(hi, g[-1])
         tested = [(x, y * 100.0) for x, y in zip(g, log.test_success, strict=True)
                   if not math.isnan(y)]
         best = max((y for _, y in tested), default=None)
-        label = run.name or str(run)
+        label = labels[k]
         label += f" (best test {best:.0f}%)" if best is not None else " (not tested)"
         if tested:
             tx, ty = zip(*tested, strict=True)
