@@ -589,17 +589,25 @@ def test_sensors_for_a_domain_without_a_spec_says_what_it_is_for(capsys):
     assert "--sensors FILE is for gym: domains" in assert_usage_error(code, err)
 
 
-def test_an_edited_config_toml_is_said_and_the_run_keeps_its_own_options(capsys, tmp_path):
-    """--resume continues a run from its checkpoint; eval of the folder tests the plan in
-    that same world, and both say that config.toml was edited."""
+def _edit_a_run(capsys, tmp_path, size: str) -> tuple[Path, Path, str]:
+    """A reach run whose config.toml then says ``size``; eval of the folder is the same
+    before and after (the checkpoint's world). Returns the folder, its config.toml and
+    what eval said on stderr."""
     out = tmp_path / "run"
     code, _, err = run(capsys, "train", "reach", *TRAIN, "--workers", "1", "--out", str(out))
     assert code == 0, err
     code, before, _ = run(capsys, "eval", str(out), "--json")
     saved = out / "config.toml"
-    saved.write_text(saved.read_text().replace("size = 9", "size = 11"))
+    saved.write_text(saved.read_text().replace("size = 9", size))
     code, after, err = run(capsys, "eval", str(out), "--json")
     assert code == 0 and json.loads(after) == json.loads(before)
+    return out, saved, err
+
+
+def test_an_edited_config_toml_is_said_and_the_run_keeps_its_own_options(capsys, tmp_path):
+    """--resume continues a run from its checkpoint; eval of the folder tests the plan in
+    that same world, and both say that config.toml was edited."""
+    out, saved, err = _edit_a_run(capsys, tmp_path, "size = 11")
     assert "size=11 in config.toml, 9 in the run" in err
     code, _, err = run(capsys, "eval", str(out), "--set", "size=11")  # asked for: no note
     assert code == 0 and "edited" not in err
@@ -629,3 +637,39 @@ def test_a_reversed_option_range_names_the_pair(capsys, domain, sets, words):
         argv += ["--set", s]
     code, _, err = run(capsys, *argv)
     assert words in assert_usage_error(code, err)
+
+
+def test_a_config_toml_that_no_longer_reads_gives_way_to_the_checkpoint(capsys, tmp_path):
+    out, saved, err = _edit_a_run(capsys, tmp_path, "size = -4")
+    assert "does not read" in err and "size=-4 is out of range" in err
+    code, _, err = run(capsys, "train", "--resume", str(out), "--quiet")
+    assert code == 0 and "written again from it" in err
+    assert "size = 9" in saved.read_text()
+    code, _, err = run(capsys, "eval", str(out))
+    assert code == 0 and "note" not in err
+
+
+def test_a_run_folder_is_tested_with_the_runs_own_selection(capsys, tmp_path):
+    """A run that chose settings in proportion to the bids (bid_bias 1) is evaluated so
+    by eval of its folder, as its own tests did; prune, which needs greedy selection,
+    refuses it."""
+    from samuel.cps.evaluate import CPSSettings, evaluate
+    from samuel.cps.rng import episode_seeds
+    from samuel.lang.parse import load_plan
+
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('domain = "reach"\n[learn]\nbid_bias = 1.0\n')
+    out = tmp_path / "run"
+    code, _, err = run(capsys, "train", "--config", str(cfg), *TRAIN, "--workers", "1",
+                       "--out", str(out))
+    assert code == 0, err
+    code, text, err = run(capsys, "eval", str(out), "--episodes", "60", "--json")
+    assert code == 0, err
+    d = make("reach")
+    plan = load_plan(out / "best.plan", d)
+    seeds = episode_seeds(0, 0, 0, 60, stream=9)[None]
+    for bias, same in ((1.0, True), (float("inf"), False)):
+        tr = evaluate(d, [plan], seeds, settings=CPSSettings(bid_bias=bias), learn=False)[0]
+        assert (json.loads(text)["mean_payoff"] == tr.fitness()) == same
+    code, _, err = run(capsys, "prune", str(out))
+    assert "bid_bias 1" in assert_usage_error(code, err)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import math
 import os
 import signal
 import sys
@@ -102,13 +103,15 @@ _RUN_DIR_HELP = ("a domain name, or a run folder that 'samuel train' wrote (its 
                  "options; --set overrides them)")
 
 
-def _domain_and_plan(args: argparse.Namespace) -> tuple[Domain, str, dict[str, Any]]:
-    """The domain and plan file of ``DOMAIN PLAN`` or ``RUN_DIR [PLAN]``, and the options
-    to name: a run folder gives the domain and options of its ``config.toml`` (``--set``
-    and ``--sensors`` override them) and its ``best.plan``, so a plan is tested in the
-    world it was learned in without repeating every option. A name that is both a domain
+def _domain_and_plan(args: argparse.Namespace) -> tuple[Domain, str, dict[str, Any], Any]:
+    """The domain and plan file of ``DOMAIN PLAN`` or ``RUN_DIR [PLAN]``, the options to
+    name, and the CPS settings to decide with: a run folder gives the domain and options
+    of its ``config.toml`` (``--set`` and ``--sensors`` override them), its ``best.plan``
+    and the run's own selection (``bid_bias``), so a plan is tested in the world and the
+    way it was learned in without repeating every option. A name that is both a domain
     and a run folder here is the domain when a plan is given (``./NAME`` is the folder)."""
     from samuel import domains
+    from samuel.cps.evaluate import CPSSettings
 
     options = _options(args.options)
     target = Path(args.domain)
@@ -133,11 +136,11 @@ def _domain_and_plan(args: argparse.Namespace) -> tuple[Domain, str, dict[str, A
         print(f"samuel: note: {args.domain} is also a run folder here; "
               f"{os.path.join('.', args.domain)} takes its domain and options",
               file=sys.stderr)
-    return domain, args.plan, options
+    return domain, args.plan, options, CPSSettings()
 
 
 def _run_folder(folder: Path, plan: str | None,
-                options: dict[str, Any]) -> tuple[Domain, str, dict[str, Any]]:
+                options: dict[str, Any]) -> tuple[Domain, str, dict[str, Any], Any]:
     """``_domain_and_plan`` for a run folder; a sensor spec changed since the run started
     (its checkpoint's digest) is refused, as ``--resume`` refuses it: the plan's sensors
     would read other things."""
@@ -146,18 +149,27 @@ def _run_folder(folder: Path, plan: str | None,
     from samuel.run.config import differences, differences_text, read_config
 
     saved = folder / "config.toml"
-    cfg = read_config(saved)
-    name = cfg.run.get("domain")
-    if not name:
-        raise SamuelError(f"{saved} names no domain")
     try:
         state = json.loads((folder / FILENAME).read_text())
         state = state if isinstance(state, dict) else {}
     except (OSError, ValueError):
         state = {}  # no readable checkpoint: config.toml is all there is
-    base = cfg.options
-    if isinstance(state.get("domain"), str) and isinstance(state.get("options"), dict):
-        apart = differences(cfg, state["domain"], state["options"])
+    own = isinstance(state.get("domain"), str) and isinstance(state.get("options"), dict)
+    cfg = None
+    try:
+        cfg = read_config(saved)
+        name = cfg.run.get("domain")
+        if not name:
+            raise SamuelError(f"{saved} names no domain")
+        apart = differences(cfg, state["domain"], state["options"]) if own else {}
+    except SamuelError as err:
+        if not own:
+            raise
+        print(f"samuel: note: {saved} does not read ({err}); using the run's own domain "
+              f"and options, from its checkpoint", file=sys.stderr)
+        name, base = state["domain"], state["options"]
+    else:
+        base = cfg.options
         if apart:  # the run's own world, which --resume continues
             told = {k: v for k, v in apart.items() if k not in options}
             if told:
@@ -175,7 +187,26 @@ def _run_folder(folder: Path, plan: str | None,
                               f"test them with it anyway")
     defaults = type(domain).resolve({})  # name only what the run set, and --set
     shown = {k: v for k, v in base.items() if defaults.get(k) != v}
-    return domain, plan or str(folder / "best.plan"), {**shown, **options}
+    return domain, plan or str(folder / "best.plan"), {**shown, **options}, \
+        _run_selection(state, cfg, domain)
+
+
+def _run_selection(state: dict[str, Any], cfg: Any, domain: Domain) -> Any:
+    """The CPS settings a run decided with (its ``bid_bias``: greedy unless the run set
+    another), from its checkpoint, else its config.toml; the defaults if neither says."""
+    from samuel.cps.evaluate import CPSSettings
+    from samuel.learn.settings import LearnSettings
+    from samuel.learn.worker import cps_settings
+
+    raw = state.get("settings") if isinstance(state.get("settings"), dict) else None
+    try:
+        if raw is not None and "bid_bias" in raw:
+            return CPSSettings(bid_bias=float(raw["bid_bias"]))  # "inf" reads as inf
+        if cfg is not None:
+            return cps_settings(LearnSettings.for_domain(domain, **cfg.learn))
+    except (TypeError, ValueError, SamuelError):
+        pass  # an unreadable value: the run would not resume either; decide greedily
+    return CPSSettings()
 
 
 def _plan_target(sub: argparse.ArgumentParser) -> None:
@@ -517,7 +548,10 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
     workers, kind, scheduler = args.workers, args.backend, args.scheduler
     run: dict = {}
     if saved.exists():  # as the run was started, unless said otherwise
-        run = read_config(saved).run
+        try:
+            run = read_config(saved).run
+        except SamuelError:
+            pass  # resume says so, and writes it again from the checkpoint
         if workers is None and kind is None and scheduler is None:
             scheduler = run.get("scheduler")  # Dask again only if nothing else is asked
         workers = run.get("workers") if workers is None else workers
@@ -558,13 +592,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from samuel.cps.rng import episode_seeds
     from samuel.lang.parse import load_plan
 
-    domain, plan_file, given = _domain_and_plan(args)
+    domain, plan_file, given, cps = _domain_and_plan(args)
     plan = load_plan(plan_file, domain, initial_mean=domain.initial_mean())
     if not plan.rules:
         print(f"samuel: note: {plan_file} has no rules: every setting is drawn at random",
               file=sys.stderr)
     seeds = episode_seeds(args.seed, 0, 0, args.episodes, stream=9)[None]
-    trace = evaluate(domain, [plan], seeds, learn=False, record=False)[0]
+    trace = evaluate(domain, [plan], seeds, settings=cps, learn=False, record=False)[0]
     result = {
         "domain": domain.name,
         "options": domain.options,
@@ -627,9 +661,10 @@ def cmd_explain(args: argparse.Namespace) -> int:
     from samuel.cps.explain import explain, format_explanation
     from samuel.lang.parse import load_plan
 
-    domain, plan_file, _ = _domain_and_plan(args)
+    domain, plan_file, _, cps = _domain_and_plan(args)
     plan = load_plan(plan_file, domain, initial_mean=domain.initial_mean())
-    ex = explain(domain, plan, seed=args.seed, episode=args.episode, step=args.step)
+    ex = explain(domain, plan, seed=args.seed, episode=args.episode, step=args.step,
+                 settings=cps)
     sys.stdout.write(format_explanation(ex))
     return 0
 
@@ -681,9 +716,9 @@ def cmd_trace(args: argparse.Namespace) -> int:
     from samuel.cps.replay import format_replay, replay, replay_json
     from samuel.lang.parse import load_plan
 
-    domain, plan_file, _ = _domain_and_plan(args)
+    domain, plan_file, _, cps = _domain_and_plan(args)
     plan = load_plan(plan_file, domain, initial_mean=domain.initial_mean())
-    r = replay(domain, plan, seed=args.seed, episode=args.episode)
+    r = replay(domain, plan, seed=args.seed, episode=args.episode, settings=cps)
     sys.stdout.write(json.dumps(replay_json(r)) + "\n" if args.json else format_replay(r))
     return 0
 
@@ -700,7 +735,11 @@ def cmd_prune(args: argparse.Namespace) -> int:
     from samuel.lang.format import save_plan
     from samuel.lang.parse import load_plan
 
-    domain, plan_file, _ = _domain_and_plan(args)
+    domain, plan_file, _, cps = _domain_and_plan(args)
+    if not math.isinf(cps.bid_bias):
+        raise SamuelError(f"the run chose settings with bid_bias {cps.bid_bias:g}, at random "
+                          f"in proportion to the bids: prune keeps the winners of greedy "
+                          f"selection (bid_bias inf), which that run did not use")
     plan_path = Path(plan_file)
     out = Path(args.out) if args.out else plan_path.with_name(f"{plan_path.stem}_pruned.plan")
     if out.resolve() == plan_path.resolve():
@@ -757,14 +796,14 @@ def cmd_render(args: argparse.Namespace) -> int:
     from samuel.lang.parse import load_plan
     from samuel.viz.render import check_output, render, scene_for
 
-    domain, plan_file, _ = _domain_and_plan(args)
+    domain, plan_file, _, cps = _domain_and_plan(args)
     scene_for(domain)  # no renderer: say so before reading the plan
     plan_path = Path(plan_file)
     out = Path(args.out) if args.out else \
         plan_path.with_name(f"{plan_path.stem}_episode{args.episode}.png")
     check_output(out)
     plan = load_plan(plan_path, domain, initial_mean=domain.initial_mean())
-    path, ep = render(domain, plan, out, seed=args.seed, episode=args.episode)
+    path, ep = render(domain, plan, out, seed=args.seed, episode=args.episode, settings=cps)
     print(f"wrote {path} ({domain.name}, episode {args.episode} of --seed {args.seed}: "
           f"{ep.outcome()} after {ep.steps} decisions, payoff {ep.payoff:.4f})")
     return 0

@@ -24,7 +24,13 @@ from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
 from samuel.run.checkpoint import FILENAME as CHECKPOINT
 from samuel.run.checkpoint import Checkpointer, load_checkpoint, write_atomic
-from samuel.run.config import differences, differences_text, read_config, write_config
+from samuel.run.config import (
+    RunConfig,
+    differences,
+    differences_text,
+    read_config,
+    write_config,
+)
 from samuel.run.config import resolve as resolve_config
 from samuel.run.lock import hold_existing_run, hold_run
 
@@ -117,9 +123,17 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
         learner = load_checkpoint(out / CHECKPOINT, backend=backend)
         g = learner.generation
         saved = out / "config.toml"
-        file = read_config(saved) if saved.exists() else None
-        apart = differences(file, learner.domain.name, learner.domain.options) if file \
-            else {}
+        try:
+            file = read_config(saved) if saved.exists() else None
+            apart = differences(file, learner.domain.name, learner.domain.options) if file \
+                else {}
+        except SamuelError as err:  # the checkpoint is the run: write the file again
+            if note is not None:
+                note(f"{saved} does not read ({err}); the run goes on from its checkpoint, "
+                     f"and config.toml is written again from it")
+            write_config(out, RunConfig(learner.domain.name, learner.domain.options,
+                                        learner.settings))
+            file, apart = read_config(saved), {}
         if file is not None and "domain" not in apart:  # and the learning settings
             said = resolve_config(file).learn.to_dict()
             run = learner.settings.to_dict()

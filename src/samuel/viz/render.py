@@ -477,11 +477,11 @@ def render_episode(ep: Episode, out: str | Path) -> Path:
 
 
 def render(domain: Domain, plan: Plan, out: str | Path, *, seed: int = 0,
-           episode: int = 0) -> tuple[Path, Episode]:
+           episode: int = 0, settings: CPSSettings | None = None) -> tuple[Path, Episode]:
     """Record episode ``episode`` of ``samuel eval --seed seed`` and draw it to ``out``."""
     check_output(out)
     scene_for(domain)
-    ep = record_episode(domain, plan, seed=seed, episode=episode)
+    ep = record_episode(domain, plan, seed=seed, episode=episode, settings=settings)
     return render_episode(ep, out), ep
 
 
