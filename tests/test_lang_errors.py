@@ -9,8 +9,8 @@ import pytest
 
 from samuel import domains
 from samuel.cli import main
-from samuel.errors import RuleSyntaxError, SamuelError
-from samuel.lang.parse import SHOWN_WIDTH, parse_plan
+from samuel.errors import SHOWN_WIDTH, RuleSyntaxError, SamuelError
+from samuel.lang.parse import parse_plan
 from samuel.lang.sensors import (
     Control,
     CyclicSensor,

@@ -18,7 +18,8 @@ class RuleSyntaxError(SamuelError, ValueError):
     """A plan file that does not parse, or names a sensor, control or value it may not.
 
     The message names the file, line and column, shows the line with a caret under the
-    column, and, for a misspelt name, the closest valid one.
+    column (a line longer than ``SHOWN_WIDTH``, cut around it), and, for a misspelt name,
+    the closest valid one.
     """
 
     def __init__(
@@ -45,13 +46,28 @@ class RuleSyntaxError(SamuelError, ValueError):
                 if 1 <= line <= len(lines):
                     # a control byte would reach the terminal raw: one printable
                     # stand-in each keeps the caret under its column
-                    shown = "".join(c if c.isprintable() else "\ufffd"
-                                    for c in lines[line - 1].expandtabs(1))
-                    caret = " " * max((column or 1) - 1, 0) + "^"
-                    text += f"\n    {shown}\n    {caret}"
+                    shown, at = _cut(lines[line - 1].expandtabs(1), max((column or 1) - 1, 0))
+                    shown = "".join(c if c.isprintable() else "\ufffd" for c in shown)
+                    text += f"\n    {shown}\n    {' ' * at}^"
         else:
             text = f"{filename}: {message}"
         super().__init__(text)
+
+
+SHOWN_WIDTH = 100
+"""The most characters of a source line an error shows (a JSON file given as a plan is one
+line of tens of thousands): a longer one is cut around the column, with ``...`` marks."""
+
+
+def _cut(text: str, at: int) -> tuple[str, int]:
+    """``text`` cut to ``SHOWN_WIDTH`` characters around position ``at`` (``...`` where
+    cut), and where ``at`` then is."""
+    if len(text) <= SHOWN_WIDTH:
+        return text, at
+    start = min(max(at - SHOWN_WIDTH // 2, 0), len(text) - SHOWN_WIDTH)
+    end = start + SHOWN_WIDTH
+    head, tail = ("..." if start > 0 else ""), ("..." if end < len(text) else "")
+    return head + text[start:end] + tail, len(head) + at - start
 
 
 class DomainError(SamuelError, ValueError):

@@ -353,32 +353,6 @@ class PlanReader:
 
 # ----------------------------------------------------------------------------- syntax errors
 
-SHOWN_WIDTH = 100
-"""The most characters of a source line an error shows (a JSON file given as a plan is one
-line of tens of thousands): a longer one is cut around the column, with ``...`` marks."""
-
-
-def _rule_error(message: str, filename: str, line: int, column: int,
-                source: str) -> RuleSyntaxError:
-    """``RuleSyntaxError`` as ``samuel.errors`` makes it, a long line shown cut to
-    ``SHOWN_WIDTH`` characters around the column, the caret still under it."""
-    lines = source.split("\n")  # as RuleSyntaxError counts lines
-    text = lines[line - 1].removesuffix("\r") if 1 <= line <= len(lines) else ""
-    if len(text) <= SHOWN_WIDTH:
-        return RuleSyntaxError(message, filename=filename, line=line, column=column,
-                               source=source)
-    at = max(column - 1, 0)
-    start = min(max(at - SHOWN_WIDTH // 2, 0), len(text) - SHOWN_WIDTH)
-    end = start + SHOWN_WIDTH
-    head, tail = ("..." if start > 0 else ""), ("..." if end < len(text) else "")
-    shown = "".join(c if c.isprintable() else "\ufffd"
-                    for c in text[start:end].expandtabs(1))
-    caret = " " * (len(head) + at - start) + "^"
-    err = RuleSyntaxError(message, filename=filename, line=line, column=column)
-    err.args = (f"{err.args[0]}\n    {head}{shown}{tail}\n    {caret}",)
-    return err
-
-
 _KEYWORDS = {"RULE": "RULE", "PARENTS": "parents", "BORN": "born", "IF": "IF",
              "THEN": "THEN", "AND": "AND", "IS": "is", "ANY": "ANY", "INF": "INF",
              "STATS": "STATS", **{name.upper(): name for name in _STAT_NAMES}}
@@ -476,7 +450,7 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str) -> RuleSyntaxErr
         message = f"unexpected end of file; expected {_expected(e.expected)}"
     if not isinstance(line, int) or line < 1:
         line, column = 1, 1
-    return _rule_error(message, filename, line, column, text)
+    return RuleSyntaxError(message, filename=filename, line=line, column=column, source=text)
 
 
 # ----------------------------------------------------------------------------- tree -> Plan
@@ -506,7 +480,8 @@ class _Builder:
         self.learnable = Learnable.of(domain) if stat_bounds else None
 
     def error(self, message: str, tok: Token, shift: int = 0) -> RuleSyntaxError:
-        return _rule_error(message, self.filename, tok.line, tok.column + shift, self.text)
+        return RuleSyntaxError(message, filename=self.filename, line=tok.line,
+                               column=tok.column + shift, source=self.text)
 
     def check(self, fn, where: dict, *args):
         """Run a semantics check; turn its ``Problem`` into an error at the right token."""
