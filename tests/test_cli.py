@@ -641,7 +641,7 @@ def test_a_reversed_option_range_names_the_pair(capsys, domain, sets, words):
 
 def test_a_config_toml_that_no_longer_reads_gives_way_to_the_checkpoint(capsys, tmp_path):
     out, saved, err = _edit_a_run(capsys, tmp_path, "size = -4")
-    assert "does not read" in err and "size=-4 is out of range" in err
+    assert "size=-4 is out of range" in err and "using the run's own domain" in err
     code, _, err = run(capsys, "train", "--resume", str(out), "--quiet")
     assert code == 0 and "written again from it" in err
     assert "size = 9" in saved.read_text()
@@ -673,3 +673,7 @@ def test_a_run_folder_is_tested_with_the_runs_own_selection(capsys, tmp_path):
         assert (json.loads(text)["mean_payoff"] == tr.fitness()) == same
     code, _, err = run(capsys, "prune", str(out))
     assert "bid_bias 1" in assert_usage_error(code, err)
+    saved = out / "config.toml"  # an edit there changes nothing, and is said
+    saved.write_text(saved.read_text().replace("bid_bias = 1.0", "bid_bias = 3.0"))
+    code, again, err = run(capsys, "eval", str(out), "--episodes", "60", "--json")
+    assert code == 0 and again == text and "config.toml says bid_bias 3" in err

@@ -121,7 +121,8 @@ def _domain_and_plan(args: argparse.Namespace) -> tuple[Domain, str, dict[str, A
         return _run_folder(target, args.plan, options)
     if target.is_dir() and not known:
         raise SamuelError(f"{target} is a folder without a config.toml: give DOMAIN PLAN, "
-                          f"or a run folder that 'samuel train' wrote")
+                          f"or a run folder that 'samuel train' wrote (or a run of "
+                          f"'samuel reproduce table1': its runs/run-NN)")
     if not known and target.is_file():
         raise SamuelError(f"{target} is a file where the domain goes: give DOMAIN PLAN "
                           f"(samuel {args.command} DOMAIN {args.domain}), or a run folder")
@@ -165,8 +166,8 @@ def _run_folder(folder: Path, plan: str | None,
     except SamuelError as err:
         if not own:
             raise
-        print(f"samuel: note: {saved} does not read ({err}); using the run's own domain "
-              f"and options, from its checkpoint", file=sys.stderr)
+        print(f"samuel: note: {err}; using the run's own domain and options, from its "
+              f"checkpoint", file=sys.stderr)
         name, base = state["domain"], state["options"]
     else:
         base = cfg.options
@@ -201,7 +202,13 @@ def _run_selection(state: dict[str, Any], cfg: Any, domain: Domain) -> Any:
     raw = state.get("settings") if isinstance(state.get("settings"), dict) else None
     try:
         if raw is not None and "bid_bias" in raw:
-            return CPSSettings(bid_bias=float(raw["bid_bias"]))  # "inf" reads as inf
+            own = float(raw["bid_bias"])  # "inf" reads as inf
+            said = cfg.learn.get("bid_bias") if cfg is not None else None
+            if said is not None and float(said) != own:
+                print(f"samuel: note: config.toml says bid_bias {float(said):g}, the run "
+                      f"selected with {own:g} (its checkpoint): deciding as the run did",
+                      file=sys.stderr)
+            return CPSSettings(bid_bias=own)
         if cfg is not None:
             return cps_settings(LearnSettings.for_domain(domain, **cfg.learn))
     except (TypeError, ValueError, SamuelError):
@@ -294,11 +301,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("reproduce", help="reproduce one of the paper's result tables")
     r.add_argument("table", choices=["table1", "table2"])
-    r.add_argument("--runs", type=_count(1, MAX_RUNS))
-    r.add_argument("--generations", type=_nonneg)
-    r.add_argument("--population", type=_count(2))
-    r.add_argument("--episodes", type=_positive)
-    r.add_argument("--seed", type=_seed, default=0)
+    r.add_argument("--runs", type=_count(1, MAX_RUNS), help="runs (default 10)")
+    r.add_argument("--generations", type=_nonneg,
+                   help="generations per run (default: table1 100, table2 50)")
+    r.add_argument("--population", type=_count(2), help="plans per generation (default 100)")
+    r.add_argument("--episodes", type=_positive,
+                   help="episodes per plan evaluation (default 20)")
+    r.add_argument("--seed", type=_seed, default=0, help="the experiment's seed (default 0)")
     r.add_argument("--out", metavar="DIR", type=_given,
                    help="output folder (default runs/TABLE)")
     r.add_argument("--quick", action="store_true",
@@ -312,7 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--backend", choices=BACKENDS, default=None,
                    help="the runs side by side in a 'pool' of processes (the default, "
                         "faster here) or in 'threads' of this process")
-    r.add_argument("--quiet", action="store_true")
+    r.add_argument("--quiet", action="store_true", help="no line per tested generation")
 
     b = sub.add_parser("bench", help="measure the engine's speed and memory")
     b.add_argument("--domain", default="auv", help="domain to measure (default auv)")
@@ -697,6 +706,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         backend.close()
     print(experiment.markdown(summary))
     written = sorted(str(p) for p in out.iterdir() if p.is_file())
+    if (out / "runs").is_dir():
+        written.append(f"and each run's folder in {out / 'runs'}")
     print("wrote " + ", ".join(written))
     return 0
 

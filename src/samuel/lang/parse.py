@@ -218,8 +218,8 @@ class Learnable:
             if strength < least - tol:
                 return "strength", (f"strength {s} is below what its mean {m} and var {v} "
                                     f"can give (at least {_g(least)}: the mean less "
-                                    f"strength_bias, at most {_g(MAX_STRENGTH_BIAS)}, "
-                                    f"standard deviations)")
+                                    f"{_g(MAX_STRENGTH_BIAS)} standard deviations, the "
+                                    f"largest strength_bias)")
         if active > matched:
             return "active", (f"active {active} is above matched {matched}: a rule is "
                               f"active only at decisions where it matched")

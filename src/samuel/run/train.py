@@ -129,8 +129,8 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
                 else {}
         except SamuelError as err:  # the checkpoint is the run: write the file again
             if note is not None:
-                note(f"{saved} does not read ({err}); the run goes on from its checkpoint, "
-                     f"and config.toml is written again from it")
+                note(f"{err}; the run goes on from its checkpoint, and {saved.name} is "
+                     f"written again from it")
             write_config(out, RunConfig(learner.domain.name, learner.domain.options,
                                         learner.settings))
             file, apart = read_config(saved), {}
