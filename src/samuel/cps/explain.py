@@ -163,16 +163,15 @@ def explain(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0, step
     match_set = tuple(m for m in ranked if m.score == best)
     decisions = []
     for c, control in enumerate(domain.controls):
-        naming = [i for i, r in enumerate(rules) if control.name in r.actions]
         k_sel = int(trace.actions[0, step, c])
         chosen = control.settings[k_sel]
-        if not naming:
+        cands, masks, strength, bids = control_bids(control, rules, score)
+        if not cands:  # no rule names the control
             decisions.append(ControlDecision(control.name, (), False,
                                              tuple((s, None) for s in control.settings),
                                              chosen, True, (), None))
             continue
-        top = max(score[i] for i in naming)
-        cands, masks, strength, bids = control_bids(control, rules, score)
+        top = score[cands[0]]  # the candidates' common score
         active = [i for i in cands if masks[i][k_sel]]
         winner = None
         w_st = -math.inf

@@ -145,24 +145,22 @@ def _divergence(a: Trace, b: Trace, ida: np.ndarray, idb: np.ndarray, e: int) ->
     return None if same_end else m
 
 
-def _tied(domain: Domain, plan: Plan, raw: list[int], everything: bool
-          ) -> set[tuple[int, int]]:
-    """(rule index, control index) behind every setting tied at the top bid at a decision
-    with readings ``raw`` (``everything``: every candidate of every control)."""
+def _behind(domain: Domain, plan: Plan, raw: list[int]
+            ) -> tuple[set[tuple[int, int]], set[tuple[int, int]]]:
+    """At a decision with readings ``raw``: (rule index, control index) behind every
+    setting tied at the top bid, and of every candidate of every control."""
     score = [matches(domain, r, raw) for r in plan.rules]
-    out: set[tuple[int, int]] = set()
+    tied: set[tuple[int, int]] = set()
+    every: set[tuple[int, int]] = set()
     for c, control in enumerate(domain.controls):
         cands, masks, strength, bids = control_bids(control, plan.rules, score)
+        every.update((i, c) for i in cands)
         offered = [b for b in bids if b is not None]
-        if not offered:
-            continue
-        top = max(offered)
-        if everything:
-            out.update((i, c) for i in cands)
-        elif sum(b == top for b in offered) > 1:
-            out.update((i, c) for i in cands if strength[i] == top
-                       and any(masks[i][k] for k, b in enumerate(bids) if b == top))
-    return out
+        if offered and sum(b == max(offered) for b in offered) > 1:
+            top = max(offered)
+            tied.update((i, c) for i in cands if strength[i] == top
+                        and any(masks[i][k] for k, b in enumerate(bids) if b == top))
+    return tied, every
 
 
 def _restore(domain: Domain, plan: Plan, seeds: np.ndarray, pruned: Plan,
@@ -171,24 +169,22 @@ def _restore(domain: Domain, plan: Plan, seeds: np.ndarray, pruned: Plan,
     divergent episode's first difference keep their ties, and whether none diverged."""
     add: set[tuple[int, int]] = set()
     same = True
-    for i in range(0, seeds.shape[1], CHUNK):
-        part = seeds[:, i:i + CHUNK]
-        a = evaluate(domain, [plan.copy()], part, learn=False, record=True)[0]
-        b = evaluate(domain, [pruned.copy()], part, learn=False, record=True)[0]
+    for a, b in zip(_chunks(domain, plan, seeds, record=True),
+                    _chunks(domain, pruned, seeds, record=True), strict=True):
         ida, idb = _ids(plan, a.winners), _ids(pruned, b.winners)
-        for e in range(part.shape[1]):
+        for e in range(len(a.steps)):
             t = _divergence(a, b, ida, idb, e)
             if t is None:
                 continue
             same = False
-            last = min(t, int(a.steps[e]) - 1)
-            new: set[tuple[int, int]] = set()
-            for s in range(last + 1):
-                new |= _tied(domain, plan, [int(x) for x in a.readings[e, s]], False)
-            if not new - won - add:  # no tie explains it: keep the candidates there
-                for s in range(last + 1):
-                    new |= _tied(domain, plan, [int(x) for x in a.readings[e, s]], True)
-            add |= new - won
+            tied: set[tuple[int, int]] = set()
+            every: set[tuple[int, int]] = set()
+            for step in range(min(t, int(a.steps[e]) - 1) + 1):
+                ties, cands = _behind(domain, plan, [int(x) for x in a.readings[e, step]])
+                tied |= ties
+                every |= cands
+            # no new tie explains it: keep every candidate of those decisions
+            add |= (tied if tied - won - add else tied | every) - won
     return add, same
 
 

@@ -102,9 +102,9 @@ def read_log(run_dir: str | Path) -> RunLog:
     return log
 
 
-def output_path(run_dir: str | Path, out: str | Path | None) -> Path:
-    """``out`` checked for a known extension; default ``RUN_DIR/learning_curve.png``."""
-    path = Path(out) if out else Path(run_dir) / DEFAULT_NAME
+def output_path(out: str | Path | None, default: Path) -> Path:
+    """``out`` (or ``default``) checked for a known extension."""
+    path = Path(out) if out else default
     if path.suffix.lower() not in FORMATS:
         raise SamuelError(f"--out {path}: the picture format follows the extension, which "
                           f"must be one of {', '.join(FORMATS)}")
@@ -114,7 +114,7 @@ def output_path(run_dir: str | Path, out: str | Path | None) -> Path:
 def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     """Draw the run's learning curve to ``out`` (see the module docstring); returns it."""
     log = read_log(run_dir)
-    path = output_path(run_dir, out)
+    path = output_path(out, Path(run_dir) / DEFAULT_NAME)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -179,10 +179,7 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None) -> P
     ``comparison.png`` here). Folders are read, and refused, before anything is drawn."""
     logs = [(Path(d), read_log(d)) for d in run_dirs]
     labels = _labels([run for run, _ in logs])
-    path = Path(out) if out else Path(COMPARISON_NAME)
-    if path.suffix.lower() not in FORMATS:
-        raise SamuelError(f"--out {path}: the picture format follows the extension, which "
-                          f"must be one of {', '.join(FORMATS)}")
+    path = output_path(out, Path(COMPARISON_NAME))
     import matplotlib
 
     matplotlib.use("Agg")
