@@ -147,14 +147,22 @@ def test_other_sensor_kinds_refuse_nan_inf_and_text() -> None:
             ("zone", "corner", "sensor zone reads a number, got 'corner'"),
             ("walls", [1, np.nan, 0, 1], "sensor walls reads 4 bits (numbers, nonzero is 1), "
                                          "got [1.0, nan, 0.0, 1.0]"),
-            ("walls", ["1", "0", "0", "1"], "sensor walls reads 4 bits")):
+            ("walls", ["1", "0", "0", "1"], "sensor walls reads 4 bits"),
+            ("walls", "101", "sensor walls reads 4 bits (as text, 4 of 0 and 1), got '101'"),
+            ("walls", "10x1", "sensor walls reads 4 bits (as text, 4 of 0 and 1), got '10x1'"),
+            ("walls", " 1001", "sensor walls reads 4 bits (as text, 4 of 0 and 1)")):
         with pytest.raises(ValueError, match=re.escape(words)):
             obs_to_readings(d, {**obs, name: v})
     # what still reads: a bearing once round the circle (period 8), a whole-number float
-    # node index, nonzero bits as 1
+    # node index, nonzero bits as 1, bits as the plan text writes them
     r = obs_to_readings(d, {**obs, "bearing": 11.0, "zone": float(corner),
                             "walls": np.array([True, False, False, 2])})
     assert list(r) == [2, 3, 9, corner, 4]
+    walls = d.sensors[2]
+    for reading in range(walls.n_values):
+        text = walls.text(reading)
+        assert obs_to_readings(d, {**obs, "walls": text})[2] == reading
+        assert obs_to_readings(d, {**obs, "walls": np.str_(text)})[2] == reading
 
 
 def _rollout(env, seed: int, actions_seed: int, n: int = 60):

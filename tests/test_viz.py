@@ -114,6 +114,26 @@ def test_plot_of_several_runs_compares_them(capsys, run_dir, tmp_path, monkeypat
     assert "extension" in usage_error(code, err)
 
 
+def test_plot_notes_a_folder_given_twice_and_runs_of_different_domains(capsys, run_dir,
+                                                                        tmp_path,
+                                                                        monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "plot", str(run_dir), str(run_dir / "."), "--out", "a.png")
+    assert code == 0 and "wrote a.png" in out, err
+    assert f"samuel: note: {run_dir} is given twice (as {run_dir})" in err
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "log.csv").write_text((run_dir / "log.csv").read_text())
+    (other / "settings.json").write_text(json.dumps({"domain": "auv", "learn": {}}))
+    code, out, err = run(capsys, "plot", str(run_dir), str(other), "--out", "b.png")
+    assert code == 0 and "wrote b.png" in out, err
+    assert err.strip() == ("samuel: note: the runs are of different domains (auv, reach): "
+                           "their success rates share one axis")
+    (other / "settings.json").write_text(json.dumps({"domain": "reach", "learn": {}}))
+    code, out, err = run(capsys, "plot", str(run_dir), str(other), "--out", "c.png")
+    assert code == 0 and err == "", err  # same domain, two folders: nothing to say
+
+
 def test_plot_svg(capsys, run_dir, tmp_path):
     out = tmp_path / "pics" / "curve.svg"
     code, _, err = run(capsys, "plot", str(run_dir), "--out", str(out))
@@ -169,6 +189,35 @@ def test_plot_skips_non_finite_figures(capsys, tmp_path):
     code, out, err = run(capsys, "plot", str(run_dir))
     assert code == 0, err
     assert (run_dir / "learning_curve.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("several", [False, True])
+def test_plot_of_a_short_run_ticks_whole_generations(capsys, tmp_path, monkeypatch, several):
+    """A 3-generation run: matplotlib's own ticks would be 0, 0.25, 0.5, ..."""
+    from matplotlib.figure import Figure
+
+    run_dir = tmp_path / "r"
+    run_dir.mkdir()
+    rows = [",".join({"generation": str(g), "success_rate": "0.5", "mean_payoff": "0.4",
+                      "test_success": "0.5"}.get(k, "") for k in LOG_FIELDS)
+            for g in range(3)]
+    (run_dir / "log.csv").write_text(",".join(LOG_FIELDS) + "\n" + "\n".join(rows) + "\n")
+    ticks: list[list[float]] = []
+    save = Figure.savefig
+
+    def spy(fig, *args, **kwargs):
+        ax = fig.axes[0]
+        lo, hi = ax.get_xlim()
+        ticks.append([t for t in ax.get_xticks() if lo <= t <= hi])
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
+    monkeypatch.chdir(tmp_path)
+    argv = ["plot", str(run_dir)] + ([str(run_dir), "--out", "c.png"] if several else [])
+    code, _, err = run(capsys, *argv)
+    assert code == 0, err
+    assert len(ticks) == 1 and len(ticks[0]) >= 2, ticks
+    assert all(float(t).is_integer() for t in ticks[0]), ticks
 
 
 @pytest.mark.parametrize("column, value, words", [

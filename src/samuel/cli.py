@@ -799,7 +799,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if len(args.run_dir) == 1:
         print(f"wrote {plot_run(args.run_dir[0], args.out)}")
     else:
-        print(f"wrote {compare_runs(args.run_dir, args.out)}")
+        path = compare_runs(args.run_dir, args.out,
+                            note=lambda text: print(f"samuel: note: {text}", file=sys.stderr))
+        print(f"wrote {path}")
     return 0
 
 

@@ -174,10 +174,11 @@ def readings_to_obs(domain: Domain, readings: np.ndarray) -> dict[str, Any]:
 
 def obs_to_readings(domain: Domain, obs: dict[str, Any]) -> np.ndarray:
     """Sensor readings (value indices, int64) of a Dict observation: the inverse of
-    ``readings_to_obs``. A number reads as the nearest of the sensor's values (cyclic
-    sensors wrap; ``none_reading`` and above read "nothing sensed"). On a linear sensor
-    ``inf`` reads as the last value ("nothing sensed" if the sensor has it), ``-inf`` as
-    the first. NaN, ``inf`` on any other sensor, a non-number (the string ``"INF"``), a
+    ``readings_to_obs``. A pattern sensor also reads its bits as text (``"1001"``, as
+    plans and ``samuel trace`` write them). A number reads as the nearest of the sensor's
+    values (cyclic sensors wrap; ``none_reading`` and above read "nothing sensed"). On a
+    linear sensor ``inf`` reads as the last value ("nothing sensed" if the sensor has it),
+    ``-inf`` as the first. NaN, ``inf`` on any other sensor, a non-number (the string ``"INF"``), a
     structured node index that is not a whole number, or the wrong count of numbers or
     bits raise one ``ValueError`` naming the sensor and the value."""
     out = np.empty(len(domain.sensors), dtype=np.int64)
@@ -210,6 +211,12 @@ def obs_to_readings(domain: Domain, obs: dict[str, Any]) -> np.ndarray:
                                  f"{_shown(v)}")
             out[i] = int(x)
         else:
+            if isinstance(v, str):  # the plan language's and ``PatternSensor.text``'s form
+                if len(v) != s.length or set(v) - {"0", "1"}:
+                    raise ValueError(f"sensor {s.name} reads {s.length} bits (as text, "
+                                     f"{s.length} of 0 and 1), got {_shown(v)}")
+                out[i] = int(v, 2)
+                continue
             bits = np.asarray(v).ravel()
             if len(bits) != s.length:
                 raise ValueError(f"sensor {s.name} reads {s.length} bits, got {len(bits)}")

@@ -14,6 +14,7 @@ import csv
 import json
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -172,13 +173,27 @@ def _labels(runs: list[Path]) -> list[str]:
     return [str(r) for r in runs]  # the same folder twice
 
 
-def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None) -> Path:
+def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None,
+                 note: Callable[[str], None] | None = None) -> Path:
     """Draw the test success of several runs on one axis (each run's tested generations,
     labelled by its folder with its best test) and, thin and dashed in the same colour,
     its population's training success; returns the picture's path (default
-    ``comparison.png`` here). Folders are read, and refused, before anything is drawn."""
+    ``comparison.png`` here). Folders are read, and refused, before anything is drawn.
+    ``note`` hears of a folder given twice and of runs of different domains, which are
+    drawn all the same (success is a fraction in every domain)."""
     logs = [(Path(d), read_log(d)) for d in run_dirs]
     labels = _labels([run for run, _ in logs])
+    if note is not None:
+        seen: dict[str, Path] = {}
+        for run, _ in logs:
+            key = os.path.realpath(run)
+            if key in seen:
+                note(f"{run} is given twice (as {seen[key]}): its curve is drawn twice")
+            seen.setdefault(key, run)
+        named = sorted({log.domain for _, log in logs if log.domain})
+        if len(named) > 1:
+            note(f"the runs are of different domains ({', '.join(named)}): their success "
+                 f"rates share one axis")
     path = output_path(out, Path(COMPARISON_NAME))
     import matplotlib
 
