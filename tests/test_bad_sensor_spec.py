@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import re
 
+import gymnasium
+import numpy as np
 import pytest
 
 from samuel import domains
@@ -130,6 +132,46 @@ def test_messages_that_need_the_environment_name_the_file_too(tmp_path):
         "SPEC.toml: 2 [[control]] tables for the 1 action dimensions of gym:CartPole-v1"
     assert spec_error(tmp_path, '[[control]]\nname = "p"\nsettings = ["a", "b", "c"]\n') == \
         "SPEC.toml: control p: settings must list 2 names"
+
+
+class Bits(gymnasium.Env):
+    observation_space = gymnasium.spaces.MultiBinary(3)
+    action_space = gymnasium.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(3, dtype=np.int8), {}
+
+    def step(self, action):
+        return np.zeros(3, dtype=np.int8), 0.0, False, False, {}
+
+
+gymnasium.register("samuel-spec/Bits-v0", entry_point=Bits, max_episode_steps=5)
+
+
+def test_keys_that_would_be_ignored_are_refused(tmp_path):
+    """A cyclic sensor's values, lo = hi, and a MultiBinary observation's keys but its
+    name: each used to be dropped without a word."""
+    assert spec_error(tmp_path, '[[sensor]]\nname = "x0"\nkind = "cyclic"\n'
+                                'values = [1, 2, 3]\n') == \
+        "SPEC.toml: sensor x0: a cyclic sensor's values are lo + k (hi - lo) / bins, k = 0 " \
+        ".. bins - 1: give lo, hi and bins, not values"
+    assert spec_error(tmp_path, '[[sensor]]\nname = "x0"\nlo = 1\nhi = 1\nbins = 3\n') == \
+        "SPEC.toml: sensor x0: needs finite lo < hi, got lo 1 and hi 1 (a single value: " \
+        "values = [1])"
+    path = tmp_path / "bits.toml"
+    for text, words in (
+            ('[[sensor]]\nname = "b"\nkind = "cyclic"\n', "which takes only a name, not kind"),
+            ('[[sensor]]\nname = "b"\n[[sensor]]\nname = "c"\n',
+             "give one [[sensor]] table (with its name), not 2")):
+        path.write_text(text)
+        with pytest.raises(DomainError, match=re.escape(words)) as info:
+            domains.make("gym:samuel-spec/Bits-v0", sensors=str(path), return_lo=0,
+                         return_hi=1)
+        assert str(path) in str(info.value)
+    path.write_text('[[sensor]]\nname = "b"\n')
+    d = domains.make("gym:samuel-spec/Bits-v0", sensors=str(path), return_lo=0, return_hi=1)
+    assert [s.name for s in d.sensors] == ["b"]
 
 
 def test_good_names_still_write_and_read_back(tmp_path):

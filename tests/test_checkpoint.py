@@ -293,12 +293,15 @@ def test_missing_checkpoint(capsys, tmp_path):
     assert "no checkpoint" in line
 
 
-@pytest.mark.parametrize("extra", [["reach"], ["--seed", "3"], ["--set", "size=7"],
-                                   ["--population", "4"], ["--out", "x"]])
-def test_resume_refuses_setup_flags(capsys, tmp_path, extra):
+@pytest.mark.parametrize("extra, named", [
+    (["reach"], "DOMAIN"), (["--seed", "3"], "--seed"), (["--set", "size=7"], "--set"),
+    (["--population", "4"], "--population"), (["--out", "x"], "--out"),
+    (["--sensors", "s.toml"], "--sensors"),
+    (["--sensors", "s.toml", "--set", "bins=3"], "--sensors, --set")])
+def test_resume_refuses_setup_flags(capsys, tmp_path, extra, named):
     code, _, err = run(capsys, "train", "--resume", str(tmp_path), *extra)
     line = assert_usage_error(code, err)
-    assert "--resume" in line
+    assert "--resume" in line and line.endswith(f", not {named}"), line
 
 
 def test_checkpoint_that_is_a_folder(capsys, tmp_path):

@@ -359,6 +359,23 @@ def test_resume_refuses_a_sensor_spec_changed_since_the_run_started(tmp_path, ca
     assert main(["train", "--resume", str(out), "--generations", "2", "--quiet"]) == 0
 
 
+def test_a_run_whose_spec_file_is_gone_is_said_once(tmp_path, capsys) -> None:
+    """Neither config.toml nor the checkpoint can make the domain: one message, without
+    the note that the checkpoint's domain will be used instead."""
+    spec = tmp_path / "s.toml"
+    spec.write_text('[[sensor]]\nname = "angle"\nindex = 2\nbins = 5\n')
+    out = tmp_path / "run"
+    assert main(["train", "gym:CartPole-v1", "--sensors", str(spec), "--generations", "1",
+                 "--out", str(out), "--population", "4", "--episodes", "2", "--workers",
+                 "1", "--quiet"]) == 0
+    capsys.readouterr()
+    spec.unlink()
+    assert main(["eval", str(out), "--episodes", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "note" not in err, err
+    assert err.startswith(f"samuel: error: cannot read sensor spec {spec}"), err
+
+
 def test_eval_gives_the_environments_own_mean_return(tmp_path, capsys) -> None:
     """The payoff is the return clipped into [return_lo, return_hi]: eval gives both, so
     a return outside the range is still told (MountainCar's -200 below return_lo -150)."""

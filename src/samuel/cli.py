@@ -166,9 +166,11 @@ def _run_folder(folder: Path, plan: str | None,
     except SamuelError as err:
         if not own:
             raise
+        name, base = state["domain"], state["options"]
+        domains.make(name, **{**base, **options})  # first: if the run's own domain cannot
+        # be made either (a module or spec file gone), that is the one message
         print(f"samuel: note: {err}; using the run's own domain and options, from its "
               f"checkpoint", file=sys.stderr)
-        name, base = state["domain"], state["options"]
     else:
         base = cfg.options
         if apart:  # the run's own world, which --resume continues
@@ -537,7 +539,9 @@ def _resume(args: argparse.Namespace) -> int:
         ("DOMAIN", args.domain), ("--config", args.config), ("--seed", args.seed),
         ("--population", args.population), ("--episodes", args.episodes),
         ("--init-rules", args.init_rules), ("--adaptive", args.adaptive),
-        ("--out", args.out), ("--set", args.options)) if value]
+        ("--out", args.out), ("--sensors", args.sensors),
+        ("--set", [o for o in args.options if not args.sensors  # main adds sensors=FILE
+                   or o != f"sensors={args.sensors}"])) if value]
     if given:
         raise SamuelError(f"--resume continues a run as it was set up, so it takes only "
                           f"--generations, --workers, --scheduler, --backend and --quiet, "

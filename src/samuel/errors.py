@@ -86,10 +86,11 @@ def closest(name: str, candidates: list[str] | tuple[str, ...]) -> str | None:
     return found[0] if found else None
 
 
-def did_you_mean(name: str, candidates: list[str] | tuple[str, ...]) -> str:
-    """A ' (did you mean X?)' suffix, or '' when nothing is close."""
+def did_you_mean(name: str, candidates: list[str] | tuple[str, ...], prefix: str = "") -> str:
+    """A ' (did you mean X?)' suffix, or '' when nothing is close (``prefix`` goes before
+    X: the ``MODULE:`` of a Gymnasium id)."""
     best = closest(name, candidates)
-    return f" (did you mean {best!r}?)" if best else ""
+    return f" (did you mean {prefix + best!r}?)" if best else ""
 
 
 class EvaluationError(SamuelError, RuntimeError):

@@ -117,7 +117,7 @@ import numpy as np
 
 from samuel.cps.trace import FAILURE, SUCCESS, TIMEOUT
 from samuel.domains.base import Domain, Option
-from samuel.errors import DomainError, did_you_mean
+from samuel.errors import DomainError, EvaluationError, SamuelError, did_you_mean
 from samuel.lang.format import _name as _plan_name
 from samuel.lang.sensors import (
     Control,
@@ -527,8 +527,9 @@ class GymDomain(Domain):
             spec = gym.spec(plain)
         except Exception as e:  # gymnasium.error.Error subclasses, NameNotFound...
             known = [k for k in gym.registry if "/" not in k]
+            module = env_id[: len(env_id) - len(plain)]  # "MODULE:" or ""
             raise DomainError(f"unknown Gymnasium environment {env_id!r}"
-                              f"{did_you_mean(plain, known)} ({e})") from None
+                              f"{did_you_mean(plain, known, prefix=module)} ({e})") from None
         opts = dict(_GENERIC_OPTIONS)
         row = TABLE.get(plain, {})
         threshold = spec.reward_threshold
@@ -725,6 +726,15 @@ class GymDomain(Domain):
             if n_dims > 62:
                 raise DomainError(f"{self.name}: MultiBinary observations of more than 62 "
                                   f"bits are not supported")
+            if len(specs) > 1:
+                raise DomainError(f"{where}: a MultiBinary observation is one pattern "
+                                  f"sensor of its {n_dims} bits: give one [[sensor]] table "
+                                  f"(with its name), not {len(specs)}")
+            extra = sorted(set(specs[0]) - {"name"}) if specs else []
+            if extra:
+                raise DomainError(f"{where} 1: a MultiBinary observation is one pattern "
+                                  f"sensor of its {n_dims} bits, which takes only a name, "
+                                  f"not {', '.join(extra)}")
             name = specs[0].get("name", "bits") if specs else "bits"
             self.sensors = (PatternSensor(name, n_dims),)
             self._readers = (_Reader("pattern", 0, np.zeros(0), dims=tuple(range(n_dims))),)
@@ -757,6 +767,10 @@ class GymDomain(Domain):
                 raise DomainError(f"{at}: bins must be 1 .. 64")
             lo_b, hi_b = float(low[dim]), float(high[dim])
             if skind == "cyclic":
+                if "values" in sp:  # the reader needs an even grid round the circle
+                    raise DomainError(f"{at}: a cyclic sensor's values are lo + k (hi - lo) "
+                                      f"/ bins, k = 0 .. bins - 1: give lo, hi and bins, "
+                                      f"not values")
                 lo = float(sp.get("lo", lo_b))
                 hi = float(sp.get("hi", hi_b))
                 if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
@@ -775,8 +789,9 @@ class GymDomain(Domain):
                 values = tuple(int(v) for v in range(int(lo_b), int(hi_b) + 1))
             elif "lo" in sp or "hi" in sp:
                 lo, hi = float(sp.get("lo", lo_b)), float(sp.get("hi", hi_b))
-                if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
-                    raise DomainError(f"{at}: needs finite lo <= hi")
+                if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+                    raise DomainError(f"{at}: needs finite lo < hi, got lo {lo:g} and hi "
+                                      f"{hi:g} (a single value: values = [{lo:g}])")
                 values = _even(lo, hi, bins)
             elif math.isfinite(lo_b) and math.isfinite(hi_b) and hi_b - lo_b <= 1e6:
                 values = _even(lo_b, hi_b, bins)
@@ -1022,13 +1037,26 @@ class EpisodeBatch:
         self.returns = np.zeros(n)
         self.t = 0
         self.m = 0
+        self.seeds = np.zeros(n, dtype=np.int64)
+        self.resetting = False
+
+    def _where(self, i: int) -> str:
+        """Slot ``i``'s episode and the step being taken (0: the reset)."""
+        step = self.t + 1 if self.resetting is False else 0
+        return f"{self.domain.name}, episode seed {int(self.seeds[i])}, step {step}"
 
     def _finish(self, obs, reward, terminated, truncated, alive, train):
         d = self.domain
         m = self.m
-        self.t += 1
         alive = np.asarray(alive[:m], dtype=bool)
-        self.returns[:m][alive] += np.asarray(reward[:m], dtype=float)[alive]
+        reward = np.asarray(reward[:m], dtype=float)
+        bad = np.flatnonzero(alive & ~np.isfinite(reward))
+        if len(bad):  # a NaN would make every payoff, mean and statistic NaN
+            raise DomainError(f"{self._where(int(bad[0]))}: the environment's reward is "
+                              f"{reward[bad[0]]}; samuel needs finite rewards (the payoff "
+                              f"is the return scaled by return_lo and return_hi)")
+        self.t += 1
+        self.returns[:m][alive] += reward[alive]
         terminated = np.asarray(terminated[:m], dtype=bool)
         ended = alive & (terminated | np.asarray(truncated[:m], dtype=bool)
                          | (self.t >= d.max_steps))
@@ -1044,19 +1072,60 @@ class EpisodeBatch:
         pass
 
 
+def _bare(env):
+    """``env`` without the wrappers ``gymnasium.make`` puts round it, outermost first:
+    ``TimeLimit`` (the decision limit is samuel's, ``max_steps``), ``OrderEnforcing`` and
+    ``PassiveEnvChecker``. Wrappers of the environment's own (an entry point that returns
+    ``TransformReward(...)``, ``RescaleAction(...)``, ``FlattenObservation(...)``) stay:
+    its spaces, which the sensors and controls are built from, are theirs."""
+    from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
+
+    for kind in (TimeLimit, OrderEnforcing, PassiveEnvChecker):
+        if type(env) is kind:
+            env = env.env
+    return env
+
+
+def _call(batch: EpisodeBatch, i: int, what: str, fn, *args, **kwargs):
+    """``fn(...)`` of slot ``i``'s environment; what it raises is named as the
+    environment's, with the episode and step (one line, exit status 1)."""
+    try:
+        return fn(*args, **kwargs)
+    except SamuelError:
+        raise
+    except Exception as e:  # noqa: BLE001 - the user's environment, reported in one line
+        from samuel.errors import one_line
+
+        raise EvaluationError(f"{batch._where(i)}: the environment's {what} raised "
+                              f"{one_line(e)}") from e
+
+
 class _SingleEnvs(EpisodeBatch):
-    """Generic: one environment per slot (``env.unwrapped``; the time limit is ours)."""
+    """Generic: one environment per slot (without ``gymnasium.make``'s own wrappers: the
+    time limit is ours; see ``_bare``)."""
 
     def __init__(self, domain: GymDomain, n: int) -> None:
         super().__init__(domain, n)
-        self.envs = [domain.make_env().unwrapped for _ in range(n)]
+        self.envs = [_bare(domain.make_env()) for _ in range(n)]
         self.obs: np.ndarray | None = None
+
+    def _observation(self, i: int, o) -> np.ndarray:
+        o = np.asarray(o)
+        shape = tuple(self.domain.observation_space.shape or ())
+        if o.shape != shape:  # it would be misread (or fail to broadcast) further on
+            raise DomainError(f"{self._where(i)}: the environment's observation has shape "
+                              f"{o.shape}, not its observation space's {shape}")
+        return o
 
     def reset(self, seeds: np.ndarray) -> np.ndarray:
         self.m = m = len(seeds)
         self.t = 0
         self.returns[:] = 0.0
-        obs = [np.asarray(self.envs[i].reset(seed=int(seeds[i]))[0]) for i in range(m)]
+        self.seeds[:m] = seeds
+        self.resetting = True
+        obs = [self._observation(i, _call(self, i, "reset", self.envs[i].reset,
+                                          seed=int(seeds[i]))[0]) for i in range(m)]
+        self.resetting = False
         self.obs = np.stack(obs)
         return self.domain.readings(self.obs)
 
@@ -1070,9 +1139,10 @@ class _SingleEnvs(EpisodeBatch):
         discrete = self.domain._action_kind == "discrete"
         for i in np.flatnonzero(alive[:m]):
             a = int(actions[i]) if discrete else actions[i]
-            o, r, te, tr, _ = self.envs[i].step(a)
-            self.obs[i] = np.asarray(o)
-            reward[i], term[i], trunc[i] = float(r), bool(te), bool(tr)
+            o, r, te, tr, _ = _call(self, i, "step", self.envs[i].step, a)
+            self.obs[i] = self._observation(i, o)
+            reward[i] = _call(self, i, "reward", float, r)
+            term[i], trunc[i] = bool(te), bool(tr)
         return self._finish(self.obs, reward, term, trunc, alive, train)
 
     def close(self) -> None:
@@ -1092,6 +1162,7 @@ class _CartPoleVector(EpisodeBatch):
         super().__init__(domain, n)
         gym = _gym()
         kw = domain.env_kwargs()
+        kw.pop("max_episode_steps", None)  # in domain.max_steps already; the limit below
         self.vec = gym.make_vec(domain.env_id, num_envs=n,
                                 vectorization_mode="vector_entry_point",
                                 max_episode_steps=domain.max_steps + 1, **kw)
@@ -1102,6 +1173,7 @@ class _CartPoleVector(EpisodeBatch):
         self.m = m = len(seeds)
         self.t = 0
         self.returns[:] = 0.0
+        self.seeds[:m] = seeds
         u = self.vec.unwrapped
         for i in range(m):
             self.single.reset(seed=int(seeds[i]))

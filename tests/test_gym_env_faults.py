@@ -1,0 +1,172 @@
+"""A Gymnasium environment as samuel steps it: its own wrappers stay (only those
+``gymnasium.make`` adds go), and what it does wrong (a NaN reward, an observation of the
+wrong shape, an exception) is one line naming the episode and step, never a traceback."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.wrappers import FlattenObservation, RescaleAction, TransformReward
+
+from samuel import domains
+from samuel.cli import main
+from samuel.cps.evaluate import evaluate
+from samuel.cps.rng import episode_seeds
+from samuel.domains.gym_domain import _bare
+from samuel.lang.parse import parse_plan
+from samuel.lang.rule import Plan
+
+STEPS = 10
+
+
+class Ones(gymnasium.Env):
+    """Reward 1 a step; the reward is the action itself with ``echo`` (a Box action)."""
+
+    observation_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+    action_space = gymnasium.spaces.Discrete(2)
+
+    def __init__(self, fault: str = "", echo: bool = False):
+        self.fault = fault
+        if echo:
+            self.action_space = gymnasium.spaces.Box(-2.0, 2.0, (1,), dtype=np.float32)
+        self.echo = echo
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(2, dtype=np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        obs = np.zeros(2, dtype=np.float32)
+        reward = float(np.asarray(action).ravel()[0]) if self.echo else 1.0
+        if self.t == 4:
+            if self.fault == "nan":
+                reward = float("nan")
+            elif self.fault == "inf":
+                reward = float("inf")
+            elif self.fault == "shape":
+                obs = np.zeros(3, dtype=np.float32)
+            elif self.fault == "raise":
+                raise RuntimeError("boom inside step")
+        return obs, reward, False, False, {}
+
+
+class Pair(gymnasium.Env):
+    """A Dict observation, for FlattenObservation."""
+
+    observation_space = gymnasium.spaces.Dict({
+        "a": gymnasium.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32),
+        "b": gymnasium.spaces.Box(0.0, 1.0, (1,), dtype=np.float32)})
+    action_space = gymnasium.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self.observation_space.sample(), {}
+
+    def step(self, action):
+        return self.observation_space.sample(), 1.0, False, False, {}
+
+
+for fault in ("nan", "inf", "shape", "raise"):
+    gymnasium.register(f"samuel-fault/{fault}-v0", entry_point=Ones, kwargs={"fault": fault},
+                       max_episode_steps=STEPS)
+gymnasium.register("samuel-wrapped/Reward10-v0", max_episode_steps=STEPS,
+                   entry_point=lambda: TransformReward(Ones(), lambda r: 10.0 * r))
+gymnasium.register("samuel-wrapped/Flat-v0", max_episode_steps=STEPS,
+                   entry_point=lambda: FlattenObservation(Pair()))
+gymnasium.register("samuel-wrapped/Rescaled-v0", max_episode_steps=STEPS,
+                   entry_point=lambda: RescaleAction(Ones(echo=True), np.float32(-1.0),
+                                                       np.float32(1.0)))
+RANGE = {"return_lo": 0.0, "return_hi": 100.0}
+
+
+def mean_return(domain, plan: Plan) -> float:
+    seeds = episode_seeds(0, 0, 0, 3)[None]
+    trace = evaluate(domain, [plan], seeds, learn=False, record=False)[0]
+    return float(trace.mean_return())
+
+
+def test_gymnasium_makes_own_wrappers_go_and_the_environments_stay() -> None:
+    env = gymnasium.make("samuel-wrapped/Reward10-v0")
+    assert isinstance(_bare(env), TransformReward)
+    assert isinstance(_bare(gymnasium.make("CartPole-v1")), type(gymnasium.make(
+        "CartPole-v1").unwrapped))
+
+
+def test_a_reward_wrapper_is_kept() -> None:
+    plain = domains.make("gym:samuel-fault/nan-v0", **RANGE)  # the same Ones, before step 4
+    wrapped = domains.make("gym:samuel-wrapped/Reward10-v0", **RANGE)
+    assert mean_return(wrapped, Plan([])) == 10.0 * STEPS
+    assert plain.max_steps == wrapped.max_steps == STEPS
+
+
+def test_an_action_wrapper_is_kept() -> None:
+    """RescaleAction: the controls read -1..1, and the top setting reaches the environment
+    as 2 (before, the bare environment got the 1 itself)."""
+    d = domains.make("gym:samuel-wrapped/Rescaled-v0", **RANGE)
+    top = d.controls[0].settings[-1]
+    assert float(top) == 1.0
+    plan = parse_plan(f"IF THEN {d.controls[0].name} is [{top}]\n", d)
+    assert mean_return(d, plan) == pytest.approx(2.0 * STEPS)
+
+
+def test_an_observation_wrapper_is_kept() -> None:
+    d = domains.make("gym:samuel-wrapped/Flat-v0", **RANGE)
+    assert len(d.sensors) == 3
+    assert mean_return(d, Plan([])) == STEPS
+
+
+def run(capsys, *argv: str) -> tuple[int, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    return code, err
+
+
+@pytest.mark.parametrize("fault, code, words", [
+    ("nan", 2, "step 4: the environment's reward is nan; samuel needs finite rewards"),
+    ("inf", 2, "step 4: the environment's reward is inf; samuel needs finite rewards"),
+    ("shape", 2, "step 4: the environment's observation has shape (3,), not its "
+                 "observation space's (2,)"),
+    ("raise", 1, "step 4: the environment's step raised RuntimeError: boom inside step"),
+])
+def test_an_environment_fault_is_one_line_naming_episode_and_step(capsys, tmp_path, fault,
+                                                                  code, words) -> None:
+    plan = tmp_path / "empty.plan"
+    plan.write_text("")
+    name = f"gym:samuel-fault/{fault}-v0"
+    given = ("--set", "return_lo=0", "--set", "return_hi=100")
+    for argv in (("eval", name, str(plan), *given, "--episodes", "2"),
+                 ("trace", name, str(plan), *given),
+                 ("train", name, *given, "--generations", "1", "--population", "4",
+                  "--episodes", "2", "--workers", "1", "--quiet", "--out",
+                  str(tmp_path / "run"))):
+        got, err = run(capsys, *argv)
+        lines = [t for t in err.splitlines() if t.startswith("samuel: error: ")]
+        assert got == code and len(lines) == 1, err
+        assert lines[0].startswith(f"samuel: error: {name}, episode seed ")
+        assert words in lines[0], lines[0]
+
+
+def test_a_misspelt_id_of_a_module_is_suggested_with_its_module(capsys, tmp_path,
+                                                                 monkeypatch) -> None:
+    (tmp_path / "faults_mod_test.py").write_text(
+        "import gymnasium\n"
+        "gymnasium.register('FaultsModOnly-v0', entry_point='gymnasium.envs.classic_control"
+        ".cartpole:CartPoleEnv', max_episode_steps=5)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    code, err = run(capsys, "domains", "gym:faults_mod_test:FaultsModOnlx-v0")
+    assert code == 2
+    assert "(did you mean 'faults_mod_test:FaultsModOnly-v0'?)" in err, err
+
+
+def test_cartpole_takes_its_own_time_limit_on_the_vector_path_too() -> None:
+    runs = [domains.make("gym:CartPole-v1", **{"env.max_episode_steps": 30, "vector": v})
+            for v in (1, 0)]
+    plan = Plan([])
+    assert runs[0].max_steps == 30
+    seeds = episode_seeds(0, 0, 0, 20)[None]
+    steps = [evaluate(d, [plan], seeds, learn=False, record=False)[0].steps for d in runs]
+    assert steps[0].max() <= 30 and list(steps[0]) == list(steps[1])
