@@ -290,7 +290,15 @@ def test_damaged_checkpoint_one_line_message(capsys, tmp_path, good_state, how, 
 def test_missing_checkpoint(capsys, tmp_path):
     code, _, err = run(capsys, "train", "--resume", str(tmp_path / "none"), "--workers", "1")
     line = assert_usage_error(code, err)
-    assert "no checkpoint" in line
+    assert "no checkpoint" in line and "config" not in line
+    stopped = tmp_path / "stopped"  # a run stopped within generation 0 left its config
+    stopped.mkdir()
+    (stopped / "config.toml").write_text('domain = "reach"\n')
+    code, _, err = run(capsys, "train", "--resume", str(stopped), "--workers", "1")
+    line = assert_usage_error(code, err)
+    assert line.endswith(f"no checkpoint at {stopped / 'checkpoint.json'}: the run there "
+                         f"stopped before its first checkpoint, at the end of generation 0; "
+                         f"samuel train --config {stopped / 'config.toml'} starts it again")
 
 
 @pytest.mark.parametrize("extra, named", [

@@ -528,6 +528,10 @@ def test_domains_shows_one_domain_as_its_options_set_it_up(capsys):
     assert "learning (apart from the defaults): specialize_sensors=0.02" in out
     code, out, err = run(capsys, "domains", "gym:CartPole-v1")
     assert code == 0 and "sensor  pole_angle" in out and "control push" in out, err
+    # names longer than 10 (cart_position) keep the kinds and settings in one column
+    rows = [t for t in out.splitlines() if t.startswith(("  sensor", "  control"))]
+    starts = {t.index(t.split()[2], 10 + len(t.split()[1])) for t in rows}
+    assert len(rows) == 5 and len(starts) == 1, rows
     assert "unknown domain" in assert_usage_error(*run(capsys, "domains", "nosuch")[::2])
     code, _, err = run(capsys, "domains", "--set", "size=11")
     assert "name it" in assert_usage_error(code, err)

@@ -14,6 +14,7 @@ from samuel.cli import main
 from samuel.cps.evaluate import evaluate
 from samuel.cps.rng import episode_seeds
 from samuel.domains.gym_domain import _bare
+from samuel.errors import SamuelError
 from samuel.lang.parse import parse_plan
 from samuel.lang.rule import Plan
 
@@ -53,6 +54,14 @@ class Ones(gymnasium.Env):
         return obs, reward, False, False, {}
 
 
+class Unbounded(Ones):
+    """A Box action without bounds: samuel cannot make its settings by itself."""
+
+    def __init__(self):
+        super().__init__()
+        self.action_space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), dtype=np.float32)
+
+
 class Pair(gymnasium.Env):
     """A Dict observation, for FlattenObservation."""
 
@@ -79,6 +88,8 @@ gymnasium.register("samuel-wrapped/Flat-v0", max_episode_steps=STEPS,
 gymnasium.register("samuel-wrapped/Rescaled-v0", max_episode_steps=STEPS,
                    entry_point=lambda: RescaleAction(Ones(echo=True), np.float32(-1.0),
                                                        np.float32(1.0)))
+gymnasium.register("samuel-fault/Unbounded-v0", entry_point=Unbounded,
+                   max_episode_steps=STEPS)
 RANGE = {"return_lo": 0.0, "return_hi": 100.0}
 
 
@@ -160,6 +171,13 @@ def test_a_misspelt_id_of_a_module_is_suggested_with_its_module(capsys, tmp_path
     code, err = run(capsys, "domains", "gym:faults_mod_test:FaultsModOnlx-v0")
     assert code == 2
     assert "(did you mean 'faults_mod_test:FaultsModOnly-v0'?)" in err, err
+
+
+def test_an_unbounded_box_action_names_its_control() -> None:
+    with pytest.raises(SamuelError) as info:
+        domains.make("gym:samuel-fault/Unbounded-v0", **RANGE)
+    assert str(info.value) == ("gym:samuel-fault/Unbounded-v0: control a0: unbounded Box "
+                               "action: list its settings as values in a sensor spec file")
 
 
 def test_cartpole_takes_its_own_time_limit_on_the_vector_path_too() -> None:

@@ -412,12 +412,13 @@ def _print_domain(d: Domain, detail: bool = False) -> None:
     domain asked for): each option on a line with its bounds and meaning, and the
     learning settings the domain sets apart from LearnSettings' defaults."""
     print(f"{d.name}: {d.summary}")
+    width = max([10] + [len(x.name) for x in (*d.sensors, *d.controls)])  # one column
     for sensor in d.sensors:
-        print(f"  sensor  {sensor.name:<10} {sensor.kind:<10} {sensor.n_values} values: "
+        print(f"  sensor  {sensor.name:<{width}} {sensor.kind:<10} {sensor.n_values} values: "
               f"{_values_text(sensor)}")
     for control in d.controls:
         settings = " ".join(str(v) for v in control.settings)
-        print(f"  control {control.name:<10} {settings}")
+        print(f"  control {control.name:<{width}} {settings}")
     if not detail:
         opts = ", ".join(f"{k}={v}" for k, v in d.options.items())
         if opts:

@@ -442,6 +442,13 @@ def _even(lo: float, hi: float, n: int) -> tuple[float, ...]:
     return tuple(out)
 
 
+def _even_whole(lo: float, hi: float, n: int) -> tuple[int, ...]:
+    """``_even`` for an integer Box dimension: whole numbers, every one if ``n`` allows."""
+    if hi - lo + 1 <= n:
+        return tuple(range(int(lo), int(hi) + 1))
+    return tuple(sorted({int(round(v)) for v in np.linspace(lo, hi, n)}))
+
+
 def _quantiles(column: np.ndarray, n: int) -> tuple[float, ...]:
     qs = np.quantile(column, (np.arange(n) + 0.5) / n)
     out: list[float] = []
@@ -715,7 +722,7 @@ class GymDomain(Domain):
         (as ``load_spec`` does), or the domain's own (``TABLE``, or automatic)."""
         if source:
             return _entry(source, key, i, table)
-        return f"{self.name} {key}s {table.get('name', i + 1)}"
+        return f"{self.name}: {key} {table.get('name', i + 1)}"
 
     def _build_sensors(self, specs: list[dict[str, Any]], source: str = "") -> None:
         """The sensors and their readers from the [[sensor]] tables (from the spec file
@@ -757,7 +764,7 @@ class GymDomain(Domain):
                 raise DomainError(f"{at}: dimension {dim} is sensed twice")
             name = str(sp.get("name", f"x{dim}"))
             if not source:
-                at = f"{self.name} sensors {name}"
+                at = f"{self.name}: sensor {name}"
             skind = sp.get("kind", "linear")
             if skind not in _SENSOR_KINDS:
                 raise DomainError(f"{at}: kind must be linear, cyclic or structured, got "
@@ -794,7 +801,8 @@ class GymDomain(Domain):
                                       f"{hi:g} (a single value: values = [{lo:g}])")
                 values = _even(lo, hi, bins)
             elif math.isfinite(lo_b) and math.isfinite(hi_b) and hi_b - lo_b <= 1e6:
-                values = _even(lo_b, hi_b, bins)
+                whole = kind == "box" and np.dtype(self.observation_space.dtype).kind in "iu"
+                values = (_even_whole if whole else _even)(lo_b, hi_b, bins)
             else:
                 if samples is None:
                     samples = self._sample()
@@ -906,7 +914,8 @@ class GymDomain(Domain):
         default_name = "action" if kind == "discrete" else None
         for i, t in enumerate(specs):
             name = str(t.get("name", default_name or f"a{i}"))
-            at = self._where(source, "control", i, t) if source else f"{where} {name}"
+            at = self._where(source, "control", i, t) if source else \
+                f"{self.name}: control {name}"
             if kind == "box":
                 if "values" in t:
                     values = _grid(t["values"], at)

@@ -289,7 +289,11 @@ def load_checkpoint(path: str | PathLike[str], backend: Any = None,
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise CheckpointError(f"no checkpoint at {path}") from None
+        config = path.parent / "config.toml"
+        hint = (f": the run there stopped before its first checkpoint, at the end of "
+                f"generation 0; samuel train --config {config} starts it again"
+                if config.is_file() else "")
+        raise CheckpointError(f"no checkpoint at {path}{hint}") from None
     except OSError as e:
         raise CheckpointError(f"cannot read checkpoint {path}: {e.strerror or e}") from None
     except UnicodeDecodeError:
