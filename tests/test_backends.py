@@ -581,3 +581,61 @@ def test_make_backend_refuses_absurd_worker_counts():
     for n in (0, MAX_WORKERS + 1):
         with pytest.raises(SamuelError, match="out of range"):
             make_backend(n)
+
+
+def test_a_cancelled_future_in_the_pools_manager_thread_is_not_a_traceback(monkeypatch,
+                                                                          capsys):
+    """The race of a group-wide SIGTERM in a run's first second (gh-107219, CPython 3.11):
+    the pool's manager thread dies of InvalidStateError. Nothing else is hidden."""
+    import threading
+    from concurrent.futures import InvalidStateError
+
+    from samuel.run import backends
+
+    heard = []
+    monkeypatch.setattr(threading, "excepthook", lambda args: heard.append(args.exc_type))
+    backends._quiet_cancelled_futures()
+    backends._quiet_cancelled_futures()  # once is enough: not wrapped twice
+
+    class _ExecutorManagerThread(threading.Thread):
+        def run(self):
+            raise InvalidStateError("CANCELLED: <Future>")
+
+    class Other(threading.Thread):
+        def run(self):
+            raise InvalidStateError("CANCELLED: <Future>")
+
+    for kind in (_ExecutorManagerThread, Other):
+        t = kind()
+        t.start()
+        t.join()
+    t = _ExecutorManagerThread(target=None)
+    t.run = lambda: (_ for _ in ()).throw(ValueError("another fault"))
+    t.start()
+    t.join()
+    assert heard == [InvalidStateError, ValueError]
+
+
+def test_workers_that_die_under_a_script_hint_at_the_main_guard(monkeypatch):
+    import sys
+    import types
+
+    from samuel.run import backends
+
+    script = types.ModuleType("__main__")
+    script.__file__ = "/home/me/learn.py"
+    script.__spec__ = None  # python learn.py
+    monkeypatch.setitem(sys.modules, "__main__", script)
+    assert backends._script_hint() == (' (if learn.py starts the run at its top level, put '
+                                       'that under if __name__ == "__main__": each worker '
+                                       'imports the script)')
+    from samuel.cli import main
+
+    script.main = main  # the samuel command's script: it has the guard
+    assert backends._script_hint() == ""
+    del script.main
+    script.__spec__ = object()  # python -m pkg: nothing to say
+    assert backends._script_hint() == ""
+    del script.__file__  # an interactive session
+    script.__spec__ = None
+    assert backends._script_hint() == ""

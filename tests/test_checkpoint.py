@@ -295,6 +295,12 @@ def test_missing_checkpoint(capsys, tmp_path):
     stopped.mkdir()
     (stopped / "config.toml").write_text('domain = "reach"\n')
     code, _, err = run(capsys, "train", "--resume", str(stopped), "--workers", "1")
+    line = assert_usage_error(code, err)  # as a reproduce run folder: a plan and config
+    assert line.endswith(f"{stopped} keeps only the plan and settings of its run (samuel "
+                         f"reproduce keeps no checkpoints); samuel train --config "
+                         f"{stopped / 'config.toml'} makes the same run again"), line
+    (stopped / "log.csv").write_text("generation\n")
+    code, _, err = run(capsys, "train", "--resume", str(stopped), "--workers", "1")
     line = assert_usage_error(code, err)
     assert line.endswith(f"no checkpoint at {stopped / 'checkpoint.json'}: the run there "
                          f"stopped before its first checkpoint, at the end of generation 0; "

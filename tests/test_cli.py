@@ -586,6 +586,12 @@ def test_train_notes_an_empty_seed_file_and_a_replaced_run_even_when_quiet(capsy
         in err and "replacing" not in err
     code, _, err = run(capsys, *argv)
     assert code == 0 and "samuel: note: replacing the run in" in err
+    before = (tmp_path / "run" / "log.csv").read_bytes()
+    code, _, err = run(capsys, "train", "reach", *TRAIN, "--workers", "2", "--scheduler",
+                       "local", "--backend", "threads", "--out", str(tmp_path / "run"))
+    # refused: nothing is replaced, and nothing says so
+    assert "takes no --scheduler" in assert_usage_error(code, err) and "replacing" not in err
+    assert (tmp_path / "run" / "log.csv").read_bytes() == before
 
 
 def test_sensors_for_a_domain_without_a_spec_says_what_it_is_for(capsys):

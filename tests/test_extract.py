@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -175,3 +176,36 @@ def test_a_checkpoint_from_before_validation_keeps_its_tests() -> None:
     back = learner_from_state(state)
     assert back.settings.validate_episodes == 0 and back.best_score == back.best_test
     assert learner_from_state(learner_state(learner)).best_score == learner.best_score
+
+
+def test_run_past_the_settings_generations_extends_the_run() -> None:
+    """``run(6)`` of a finished 3-generation run tests generation 6 as its last, as
+    ``--resume --generations 6`` does (it tested each of 3 .. 6), and learns as a
+    6-generation run."""
+    short = _reach(generations=3, test_interval=10)
+    short.run()
+    short.run(6)
+    tested = [r["generation"] for r in short.history if "test_success" in r]
+    assert tested == [0, 3, 6] and short.settings.generations == 6
+    whole = _reach(generations=6, test_interval=10)
+    whole.run()
+    assert [r["generation"] for r in whole.history if "test_success" in r] == [0, 6]
+    keys = ("best_payoff", "mean_payoff", "success_rate", "mean_rules")
+    assert [[r[k] for k in keys] for r in short.history] == \
+        [[r[k] for k in keys] for r in whole.history]
+    piece = _reach(generations=6, test_interval=10)  # fewer: a part of the run
+    piece.run(2)
+    assert piece.settings.generations == 6 and piece.generation == 3
+
+
+def test_bad_arguments_to_the_learner_are_said() -> None:
+    from samuel.errors import ConfigError
+
+    d = domains.make("reach")
+    with pytest.raises(ConfigError, match="needs a population of at least one plan"):
+        Learner(d, LearnSettings(population=4), [])
+    learner = _reach()
+    for episodes in (-3, 0, 2.5, True):
+        with pytest.raises(ConfigError, match="episodes must be a whole number of at least 1"):
+            learner.test_plan(learner.population[0], episodes)
+    assert learner.test_plan(learner.population[0], np.int64(3)).steps.shape == (3,)

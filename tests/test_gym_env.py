@@ -144,7 +144,10 @@ def test_other_sensor_kinds_refuse_nan_inf_and_text() -> None:
             ("zone", np.nan, "sensor zone reads a node index (a whole number), got nan"),
             ("zone", np.inf, "sensor zone reads a node index (a whole number), got inf"),
             ("zone", 2.7, "sensor zone reads a node index (a whole number), got 2.7"),
-            ("zone", "corner", "sensor zone reads a number, got 'corner'"),
+            ("zone", "nowhere", "sensor zone reads a node of its hierarchy (anywhere, "
+                                "border, inside, near, corner, side, border-near, middle, "
+                                "inside-near), got 'nowhere'"),
+            ("zone", "Corner", "sensor zone reads a node of its hierarchy"),
             ("walls", [1, np.nan, 0, 1], "sensor walls reads 4 bits (numbers, nonzero is 1), "
                                          "got [1.0, nan, 0.0, 1.0]"),
             ("walls", ["1", "0", "0", "1"], "sensor walls reads 4 bits"),
@@ -163,6 +166,9 @@ def test_other_sensor_kinds_refuse_nan_inf_and_text() -> None:
         text = walls.text(reading)
         assert obs_to_readings(d, {**obs, "walls": text})[2] == reading
         assert obs_to_readings(d, {**obs, "walls": np.str_(text)})[2] == reading
+    zone = d.sensors[3]  # a structured sensor reads its nodes' names too
+    for node in zone.nodes:
+        assert obs_to_readings(d, {**obs, "zone": node})[3] == zone.index(node)
 
 
 def _rollout(env, seed: int, actions_seed: int, n: int = 60):

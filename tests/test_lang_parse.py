@@ -233,6 +233,10 @@ def test_a_repeated_rule_id_is_an_error_at_the_second():
     # a rule without a RULE line takes a fresh id, never a used one
     plan = parse_plan("RULE 4 born 0\nIF\nTHEN move is [north]\n\nIF\nTHEN move is ANY\n")
     assert [r.id for r in plan.rules] == [4, 5]
+    # nor one that a RULE line further down takes (a rule added at the top of a plan)
+    plan = parse_plan("IF\nTHEN move is [north]\n\nRULE 1\nIF\nTHEN move is ANY\n\n"
+                      "IF\nTHEN move is [east]\n\nRULE 3\nIF\nTHEN move is [south]\n")
+    assert [r.id for r in plan.rules] == [2, 1, 4, 3]
 
 
 def test_a_strength_alone_sets_the_mean_it_stands_for():

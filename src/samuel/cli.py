@@ -327,7 +327,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="measure the engine's speed and memory")
     b.add_argument("--domain", default="auv", help="domain to measure (default auv)")
-    b.add_argument("--quick", action="store_true", help="fewer repeats")
+    b.add_argument("--quick", action="store_true",
+                   help="a check of the figures' shape (37 s for auv here), not figures to "
+                        "quote: 3 repeats (not 5), 2 generations after a 3-generation "
+                        "warm-up (not 4 after 20), 2 paired rounds (not 12), and for auv a "
+                        "protocol of 2 runs of 2 generations of 20 plans x 5 episodes "
+                        "(not 10 x 10 of 100 x 20)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
                    help="a domain option, as for 'samuel train'")
@@ -520,11 +525,13 @@ def cmd_train(args: argparse.Namespace) -> int:
     folder = domain.name.replace(":", "-").replace("/", "-")
     out = Path(cfg.out) if cfg.out else Path("runs") / f"{folder}-s{cfg.learn.seed}"
     with hold_run(out):  # before any file is written: one run per folder
+        backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)  # a bad one
+        # (an unreachable scheduler, --backend threads with one) leaves a finished run's
+        # files as they were, and is the only message
         if (out / "checkpoint.json").exists():  # said even with --quiet: work is lost
             print(f"samuel: note: replacing the run in {out} (--resume {out} continues "
                   "it instead)", file=sys.stderr)
-        backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)  # a bad one
-        try:  # (an unreachable scheduler) leaves a finished run's files as they were
+        try:
             write_config(out, replace(cfg, out=str(out)))
             with make_progress(cfg.quiet) as progress:
                 learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,))

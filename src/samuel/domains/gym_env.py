@@ -175,12 +175,13 @@ def readings_to_obs(domain: Domain, readings: np.ndarray) -> dict[str, Any]:
 def obs_to_readings(domain: Domain, obs: dict[str, Any]) -> np.ndarray:
     """Sensor readings (value indices, int64) of a Dict observation: the inverse of
     ``readings_to_obs``. A pattern sensor also reads its bits as text (``"1001"``, as
-    plans and ``samuel trace`` write them). A number reads as the nearest of the sensor's
-    values (cyclic sensors wrap; ``none_reading`` and above read "nothing sensed"). On a
-    linear sensor ``inf`` reads as the last value ("nothing sensed" if the sensor has it),
-    ``-inf`` as the first. NaN, ``inf`` on any other sensor, a non-number (the string ``"INF"``), a
-    structured node index that is not a whole number, or the wrong count of numbers or
-    bits raise one ``ValueError`` naming the sensor and the value."""
+    plans and ``samuel trace`` write them), a structured sensor the name of a node. A
+    number reads as the nearest of the sensor's values (cyclic sensors wrap;
+    ``none_reading`` and above read "nothing sensed"). On a linear sensor ``inf`` reads as
+    the last value ("nothing sensed" if the sensor has it), ``-inf`` as the first. NaN,
+    ``inf`` on any other sensor, a non-number (the string ``"INF"``), a structured node
+    index that is not a whole number, or the wrong count of numbers or bits raise one
+    ``ValueError`` naming the sensor and the value."""
     out = np.empty(len(domain.sensors), dtype=np.int64)
     for i, s in enumerate(domain.sensors):
         if s.name not in obs:
@@ -205,6 +206,12 @@ def obs_to_readings(domain: Domain, obs: dict[str, Any]) -> np.ndarray:
                 d = np.abs(table - min(max(x, table[0]), table[-1]))
             out[i] = int(d.argmin())
         elif isinstance(s, StructuredSensor):
+            if isinstance(v, str):  # a node's name, as plans and samuel trace write it
+                if v not in s.nodes:
+                    raise ValueError(f"sensor {s.name} reads a node of its hierarchy "
+                                     f"({', '.join(s.nodes)}), got {_shown(v)}")
+                out[i] = s.index(v)
+                continue
             x = _number(s, v)
             if not x.is_integer():  # NaN and inf are not either
                 raise ValueError(f"sensor {s.name} reads a node index (a whole number), got "

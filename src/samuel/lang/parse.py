@@ -494,8 +494,17 @@ class _Builder:
         rules: list[Rule] = []
         last_id = 0
         lines: dict[int, int] = {}  # rule id: line of the rule that has it
+        given = set()  # the RULE lines' ids, anywhere in the file: no fresh id takes one
         for node in tree.children:
-            rule = self.rule(node, last_id + 1)
+            header = next((p for p in node.children if p.data == "header"), None)
+            tok = header.children[1] if header is not None else None
+            if tok is not None and _INT.match(tok) and _count_ok(tok.lstrip("+-")):
+                given.add(_int(tok))  # a malformed one is said in its turn, below
+        for node in tree.children:
+            fresh = last_id + 1
+            while fresh in given:
+                fresh += 1
+            rule = self.rule(node, fresh)
             header = next((p for p in node.children if p.data == "header"), None)
             if rule.id in lines and header is not None:  # a headless rule gets a fresh id
                 tok = header.children[1]

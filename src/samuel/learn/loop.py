@@ -30,7 +30,7 @@ from samuel.cps.rng import episode_seeds
 from samuel.cps.trace import Trace
 from samuel.cps.turns import WriteGate
 from samuel.domains.base import Domain
-from samuel.errors import SamuelError
+from samuel.errors import ConfigError, SamuelError
 from samuel.lang.rule import Plan, general_rule
 from samuel.learn.allocation import few_collections
 from samuel.learn.crossover import crossover
@@ -114,6 +114,9 @@ class Learner:
     _prefetched: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if not self.population:
+            raise ConfigError("a learner needs a population of at least one plan: "
+                              "initial_population(domain, settings) makes one")
         self.next_id = max(self.next_id, 1 + max((p.max_id() for p in self.population),
                                                  default=0))
         self.population = _own_rules(list(self.population))
@@ -316,6 +319,10 @@ class Learner:
     def test_plan(self, plan: Plan, episodes: int, stream: int = TEST_STREAM,
                   key: int | None = None) -> Trace:
         """Frozen-strength test of a plan on fresh episodes (no learning, no step log)."""
+        if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) \
+                or episodes < 1:
+            raise ConfigError(f"test_plan: episodes must be a whole number of at least 1, "
+                              f"got {episodes!r}")
         gen = self.generation if key is None else key
         seeds = episode_seeds(self.settings.seed, gen, 0, episodes, stream)[None]
         task = (self.domain, plan.copy(), seeds, self.settings)
@@ -423,8 +430,15 @@ class Learner:
         return Plan([r for r in plan.rules if id(r) in ids])
 
     def run(self, generations: int | None = None) -> Plan:
-        """Run until generation ``generations`` (default: the settings') has been tested."""
-        end = self.settings.generations if generations is None else generations
+        """Run until generation ``generations`` (default: the settings') has been tested.
+
+        Fewer than the settings' is a part of the run (``run(k)`` then ``run()`` is one
+        run). More extends the run to that total: the settings take it, as ``samuel
+        train --resume DIR --generations N`` does, so the new last generation is the one
+        tested as last (not every generation past the old total)."""
+        end = self.settings.generations if generations is None else int(generations)
+        if end > self.settings.generations:
+            self.settings = self.settings.replace(generations=end)
         try:
             while self.generation <= end:
                 self.step(prefetch=self.generation < end)

@@ -32,6 +32,7 @@ import multiprocessing
 import os
 import pickle
 import signal
+import sys
 import threading
 from collections import deque
 from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
@@ -82,6 +83,43 @@ def children_without_sigint() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def _quiet_cancelled_futures() -> None:
+    """Keep the pool's manager thread from printing a traceback when a worker dies while
+    this process cancels its futures (a SIGTERM to the whole process group, as
+    ``timeout``, Slurm and ``docker stop`` send, in the first second of a run): its
+    ``terminate_broken`` sets an exception on a future already cancelled and dies of
+    ``InvalidStateError``. CPython 3.12 ignores that error there (gh-107219); this does
+    the same on 3.11, and passes every other thread exception on."""
+    if getattr(threading.excepthook, "_samuel", False):
+        return
+    previous = threading.excepthook
+
+    def hook(args: threading.ExceptHookArgs) -> None:
+        from concurrent.futures import InvalidStateError
+
+        if isinstance(args.exc_value, InvalidStateError) and \
+                type(args.thread).__name__ == "_ExecutorManagerThread":
+            return
+        previous(args)
+
+    hook._samuel = True  # type: ignore[attr-defined]
+    threading.excepthook = hook
+
+
+def _script_hint() -> str:
+    """Why a pool's workers die at once when it is started by a Python script: each
+    spawned worker imports the script as ``__mp_main__``, and a script without the
+    ``__main__`` guard starts its run again there (the CLI never does)."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if not path or getattr(main, "__spec__", None) is not None:  # python -m, a session
+        return ""
+    if getattr(getattr(main, "main", None), "__module__", "") == "samuel.cli":
+        return ""  # the samuel command's own script, which has the guard
+    return (f" (if {os.path.basename(path)} starts the run at its top level, put that "
+            f"under if __name__ == \"__main__\": each worker imports the script)")
 
 
 def _chunks(tasks: Sequence[Any], size: int) -> list[list[Any]]:
@@ -161,6 +199,7 @@ class PoolBackend:
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
             one_blas_thread()
+            _quiet_cancelled_futures()
             ctx = multiprocessing.get_context("spawn")
             # workers keep few garbage collections all their life, not only inside a
             # task: unpickling chunks and pickling results otherwise ran young
@@ -290,7 +329,7 @@ class _Results(_Submitted):
                     backend.restarts += 1
                     if breaks > MAX_RESTARTS:
                         raise SamuelError(f"evaluation workers died {breaks} times in one "
-                                          "generation; giving up") from None
+                                          f"generation; giving up{_script_hint()}") from None
                 self.futures = None
         finally:  # closed early (a stale prefetch, an error): free the workers
             self._cancel()

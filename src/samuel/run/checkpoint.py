@@ -290,9 +290,14 @@ def load_checkpoint(path: str | PathLike[str], backend: Any = None,
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         config = path.parent / "config.toml"
-        hint = (f": the run there stopped before its first checkpoint, at the end of "
-                f"generation 0; samuel train --config {config} starts it again"
-                if config.is_file() else "")
+        hint = ""
+        if config.is_file() and (path.parent / "log.csv").is_file():  # train's files
+            hint = (f": the run there stopped before its first checkpoint, at the end of "
+                    f"generation 0; samuel train --config {config} starts it again")
+        elif config.is_file():  # a run folder of samuel reproduce keeps no checkpoint
+            hint = (f": {path.parent} keeps only the plan and settings of its run (samuel "
+                    f"reproduce keeps no checkpoints); samuel train --config {config} "
+                    f"makes the same run again")
         raise CheckpointError(f"no checkpoint at {path}{hint}") from None
     except OSError as e:
         raise CheckpointError(f"cannot read checkpoint {path}: {e.strerror or e}") from None
