@@ -616,24 +616,25 @@ def test_a_cancelled_future_in_the_pools_manager_thread_is_not_a_traceback(monke
     assert heard == [InvalidStateError, ValueError]
 
 
-def test_workers_that_die_under_a_script_hint_at_the_main_guard(monkeypatch):
+def test_workers_that_die_under_a_script_hint_at_the_main_guard(monkeypatch, tmp_path):
     import sys
     import types
 
     from samuel.run import backends
 
+    learn = tmp_path / "learn.py"
+    learn.write_text("from samuel.learn.loop import Learner\n")
     script = types.ModuleType("__main__")
-    script.__file__ = "/home/me/learn.py"
+    script.__file__ = str(learn)
     script.__spec__ = None  # python learn.py
     monkeypatch.setitem(sys.modules, "__main__", script)
     assert backends._script_hint() == (' (if learn.py starts the run at its top level, put '
                                        'that under if __name__ == "__main__": each worker '
                                        'imports the script)')
-    from samuel.cli import main
-
-    script.main = main  # the samuel command's script: it has the guard
+    learn.write_text("if __name__ == '__main__':\n    pass\n")  # guarded: another cause
     assert backends._script_hint() == ""
-    del script.main
+    script.__file__ = str(tmp_path / "gone.py")  # unreadable: the hint, as a guess
+    assert backends._script_hint().startswith(" (if gone.py starts the run")
     script.__spec__ = object()  # python -m pkg: nothing to say
     assert backends._script_hint() == ""
     del script.__file__  # an interactive session

@@ -150,15 +150,15 @@ gymnasium.register("samuel-spec/Bits-v0", entry_point=Bits, max_episode_steps=5)
 
 
 def test_keys_that_would_be_ignored_are_refused(tmp_path):
-    """A cyclic sensor's values, lo = hi, and a MultiBinary observation's keys but its
-    name: each used to be dropped without a word."""
+    """A cyclic sensor's values and a MultiBinary observation's keys but its name: each
+    used to be dropped without a word."""
     assert spec_error(tmp_path, '[[sensor]]\nname = "x0"\nkind = "cyclic"\n'
                                 'values = [1, 2, 3]\n') == \
         "SPEC.toml: sensor x0: a cyclic sensor's values are lo + k (hi - lo) / bins, k = 0 " \
         ".. bins - 1: give lo, hi and bins, not values"
-    assert spec_error(tmp_path, '[[sensor]]\nname = "x0"\nlo = 1\nhi = 1\nbins = 3\n') == \
-        "SPEC.toml: sensor x0: needs finite lo < hi, got lo 1 and hi 1 (a single value: " \
-        "values = [1])"
+    path = tmp_path / "one.toml"  # lo = hi stays what it was: one value, as values = [1]
+    path.write_text('[[sensor]]\nname = "x0"\nlo = 1\nhi = 1\nbins = 3\n')
+    assert domains.make(ENV, sensors=str(path)).sensors[0].values == (1.0,)
     path = tmp_path / "bits.toml"
     for text, words in (
             ('[[sensor]]\nname = "b"\nkind = "cyclic"\n', "which takes only a name, not kind"),

@@ -295,6 +295,10 @@ def test_missing_checkpoint(capsys, tmp_path):
     stopped.mkdir()
     (stopped / "config.toml").write_text('domain = "reach"\n')
     code, _, err = run(capsys, "train", "--resume", str(stopped), "--workers", "1")
+    line = assert_usage_error(code, err)  # a config file alone: nothing more to say
+    assert line.endswith(f"no checkpoint at {stopped / 'checkpoint.json'}"), line
+    (stopped / "best.plan").write_text("")
+    code, _, err = run(capsys, "train", "--resume", str(stopped), "--workers", "1")
     line = assert_usage_error(code, err)  # as a reproduce run folder: a plan and config
     assert line.endswith(f"{stopped} keeps only the plan and settings of its run (samuel "
                          f"reproduce keeps no checkpoints); samuel train --config "
@@ -303,7 +307,7 @@ def test_missing_checkpoint(capsys, tmp_path):
     code, _, err = run(capsys, "train", "--resume", str(stopped), "--workers", "1")
     line = assert_usage_error(code, err)
     assert line.endswith(f"no checkpoint at {stopped / 'checkpoint.json'}: the run there "
-                         f"stopped before its first checkpoint, at the end of generation 0; "
+                         f"stopped during generation 0, before its first checkpoint; "
                          f"samuel train --config {stopped / 'config.toml'} starts it again")
 
 

@@ -209,3 +209,6 @@ def test_bad_arguments_to_the_learner_are_said() -> None:
         with pytest.raises(ConfigError, match="episodes must be a whole number of at least 1"):
             learner.test_plan(learner.population[0], episodes)
     assert learner.test_plan(learner.population[0], np.int64(3)).steps.shape == (3,)
+    for generations in (2.7, -1, "3", True):
+        with pytest.raises(ConfigError, match="generations must be a whole number >= 0"):
+            learner.run(generations)

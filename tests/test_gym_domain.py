@@ -109,36 +109,6 @@ def test_automatic_bins_from_bounds_and_from_samples() -> None:
     assert a.controls[0].name == "action" and a.controls[0].settings == (0, 1)
 
 
-class Counter(gymnasium.Env):
-    """An integer Box observation: a count 0 .. 10."""
-
-    observation_space = gymnasium.spaces.Box(0, 10, (1,), dtype=np.int64)
-    action_space = gymnasium.spaces.Discrete(2)
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self.n = 0
-        return np.array([self.n]), {}
-
-    def step(self, action):
-        self.n = min(self.n + int(action), 10)
-        return np.array([self.n]), float(action), False, False, {}
-
-
-gymnasium.register("samuel-test/Counter-v0", entry_point=Counter, max_episode_steps=10)
-
-
-def test_an_integer_box_gets_a_grid_of_whole_numbers() -> None:
-    make = lambda **o: domains.make("gym:samuel-test/Counter-v0", return_lo=0,  # noqa: E731
-                                    return_hi=10, **o)
-    assert make().sensors[0].values == (0, 1, 2, 4, 5, 6, 8, 9, 10)  # 9 bins: 0, 1.25, ...
-    assert make(bins=11).sensors[0].values == tuple(range(11))
-    assert make(bins=64).sensors[0].values == tuple(range(11))  # not more than there are
-    d = make(bins=3)
-    assert d.sensors[0].values == (0, 5, 10)
-    assert list(d.readings(np.array([[0], [2], [3], [8], [10]]))[:, 0]) == [0, 0, 1, 2, 2]
-
-
 def test_box_actions_are_discretized() -> None:
     d = domains.make("gym:Pendulum-v1")
     assert d.controls[0].name == "torque"

@@ -1,19 +1,21 @@
-"""A Gymnasium environment as samuel steps it: its own wrappers stay (only those
-``gymnasium.make`` adds go), and what it does wrong (a NaN reward, an observation of the
-wrong shape, an exception) is one line naming the episode and step, never a traceback."""
+"""A Gymnasium environment as samuel steps it: its own wrappers stay (only
+``gymnasium.make``'s TimeLimit and env checker go), and what it does wrong (a NaN reward,
+an observation of the wrong shape, an exception) is one line naming the episode and step,
+never a traceback."""
 
 from __future__ import annotations
 
 import gymnasium
 import numpy as np
 import pytest
+from gymnasium.envs.registration import WrapperSpec
 from gymnasium.wrappers import FlattenObservation, RescaleAction, TransformReward
 
 from samuel import domains
 from samuel.cli import main
 from samuel.cps.evaluate import evaluate
 from samuel.cps.rng import episode_seeds
-from samuel.domains.gym_domain import _bare
+from samuel.domains.gym_domain import STEPPED
 from samuel.errors import SamuelError
 from samuel.lang.parse import parse_plan
 from samuel.lang.rule import Plan
@@ -99,11 +101,38 @@ def mean_return(domain, plan: Plan) -> float:
     return float(trace.mean_return())
 
 
-def test_gymnasium_makes_own_wrappers_go_and_the_environments_stay() -> None:
-    env = gymnasium.make("samuel-wrapped/Reward10-v0")
-    assert isinstance(_bare(env), TransformReward)
-    assert isinstance(_bare(gymnasium.make("CartPole-v1")), type(gymnasium.make(
-        "CartPole-v1").unwrapped))
+def _chain(env) -> list[str]:
+    names = []
+    while env is not None:
+        names.append(type(env).__name__)
+        env = getattr(env, "env", None)
+    return names
+
+
+def test_gymnasium_makes_time_limit_goes_and_the_environments_wrappers_stay() -> None:
+    env = domains.make("gym:samuel-wrapped/Reward10-v0", **RANGE).make_env(**STEPPED)
+    assert _chain(env) == ["OrderEnforcing", "TransformReward", "Ones"]
+    # a registration's additional wrappers go outside make's TimeLimit: they stay, and
+    # the TimeLimit still goes (max_steps 100 outlives the registration's 20)
+    gymnasium.register("samuel-wrapped/ClippedCartPole-v0", max_episode_steps=20,
+                       entry_point="gymnasium.envs.classic_control:CartPoleEnv",
+                       additional_wrappers=(WrapperSpec(
+                           "ClipReward", "gymnasium.wrappers:ClipReward",
+                           {"min_reward": 0.0, "max_reward": 0.5}),))
+    d = domains.make("gym:samuel-wrapped/ClippedCartPole-v0", max_steps=100, return_lo=0,
+                     return_hi=50)
+    assert _chain(d.make_env(**STEPPED)) == ["ClipReward", "OrderEnforcing", "CartPoleEnv"]
+    seeds = episode_seeds(0, 0, 0, 20)[None]
+    trace = evaluate(d, [Plan([])], seeds, learn=False, record=False)[0]
+    assert trace.mean_return() == pytest.approx(0.5 * trace.steps.mean())  # clipped
+    spin = d.sensors[3]  # the pole's angular velocity: push the way it falls
+    values = spin.values
+    half = len(values) // 2
+    plan = parse_plan(f"IF {spin.name} is [{values[half]} .. {values[-1]}] THEN "
+                      f"{d.controls[0].name} is [1]\n\nIF {spin.name} is [{values[0]} .. "
+                      f"{values[half - 1]}] THEN {d.controls[0].name} is [0]\n", d)
+    steps = evaluate(d, [plan], seeds, learn=False, record=False)[0].steps
+    assert steps.max() > 20 and steps.max() <= 100, steps
 
 
 def test_a_reward_wrapper_is_kept() -> None:

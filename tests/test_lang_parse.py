@@ -237,6 +237,9 @@ def test_a_repeated_rule_id_is_an_error_at_the_second():
     plan = parse_plan("IF\nTHEN move is [north]\n\nRULE 1\nIF\nTHEN move is ANY\n\n"
                       "IF\nTHEN move is [east]\n\nRULE 3\nIF\nTHEN move is [south]\n")
     assert [r.id for r in plan.rules] == [2, 1, 4, 3]
+    # nor one a RULE line names as a parent: that would make a false lineage
+    plan = parse_plan("IF\nTHEN move is [north]\n\nRULE 1 parents 2\nIF\nTHEN move is ANY\n")
+    assert [(r.id, r.parents) for r in plan.rules] == [(3, ()), (1, (2,))]
 
 
 def test_a_strength_alone_sets_the_mean_it_stands_for():

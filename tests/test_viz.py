@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import importlib
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -120,7 +121,10 @@ def test_plot_notes_a_folder_given_twice_and_runs_of_different_domains(capsys, r
     monkeypatch.chdir(tmp_path)
     code, out, err = run(capsys, "plot", str(run_dir), str(run_dir / "."), "--out", "a.png")
     assert code == 0 and "wrote a.png" in out, err
-    assert f"samuel: note: {run_dir} is given twice (as {run_dir})" in err
+    assert f"samuel: note: {run_dir} is given twice: its curve is drawn twice" in err
+    code, out, err = run(capsys, "plot", str(run_dir), os.path.relpath(run_dir), "--out",
+                         "a.png")
+    assert f"samuel: note: {os.path.relpath(run_dir)} is given twice (as {run_dir})" in err
     other = tmp_path / "other"
     other.mkdir()
     (other / "log.csv").write_text((run_dir / "log.csv").read_text())

@@ -157,6 +157,7 @@ def _run_folder(folder: Path, plan: str | None,
         state = {}  # no readable checkpoint: config.toml is all there is
     own = isinstance(state.get("domain"), str) and isinstance(state.get("options"), dict)
     cfg = None
+    made: Domain | None = None
     try:
         cfg = read_config(saved)
         name = cfg.run.get("domain")
@@ -167,8 +168,8 @@ def _run_folder(folder: Path, plan: str | None,
         if not own:
             raise
         name, base = state["domain"], state["options"]
-        domains.make(name, **{**base, **options})  # first: if the run's own domain cannot
-        # be made either (a module or spec file gone), that is the one message
+        made = domains.make(name, **{**base, **options})  # first: if the run's own domain
+        # cannot be made either (a module or spec file gone), that is the one message
         print(f"samuel: note: {err}; using the run's own domain and options, from its "
               f"checkpoint", file=sys.stderr)
     else:
@@ -180,7 +181,7 @@ def _run_folder(folder: Path, plan: str | None,
                       f"({differences_text(told)}); using the run's own options, from its "
                       f"checkpoint (--set chooses others)", file=sys.stderr)
             name, base = state["domain"], state["options"]
-    domain = domains.make(name, **{**base, **options})
+    domain = made if made is not None else domains.make(name, **{**base, **options})
     if "sensors" not in options:
         digest = state.get("source_digest")
         if digest is not None and digest != domain.source_digest:

@@ -442,13 +442,6 @@ def _even(lo: float, hi: float, n: int) -> tuple[float, ...]:
     return tuple(out)
 
 
-def _even_whole(lo: float, hi: float, n: int) -> tuple[int, ...]:
-    """``_even`` for an integer Box dimension: whole numbers, every one if ``n`` allows."""
-    if hi - lo + 1 <= n:
-        return tuple(range(int(lo), int(hi) + 1))
-    return tuple(sorted({int(round(v)) for v in np.linspace(lo, hi, n)}))
-
-
 def _quantiles(column: np.ndarray, n: int) -> tuple[float, ...]:
     qs = np.quantile(column, (np.arange(n) + 0.5) / n)
     out: list[float] = []
@@ -796,13 +789,11 @@ class GymDomain(Domain):
                 values = tuple(int(v) for v in range(int(lo_b), int(hi_b) + 1))
             elif "lo" in sp or "hi" in sp:
                 lo, hi = float(sp.get("lo", lo_b)), float(sp.get("hi", hi_b))
-                if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
-                    raise DomainError(f"{at}: needs finite lo < hi, got lo {lo:g} and hi "
-                                      f"{hi:g} (a single value: values = [{lo:g}])")
+                if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
+                    raise DomainError(f"{at}: needs finite lo <= hi")
                 values = _even(lo, hi, bins)
             elif math.isfinite(lo_b) and math.isfinite(hi_b) and hi_b - lo_b <= 1e6:
-                whole = kind == "box" and np.dtype(self.observation_space.dtype).kind in "iu"
-                values = (_even_whole if whole else _even)(lo_b, hi_b, bins)
+                values = _even(lo_b, hi_b, bins)
             else:
                 if samples is None:
                     samples = self._sample()
@@ -1050,9 +1041,9 @@ class EpisodeBatch:
         self.resetting = False
 
     def _where(self, i: int) -> str:
-        """Slot ``i``'s episode and the step being taken (0: the reset)."""
-        step = self.t + 1 if self.resetting is False else 0
-        return f"{self.domain.name}, episode seed {int(self.seeds[i])}, step {step}"
+        """Slot ``i``'s episode and the step being taken, or its reset."""
+        when = "at reset" if self.resetting else f"step {self.t + 1}"
+        return f"{self.domain.name}, episode seed {int(self.seeds[i])}, {when}"
 
     def _finish(self, obs, reward, terminated, truncated, alive, train):
         d = self.domain
@@ -1081,20 +1072,6 @@ class EpisodeBatch:
         pass
 
 
-def _bare(env):
-    """``env`` without the wrappers ``gymnasium.make`` puts round it, outermost first:
-    ``TimeLimit`` (the decision limit is samuel's, ``max_steps``), ``OrderEnforcing`` and
-    ``PassiveEnvChecker``. Wrappers of the environment's own (an entry point that returns
-    ``TransformReward(...)``, ``RescaleAction(...)``, ``FlattenObservation(...)``) stay:
-    its spaces, which the sensors and controls are built from, are theirs."""
-    from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
-
-    for kind in (TimeLimit, OrderEnforcing, PassiveEnvChecker):
-        if type(env) is kind:
-            env = env.env
-    return env
-
-
 def _call(batch: EpisodeBatch, i: int, what: str, fn, *args, **kwargs):
     """``fn(...)`` of slot ``i``'s environment; what it raises is named as the
     environment's, with the episode and step (one line, exit status 1)."""
@@ -1109,14 +1086,28 @@ def _call(batch: EpisodeBatch, i: int, what: str, fn, *args, **kwargs):
                               f"{one_line(e)}") from e
 
 
+STEPPED = {"max_episode_steps": -1, "disable_env_checker": True}
+"""How the stepped environments are made: ``gymnasium.make`` without its ``TimeLimit``
+(the decision limit is samuel's, ``max_steps``) and its ``PassiveEnvChecker``. Every
+wrapper of the environment's own stays (an entry point's ``TransformReward``,
+``RescaleAction``, ``FlattenObservation``, a registration's ``additional_wrappers``): its
+spaces, which the sensors and controls are built from, are theirs."""
+
+
 class _SingleEnvs(EpisodeBatch):
-    """Generic: one environment per slot (without ``gymnasium.make``'s own wrappers: the
-    time limit is ours; see ``_bare``)."""
+    """Generic: one environment per slot, made as ``STEPPED`` says."""
 
     def __init__(self, domain: GymDomain, n: int) -> None:
         super().__init__(domain, n)
-        self.envs = [_bare(domain.make_env()) for _ in range(n)]
+        self.envs = [domain.make_env(**STEPPED) for _ in range(n)]
         self.obs: np.ndarray | None = None
+
+    def _reward(self, i: int, r) -> float:
+        try:
+            return float(r)
+        except (TypeError, ValueError):
+            raise DomainError(f"{self._where(i)}: the environment's reward is {r!r}, not a "
+                              f"number") from None
 
     def _observation(self, i: int, o) -> np.ndarray:
         o = np.asarray(o)
@@ -1150,7 +1141,7 @@ class _SingleEnvs(EpisodeBatch):
             a = int(actions[i]) if discrete else actions[i]
             o, r, te, tr, _ = _call(self, i, "step", self.envs[i].step, a)
             self.obs[i] = self._observation(i, o)
-            reward[i] = _call(self, i, "reward", float, r)
+            reward[i] = self._reward(i, r)
             term[i], trunc[i] = bool(te), bool(tr)
         return self._finish(self.obs, reward, term, trunc, alive, train)
 

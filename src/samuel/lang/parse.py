@@ -494,12 +494,17 @@ class _Builder:
         rules: list[Rule] = []
         last_id = 0
         lines: dict[int, int] = {}  # rule id: line of the rule that has it
-        given = set()  # the RULE lines' ids, anywhere in the file: no fresh id takes one
+        given = set()  # the ids RULE lines give or name as parents, anywhere in the file:
+        # no fresh id takes one (nor makes a false lineage)
         for node in tree.children:
             header = next((p for p in node.children if p.data == "header"), None)
-            tok = header.children[1] if header is not None else None
-            if tok is not None and _INT.match(tok) and _count_ok(tok.lstrip("+-")):
-                given.add(_int(tok))  # a malformed one is said in its turn, below
+            if header is None:
+                continue
+            toks = [header.children[1]] + [t for part in header.children[2:]
+                                           if part.data == "parents"
+                                           for t in _tokens(part)[1:]]
+            given.update(_int(t) for t in toks  # a malformed one is said in its turn
+                         if _INT.match(t) and _count_ok(t.lstrip("+-")))
         for node in tree.children:
             fresh = last_id + 1
             while fresh in given:

@@ -436,6 +436,10 @@ class Learner:
         run). More extends the run to that total: the settings take it, as ``samuel
         train --resume DIR --generations N`` does, so the new last generation is the one
         tested as last (not every generation past the old total)."""
+        if generations is not None and (isinstance(generations, bool) or not isinstance(
+                generations, (int, np.integer)) or generations < 0):
+            raise ConfigError(f"run: generations must be a whole number >= 0, got "
+                              f"{generations!r}")
         end = self.settings.generations if generations is None else int(generations)
         if end > self.settings.generations:
             self.settings = self.settings.replace(generations=end)

@@ -90,8 +90,11 @@ def _quiet_cancelled_futures() -> None:
     this process cancels its futures (a SIGTERM to the whole process group, as
     ``timeout``, Slurm and ``docker stop`` send, in the first second of a run): its
     ``terminate_broken`` sets an exception on a future already cancelled and dies of
-    ``InvalidStateError``. CPython 3.12 ignores that error there (gh-107219); this does
-    the same on 3.11, and passes every other thread exception on."""
+    ``InvalidStateError``. CPython 3.12 ignores that error there and carries on
+    (gh-107219); on 3.11 the thread still ends there, and this only keeps its traceback
+    from being printed (the run is stopping anyway). Every other thread exception is
+    passed on, but the hook is process-wide: the same error of any other
+    ``ProcessPoolExecutor`` in this process is not printed either."""
     if getattr(threading.excepthook, "_samuel", False):
         return
     previous = threading.excepthook
@@ -116,8 +119,13 @@ def _script_hint() -> str:
     path = getattr(main, "__file__", None)
     if not path or getattr(main, "__spec__", None) is not None:  # python -m, a session
         return ""
-    if getattr(getattr(main, "main", None), "__module__", "") == "samuel.cli":
-        return ""  # the samuel command's own script, which has the guard
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            guarded = "__main__" in f.read()
+    except OSError:
+        guarded = False
+    if guarded:  # (the samuel and pytest commands' scripts too): they died of another cause
+        return ""
     return (f" (if {os.path.basename(path)} starts the run at its top level, put that "
             f"under if __name__ == \"__main__\": each worker imports the script)")
 

@@ -292,9 +292,10 @@ def load_checkpoint(path: str | PathLike[str], backend: Any = None,
         config = path.parent / "config.toml"
         hint = ""
         if config.is_file() and (path.parent / "log.csv").is_file():  # train's files
-            hint = (f": the run there stopped before its first checkpoint, at the end of "
-                    f"generation 0; samuel train --config {config} starts it again")
-        elif config.is_file():  # a run folder of samuel reproduce keeps no checkpoint
+            hint = (f": the run there stopped during generation 0, before its first "
+                    f"checkpoint; samuel train --config {config} starts it again")
+        elif config.is_file() and (path.parent / "best.plan").is_file():
+            # a run folder of samuel reproduce keeps its plan and settings alone
             hint = (f": {path.parent} keeps only the plan and settings of its run (samuel "
                     f"reproduce keeps no checkpoints); samuel train --config {config} "
                     f"makes the same run again")

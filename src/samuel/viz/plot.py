@@ -188,7 +188,8 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None,
         for run, _ in logs:
             key = os.path.realpath(run)
             if key in seen:
-                note(f"{run} is given twice (as {seen[key]}): its curve is drawn twice")
+                also = f" (as {seen[key]})" if str(seen[key]) != str(run) else ""
+                note(f"{run} is given twice{also}: its curve is drawn twice")
             seen.setdefault(key, run)
         named = sorted({log.domain for _, log in logs if log.domain})
         if len(named) > 1:
