@@ -95,6 +95,23 @@ def test_pool_reruns_the_tasks_of_a_killed_worker(tmp_path: Path) -> None:
         backend.close()
 
 
+def test_a_worker_killed_between_calls_is_a_restart_too() -> None:
+    """The pool found broken when the next call submits: all its tasks run on a new pool,
+    counted in ``restarts`` as a death during a call is."""
+    backend = PoolBackend(2)
+    try:
+        assert backend.map(_square_or_die, [(i, "") for i in range(4)]) == [0, 1, 4, 9]
+        os.kill(backend.worker_pids()[0], signal.SIGKILL)
+        deadline = time.time() + 10
+        while not getattr(backend._pool, "_broken", False) and time.time() < deadline:
+            time.sleep(0.02)  # the pool's manager thread notices the death
+        assert backend.map(_square_or_die, [(i, "") for i in range(6)]) == \
+            [i * i for i in range(6)]
+        assert backend.restarts == 1
+    finally:
+        backend.close()
+
+
 def _sigint_disposition(_task) -> str:
     return repr(signal.getsignal(signal.SIGINT))
 

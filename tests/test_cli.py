@@ -526,6 +526,10 @@ def test_domains_shows_one_domain_as_its_options_set_it_up(capsys):
     assert "distance   linear     11 values" in out and "auv" not in out
     code, out, _ = run(capsys, "domains", "auv")
     assert "learning (apart from the defaults): specialize_sensors=0.02" in out
+    assert f"  initial rules: {make('auv').initial_plan_path()}\n" in out
+    code, out, _ = run(capsys, "domains", "dogfight")
+    assert "initial rules" not in out and "  adversary's rules: " in out
+    assert out.rstrip().endswith("dogfight_adversary.plan")
     code, out, err = run(capsys, "domains", "gym:CartPole-v1")
     assert code == 0 and "sensor  pole_angle" in out and "control push" in out, err
     # names longer than 10 (cart_position) keep the kinds and settings in one column

@@ -26,7 +26,16 @@ def test_table1_writes_the_paper_layout(tmp_path) -> None:
         assert 0.0 <= row["learned"]["mean"] <= 1.0
     assert data["curve"]["generations"] == [0, 1, 2]
     text = (tmp_path / "table1.md").read_text()
-    assert "| 50 drifting mines |" in text and "[96%]" in text
+    # the paper's 96 % beside the mean over runs; its 46, 91, 41 % beside the best plan,
+    # since they are its best plan of the whole experiment's (section 3.1)
+    rows = {t.split(" | ")[0].strip("| "): t.split(" | ") for t in text.splitlines()
+            if t.startswith("| ") and "mines" in t}
+    assert rows["25 mines"][2].endswith("[96%]") and "[" not in rows["25 mines"][3]
+    for name, paper in (("50 mines", 46), ("25 drifting mines", 91),
+                        ("50 drifting mines", 41)):
+        assert "[" not in rows[name][2] and rows[name][3].endswith(f"[{paper}%] |"), rows
+        assert data["table"][name]["paper_learned_is"] == "best_plan_of_experiment"
+    assert data["table"]["25 mines"]["paper_learned_is"] == "learned"
     assert Image.open(tmp_path / "learning_curve.png").size[0] > 100
     load_plan(tmp_path / "best.plan", make("auv"))
     assert summary["protocol"]["runs"] == 2
@@ -87,6 +96,7 @@ def test_table2_writes_the_paper_layout(tmp_path) -> None:
     assert data["table"]["Tracking"]["controls"] == 2
     text = (tmp_path / "table2.md").read_text()
     assert "| Evasion | 6 | 1 |" in text and "Gen 2 Performance" in text
+    assert "| Navigation | 12 [13] | 2 |" in text  # the paper's count, which its list is not
     for name in ("evasion", "dogfight", "tracking", "auv"):
         assert Image.open(tmp_path / f"learning_curve_{name}.png").size[0] > 100
 

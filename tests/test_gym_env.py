@@ -202,15 +202,24 @@ def test_reward_at_the_end_terminated_and_truncated() -> None:
         obs, r, term, trunc, info = env.step(stay)
         rewards.append(r)
         done = term or trunc
-    assert trunc and not term and info["status"] == "timeout"
+    # the domain's own time limit is part of the task (time is a sensor, the critic pays)
+    assert term and not trunc and info["status"] == "timeout"
     assert rewards[:-1] == [0.0] * (len(rewards) - 1)
     assert 0.0 < rewards[-1] < 0.5 and rewards[-1] == info["payoff"]
     assert len(rewards) == env.domain.steps
+    capped = SamuelEnv("reach")  # the runner's cap, before the domain's end: a cut-off
+    capped.domain.max_steps = 5
+    capped.reset(seed=0)
+    ends = [capped.step(stay)[2:4] for _ in range(5)]
+    assert ends == [(False, False)] * 4 + [(False, True)]
     with pytest.raises(RuntimeError, match="reset"):
         env.step(stay)
     with pytest.raises(ValueError, match="not in"):
         env.reset(seed=0)
         env.step(np.array([5]))
+    with pytest.raises(ValueError, match=r"reset takes no options \(got \['size'\]\)"):
+        env.reset(seed=0, options={"size": 5})
+    env.reset(seed=0, options={})  # nothing to drop
 
 
 def test_episodes_match_the_compiled_kernel_when_no_tie_breaks() -> None:
@@ -241,8 +250,31 @@ def test_render_rgb_array() -> None:
     img = env.render()
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
     env.step(np.array([0]))
-    assert not np.array_equal(img, env.render())  # the progress bar moved
+    assert not np.array_equal(img, env.render())  # the walk went on
     assert SamuelEnv("reach").render() is None
+
+
+def test_render_draws_the_episode_as_samuel_render_does() -> None:
+    """The picture is the domain's scene of the episode so far (the frame samuel render
+    draws of the same states), not a bar chart of the readings."""
+    from samuel.viz.render import Episode, picture
+
+    env = SamuelEnv("auv", render_mode="rgb_array")
+    env.reset(seed=4)
+    states, seen, actions = [env._state.copy()], [env.readings], []
+    for _ in range(6):
+        a = np.array([8, 6])
+        env.step(a)
+        states.append(env._state.copy())
+        seen.append(env.readings)
+        actions.append(a)
+    img = env.render()
+    assert img.shape != gym_env.bar_chart(env.domain, env.readings).shape
+    assert img.shape[0] > 300 and img.dtype == np.uint8
+    ep = Episode(env.domain, env.domain.params(), np.array(states),
+                 np.array(seen), np.array(actions),
+                 0, 0.0, 4, -1)
+    assert np.array_equal(img, picture(ep))  # the same states, the same picture
     with pytest.raises(ValueError, match="render_mode"):
         SamuelEnv("reach", render_mode="human")
 

@@ -404,3 +404,27 @@ def test_compared_runs_are_labelled_by_the_path_tails_that_tell_them_apart():
     assert _labels([Path("t1/runs/run-00"), Path("t2/runs/run-00")]) == \
         ["t1/runs/run-00", "t2/runs/run-00"]
     assert _labels([Path("a/seed1"), Path("a/seed2")]) == ["seed1", "seed2"]
+
+
+def test_the_learning_curve_marks_the_paper_once_the_curve_reaches_its_generation(
+        tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from samuel.viz.curves import plot_learning_curve
+
+    labels: list[list[str]] = []
+    save = Figure.savefig
+
+    def spy(fig, *args, **kwargs):
+        labels.append([t.get_text() for t in fig.axes[0].get_legend().get_texts()])
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
+    runs = [[0.1, 0.5, 0.9], [0.2, 0.6, 0.8]]
+    plot_learning_curve([0, 50, 100], runs, tmp_path / "a.png", initial=0.08,
+                        paper=(100, 0.96))
+    plot_learning_curve([0, 10, 20], runs, tmp_path / "b.png", initial=0.08,
+                        paper=(100, 0.96))  # a quick run: no star at 100
+    assert "the paper: 96% at generation 100" in labels[0]
+    assert "starting plan before learning (8%)" in labels[0]
+    assert not any(t.startswith("the paper") for t in labels[1])

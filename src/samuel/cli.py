@@ -441,6 +441,13 @@ def _print_domain(d: Domain, detail: bool = False) -> None:
     if learn:
         print("  learning (apart from the defaults): "
               + ", ".join(f"{k}={v}" for k, v in learn.items()))
+    shipped = d.initial_plan_path()
+    if shipped is not None:  # what train seeds with; samuel show PATH prints it
+        print(f"  initial rules: {shipped}")
+    if d.name == "dogfight":
+        from samuel.domains.dogfight import adversary_plan_path
+
+        print(f"  adversary's rules: {adversary_plan_path()}")
 
 
 def cmd_domains(args: argparse.Namespace) -> int:

@@ -60,7 +60,11 @@ Payoff
 Starting state
     Plane at the origin heading north, last turn 0. Missile at a distance uniform in
     [min_range, max_range] (1000..3000 m) in a uniformly random direction, heading straight
-    at the plane, speed uniform in [min_speed, max_speed] (500..700 m/s).
+    at the plane, speed uniform in [min_speed, max_speed] (500..700 m/s). These are SPEC's
+    ranges (later SAMUEL); the paper's footnote 2 starts the missile "at a fixed distance
+    ..., traveling toward the plane at a fixed speed", from a random direction: set
+    ``min_range = max_range`` and ``min_speed = max_speed`` for that (e.g. 2000 m and 600
+    m/s; the paper gives no numbers).
 
 Episode end
     FAILURE (2) when the missile passes within ``hit_radius`` of the plane (closest approach

@@ -37,10 +37,14 @@ Actions
     domain's control order (``domain.controls[c].settings[index]`` is the setting).
 
 Rewards, episode end
-    0 at every step but the last, which gets the critic's payoff. ``terminated`` for the
-    domain's own ends (SUCCESS, FAILURE), ``truncated`` for TIMEOUT (the domain's time
-    limit, or ``max_steps`` decisions). ``info`` holds ``status`` (name), ``payoff`` and
-    ``steps``; after the episode has ended, ``step`` raises until ``reset``.
+    0 at every step but the last, which gets the critic's payoff. ``terminated`` for every
+    end of the domain's own, its TIMEOUT too (the AUV out of fuel, a dogfight's draw,
+    tracking's lost prey): the time is one of the sensors and the critic pays for the
+    end, so it is part of the task, not a cut-off. ``truncated`` only where the runner's
+    own cap of ``max_steps`` decisions ends an episode the domain has not ended (status
+    ``timeout``; the domains here end theirs first). ``info`` holds ``status`` (name),
+    ``payoff`` and ``steps``; after the episode has ended, ``step`` raises until
+    ``reset``. (Until 2026-12-25 every TIMEOUT was ``truncated``.)
 
 Randomness
     ``reset(seed=s)`` starts the episode whose xoshiro state is
@@ -53,10 +57,13 @@ Randomness
     plan never needs a random tie-break.)
 
 Rendering
-    ``render_mode="rgb_array"``: a domain with ``render_rgb(params, state, readings)``
-    draws itself; otherwise a generic picture made with numpy: one bar per sensor, its
-    height the reading's position among the sensor's values (pattern sensors: a row of
-    bit squares), and a progress bar of the decisions taken below.
+    ``render_mode="rgb_array"``: the episode so far, drawn by the domain's scene as
+    ``samuel render`` draws it (``samuel.viz.render.picture``; a domain of one's own
+    without a scene: its readings and settings over the episode); a domain with
+    ``render_rgb(params, state, readings)`` draws itself. ``bar_chart`` is a generic
+    picture made with numpy alone: one bar per sensor, its height the reading's position
+    among the sensor's values (pattern sensors: a row of bit squares), and a progress bar
+    of the decisions taken below (until 2026-12-25 it was what ``render`` returned).
 """
 
 from __future__ import annotations
@@ -301,6 +308,10 @@ class SamuelEnv(gymnasium.Env):
         return info
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if options:  # they would be dropped without a word
+            raise ValueError(f"reset takes no options (got {sorted(options)}): a domain's "
+                             f"options go to gymnasium.make(ID, KEY=VALUE), and hold for "
+                             f"every episode")
         super().reset(seed=seed)
         if seed is not None:
             word = int(seed) % (1 << 64)
@@ -314,6 +325,11 @@ class SamuelEnv(gymnasium.Env):
         self._t = 0
         self._status = RUNNING
         self._done = False
+        self._payoff_now = 0.0
+        if self.render_mode is not None:  # the episode so far, for render's picture
+            self._states = [self._state.copy()]
+            self._seen = [self._readings.copy()]
+            self._actions: list[np.ndarray] = []
         return self._obs(), self._info()
 
     def step(self, action):
@@ -325,18 +341,26 @@ class SamuelEnv(gymnasium.Env):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
         st = int(self._step(self._params, self._state, a.copy(), self._rng))
         self._t += 1
-        if st == RUNNING and self._t >= self.domain.max_steps:
+        if self.render_mode is not None:
+            self._actions.append(a.copy())
+            self._states.append(self._state.copy())
+        capped = st == RUNNING and self._t >= self.domain.max_steps
+        if capped:
             st = TIMEOUT
         self._status = st
         if st == RUNNING:
             self._sense(self._params, self._state, self._rng, self._readings)
+            if self.render_mode is not None:
+                self._seen.append(self._readings.copy())
             return self._obs(), 0.0, False, False, self._info()
         self._done = True
         payoff = float(self._payoff(self._params, self._state, st))
+        self._payoff_now = payoff
         # the final observation: what the sensors read in the final state
         self._sense(self._params, self._state, self._rng.copy(), self._readings)
-        return (self._obs(), payoff, st in (SUCCESS, FAILURE), st == TIMEOUT,
-                self._info(payoff))
+        if self.render_mode is not None:
+            self._seen.append(self._readings.copy())
+        return self._obs(), payoff, not capped, capped, self._info(payoff)
 
     @property
     def readings(self) -> np.ndarray:
@@ -344,12 +368,24 @@ class SamuelEnv(gymnasium.Env):
         return self._readings.copy()
 
     def render(self):
+        """The episode so far as ``samuel render`` draws it (the domain's scene: the AUV's
+        mine field, the planes' tracks, ...), as a uint8 RGB array; a domain with
+        ``render_rgb(params, state, readings)`` draws itself."""
         if self.render_mode != "rgb_array":
             return None
         draw = getattr(self.domain, "render_rgb", None)
         if draw is not None:
             return draw(self._params, self._state, self._readings)
-        return bar_chart(self.domain, self._readings, self._t / max(self.domain.max_steps, 1))
+        if self._rng is None:  # before the first reset: nothing has happened yet
+            return bar_chart(self.domain, self._readings, 0.0)
+        from samuel.viz.render import Episode, picture
+
+        controls = len(self.domain.controls)
+        ep = Episode(self.domain, self._params, np.array(self._states),
+                     np.array(self._seen), np.array(self._actions, dtype=np.int64).reshape(
+                         len(self._actions), controls),
+                     self._status, self._payoff_now, int(self.seed_word or 0), -1)
+        return picture(ep)
 
     def close(self) -> None:
         pass

@@ -51,6 +51,15 @@ PAPER = {"25 mines": (8, 96), "50 mines": (1, 46), "25 drifting mines": (1, 91),
          "50 drifting mines": (0, 41)}
 """The paper's Table 1, percent: (initial rules, learned)."""
 
+PAPER_LEARNED_FROM = {"25 mines": "learned", "50 mines": "best_plan_of_experiment",
+                      "25 drifting mines": "best_plan_of_experiment",
+                      "50 drifting mines": "best_plan_of_experiment"}
+"""Which of our columns each of the paper's learned figures stands for (section 3.1):
+its 96 % is the mean of its ten runs after 100 generations; "to test the robustness of
+the learned behavior, the best behavior learned over the whole experiment was extracted"
+and tested with 50 mines and with drifting mines, so its 46, 91 and 41 % are one plan's,
+as our best plan of the experiment is."""
+
 ROBUSTNESS_STREAM = 5
 
 
@@ -160,6 +169,7 @@ def summarize(protocol: Protocol, results: list[dict[str, Any]], wall: float,
             "learned": _stats([r["tests"]["learned"][name] for r in results]),
             "best_plan_of_experiment": best_of_experiment[name],
             "paper_initial": PAPER[name][0] / 100, "paper_learned": PAPER[name][1] / 100,
+            "paper_learned_is": PAPER_LEARNED_FROM[name],
         }
     gens = [g for g, _ in results[0]["curve"]]
     curves = [[s for _, s in r["curve"]] for r in results]
@@ -183,7 +193,9 @@ def markdown(summary: dict[str, Any]) -> str:
         f"{p['episodes']} episodes per evaluation; each test {p['test_episodes']} episodes; "
         f"drifting mines at speed {p.get('drift', PAPER_DRIFT):g}. "
         "Mean ± sd over runs; paper in brackets"
-        + (" (the paper's after 100 generations)." if p["generations"] != 100 else "."),
+        + (" (the paper's after 100 generations)" if p["generations"] != 100 else "")
+        + ", beside the figure it stands for: the paper's 96 % is the mean of its runs, its "
+        "other learned figures are its best plan of the whole experiment's (section 3.1).",
         "",
         "| test environment | before learning (initial rules) | learned with 25-mine "
         "scenarios | best plan of the experiment |",
@@ -191,10 +203,14 @@ def markdown(summary: dict[str, Any]) -> str:
     ]
     for name, row in summary["table"].items():
         i, learned = row["initial"], row["learned"]
+        paper = f" [{row['paper_learned']:.0%}]"
+        beside = row.get("paper_learned_is", PAPER_LEARNED_FROM.get(name, "learned"))
         lines.append(
             f"| {name} | {i['mean']:.0%} ± {i['sd']:.0%} [{row['paper_initial']:.0%}] | "
-            f"{learned['mean']:.0%} ± {learned['sd']:.0%} [{row['paper_learned']:.0%}] | "
-            f"{row['best_plan_of_experiment']:.0%} |")
+            f"{learned['mean']:.0%} ± {learned['sd']:.0%}"
+            f"{paper if beside == 'learned' else ''} | "
+            f"{row['best_plan_of_experiment']:.0%}"
+            f"{paper if beside == 'best_plan_of_experiment' else ''} |")
     lines += ["", f"Wall time: {summary['wall_seconds']:.0f} s.", ""]
     return "\n".join(lines)
 
@@ -227,7 +243,8 @@ def reproduce(protocol: Protocol, out: Path, backend: Any = None,
     initial = summary["table"]["25 mines"]["initial"]["mean"]
     plot_learning_curve(summary["curve"]["generations"], summary["curve"]["runs"],
                         out / "learning_curve.png", initial=initial,
-                        title="AUV navigation, 25 mines (Table 1 protocol)")
+                        title="AUV navigation, 25 mines (Table 1 protocol)",
+                        paper=(100, PAPER["25 mines"][1] / 100))
     (out / "table1.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "table1.md").write_text(markdown(summary))
     return summary

@@ -39,6 +39,11 @@ PAPER = {"Evasion": (31, 82), "Dogfight": (40, 83), "Tracking": (22, 72),
          "Navigation": (8, 96)}
 """The paper's Table 2, percent: (initial performance, generation-50 performance)."""
 
+PAPER_SENSORS = {"Evasion": 6, "Dogfight": 6, "Tracking": 6, "Navigation": 13}
+"""The paper's Table 2 sensor counts. Its Navigation 13 is one more than the sensors its
+section 2.1.1 lists (last-turn, time, range, bearing, speed and seven sonar cells: 12),
+which are the AUV's here."""
+
 
 @dataclass(frozen=True)
 class Protocol:
@@ -115,7 +120,8 @@ def markdown(summary: dict[str, Any]) -> str:
         f"{p['runs']} runs x {g} generations, population {p['population']}, "
         f"{p['episodes']} episodes per evaluation; tests of {p['test_episodes']} episodes. "
         "Success in percent, mean ± sd over runs; paper in brackets"
-        + (" (the paper's figures are at generation 50)." if g != 50 else "."),
+        + (" (the paper's figures are at generation 50)" if g != 50 else "")
+        + "; the paper's Navigation has 13 sensors, one more than its section 2.1.1 lists.",
         "",
         f"| | Sensors | Controls | Initial Performance | Gen {g} Performance | "
         "Initialized with Rules |",
@@ -123,8 +129,10 @@ def markdown(summary: dict[str, Any]) -> str:
     ]
     for row, r in summary["table"].items():
         i, f = r["initial"], r["final"]
+        told = PAPER_SENSORS.get(row, r["sensors"])
+        sensors = f"{r['sensors']}" + (f" [{told}]" if told != r["sensors"] else "")
         lines.append(
-            f"| {row} | {r['sensors']} | {r['controls']} | {i['mean']:.0%} ± {i['sd']:.0%} "
+            f"| {row} | {sensors} | {r['controls']} | {i['mean']:.0%} ± {i['sd']:.0%} "
             f"[{r['paper_initial']:.0%}] | {f['mean']:.0%} ± {f['sd']:.0%} "
             f"[{r['paper_final']:.0%}] | {'Y' if r['initialized_with_rules'] else 'N'} |")
     lines += ["", f"Wall time: {summary['wall_seconds']:.0f} s.", ""]
@@ -146,7 +154,8 @@ def reproduce(protocol: Protocol, out: Path, backend: Any = None,
     for row, r in summary["table"].items():
         plot_learning_curve(r["curve"]["generations"], r["curve"]["runs"],
                             out / f"learning_curve_{r['domain']}.png",
-                            initial=r["initial"]["mean"], title=f"{row} (Table 2 protocol)")
+                            initial=r["initial"]["mean"], title=f"{row} (Table 2 protocol)",
+                            paper=(50, PAPER[row][1] / 100))
     (out / "table2.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "table2.md").write_text(markdown(summary))
     return summary

@@ -203,6 +203,7 @@ class PoolBackend:
         self.workers = workers or os.cpu_count() or 1
         self._pool: ProcessPoolExecutor | None = None
         self.restarts = 0
+        """Pools replaced after a worker died (during a call, or between calls)."""
 
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
@@ -245,6 +246,7 @@ class PoolBackend:
                                                              range(len(chunks)))
         except BrokenProcessPool:  # a worker died between calls: the results rerun all
             self._discard()
+            self.restarts += 1  # a new pool, as when one dies during a call
             futures = None
         return _Results(self, fn, chunks, blobs, futures)
 

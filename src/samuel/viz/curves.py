@@ -14,10 +14,15 @@ import numpy as np
 
 def plot_learning_curve(generations: Sequence[int], runs: Sequence[Sequence[float]],
                         out: Path, *, initial: float | None = None, title: str = "",
-                        ylabel: str = "success of the extracted plan") -> Path:
+                        ylabel: str = "success of the extracted plan",
+                        paper: tuple[int, float] | None = None) -> Path:
     """Mean and spread (one standard deviation, and min-max) over runs; ``initial`` marked.
 
     ``runs[i][j]`` is run i's test success at ``generations[j]``, as a fraction.
+    ``initial`` is the starting plan tested before any learning, which is not the curve's
+    generation-0 point: that is the plan extracted after generation 0's evaluation, its
+    strengths already updated once. ``paper`` = (generation, fraction): the paper's figure,
+    drawn as a star when the curve reaches that generation.
     """
     import matplotlib
 
@@ -38,7 +43,10 @@ def plot_learning_curve(generations: Sequence[int], runs: Sequence[Sequence[floa
             label=f"mean of {len(y)} run{'s' if len(y) != 1 else ''}")
     if initial is not None:
         ax.axhline(initial * 100.0, color="tab:red", ls="--", lw=1.2,
-                   label=f"initial level ({initial:.0%})")
+                   label=f"starting plan before learning ({initial:.0%})")
+    if paper is not None and len(g) and g.max() >= paper[0]:
+        ax.plot([paper[0]], [paper[1] * 100.0], marker="*", ms=13, color="black", ls="none",
+                label=f"the paper: {paper[1]:.0%} at generation {paper[0]}")
     ax.set_xlabel("generation")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # no generation 0.5
     ax.set_ylabel(f"{ylabel} (%)")
@@ -46,7 +54,7 @@ def plot_learning_curve(generations: Sequence[int], runs: Sequence[Sequence[floa
     lo = g.min() if len(g) else 0
     ax.set_xlim(lo, max(g.max() if len(g) else 1, lo + 1))  # one generation: a width of 1
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="best", fontsize=8)
     if title:
         ax.set_title(title)
     fig.tight_layout()

@@ -174,8 +174,12 @@ def _settings_text(ep: Episode, k: int) -> str:
 
 
 def _caption(ax, ep: Episode, k: int, final: bool) -> list:
-    head = f"{ep.domain.name}, episode {ep.episode} of --seed {ep.seed}"
-    if final or k >= ep.steps:
+    head = f"{ep.domain.name}, episode {ep.episode} of --seed {ep.seed}" if ep.episode >= 0 \
+        else f"{ep.domain.name}, seed word {ep.seed}"  # a SamuelEnv's episode
+    if ep.status == RUNNING and k >= ep.steps:  # a SamuelEnv's episode, under way
+        tail = f"after {ep.steps} decisions" + (
+            f" (last: {_settings_text(ep, ep.steps - 1)})" if ep.steps else "")
+    elif final or k >= ep.steps:
         tail = f"{ep.outcome()} after {ep.steps} decisions, payoff {ep.payoff:.3f}"
     else:
         tail = f"decision {k}: {_settings_text(ep, k)}"
@@ -439,6 +443,23 @@ def _fit(fig, ax, height: float = 7.0) -> None:
         fig.set_size_inches(min(max(height * ratio + 1.3, 3.6), 9.0), height)
     else:
         fig.set_size_inches(6.0, min(max(6.0 / ratio + 1.0, 3.6), 9.0))
+
+
+def picture(ep: Episode, k: int | None = None) -> np.ndarray:
+    """Frame ``k`` (default: the last) of ``ep`` as ``render_episode`` draws it, as a
+    uint8 RGB array (height, width, 3): what ``SamuelEnv.render`` returns."""
+    scene = scene_for(ep.domain)
+    plt, fig, ax = _figure()
+    try:
+        k = ep.steps if k is None else k
+        scene(ax, ep, k, k >= ep.steps and ep.status != RUNNING)
+        _fit(fig, ax)
+        fig.tight_layout()
+        fig.set_dpi(GIF_DPI)
+        fig.canvas.draw()
+        return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    finally:
+        plt.close(fig)
 
 
 def render_episode(ep: Episode, out: str | Path) -> Path:
