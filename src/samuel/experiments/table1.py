@@ -195,7 +195,8 @@ def markdown(summary: dict[str, Any]) -> str:
         "Mean ± sd over runs; paper in brackets"
         + (" (the paper's after 100 generations)" if p["generations"] != 100 else "")
         + ", beside the figure it stands for: the paper's 96 % is the mean of its runs, its "
-        "other learned figures are its best plan of the whole experiment's (section 3.1).",
+        "other learned figures are those of its best plan of the whole experiment "
+        "(section 3.1).",
         "",
         "| test environment | before learning (initial rules) | learned with 25-mine "
         "scenarios | best plan of the experiment |",

@@ -46,6 +46,7 @@ def plot_learning_curve(generations: Sequence[int], runs: Sequence[Sequence[floa
                    label=f"starting plan before learning ({initial:.0%})")
     if paper is not None and len(g) and g.max() >= paper[0]:
         ax.plot([paper[0]], [paper[1] * 100.0], marker="*", ms=13, color="black", ls="none",
+                clip_on=False,  # at the last generation, the axes' edge: drawn whole
                 label=f"the paper: {paper[1]:.0%} at generation {paper[0]}")
     ax.set_xlabel("generation")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # no generation 0.5
