@@ -428,3 +428,11 @@ def test_the_learning_curve_marks_the_paper_once_the_curve_reaches_its_generatio
     assert "the paper: 96% at generation 100" in labels[0]
     assert "starting plan before learning (8%)" in labels[0]
     assert not any(t.startswith("the paper") for t in labels[1])
+
+
+def test_the_picture_names_the_options_that_are_not_the_defaults():
+    from samuel.viz.render import _options_text
+
+    assert _options_text(make("auv", mines=50, drift=7.0)) == " (mines=50, drift=7)"
+    assert _options_text(make("auv")) == ""
+    assert _options_text(make("reach", size=11)) == " (size=11)"

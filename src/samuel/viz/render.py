@@ -173,9 +173,22 @@ def _settings_text(ep: Episode, k: int) -> str:
                      for ctl, i in zip(ep.domain.controls, ep.actions[k], strict=True))
 
 
+def _options_text(domain: Domain) -> str:
+    """The domain's options that are not its defaults, `` (mines=50, drift=7)``: the
+    world the picture shows."""
+    try:
+        defaults = type(domain).resolve({})
+    except Exception:  # noqa: BLE001 - a domain of one's own; the caption does without
+        return ""
+    given = [f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+             for k, v in getattr(domain, "options", {}).items() if defaults.get(k) != v]
+    return f" ({', '.join(given)})" if given else ""
+
+
 def _caption(ax, ep: Episode, k: int, final: bool) -> list:
-    head = f"{ep.domain.name}, episode {ep.episode} of --seed {ep.seed}" if ep.episode >= 0 \
-        else f"{ep.domain.name}, seed word {ep.seed}"  # a SamuelEnv's episode
+    name = ep.domain.name + _options_text(ep.domain)
+    head = f"{name}, episode {ep.episode} of --seed {ep.seed}" if ep.episode >= 0 \
+        else f"{name}, seed word {ep.seed}"  # a SamuelEnv's episode
     if ep.status == RUNNING and k >= ep.steps:  # a SamuelEnv's episode, under way
         tail = f"after {ep.steps} decisions" + (
             f" (last: {_settings_text(ep, ep.steps - 1)})" if ep.steps else "")
