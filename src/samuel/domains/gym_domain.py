@@ -1072,20 +1072,6 @@ class EpisodeBatch:
         pass
 
 
-def _call(batch: EpisodeBatch, i: int, what: str, fn, *args, **kwargs):
-    """``fn(...)`` of slot ``i``'s environment; what it raises is named as the
-    environment's, with the episode and step (one line, exit status 1)."""
-    try:
-        return fn(*args, **kwargs)
-    except SamuelError:
-        raise
-    except Exception as e:  # noqa: BLE001 - the user's environment, reported in one line
-        from samuel.errors import one_line
-
-        raise EvaluationError(f"{batch._where(i)}: the environment's {what} raised "
-                              f"{one_line(e)}") from e
-
-
 STEPPED = {"max_episode_steps": -1, "disable_env_checker": True}
 """How the stepped environments are made: ``gymnasium.make`` without its ``TimeLimit``
 (the decision limit is samuel's, ``max_steps``) and its ``PassiveEnvChecker``. Every
@@ -1101,6 +1087,20 @@ class _SingleEnvs(EpisodeBatch):
         super().__init__(domain, n)
         self.envs = [domain.make_env(**STEPPED) for _ in range(n)]
         self.obs: np.ndarray | None = None
+        self.shape = tuple(domain.observation_space.shape or ())
+
+    def _call(self, i: int, what: str, fn, *args, **kwargs):
+        """``fn(...)`` of slot ``i``'s environment; what it raises is named as the
+        environment's, with the episode and step (one line, exit status 1)."""
+        try:
+            return fn(*args, **kwargs)
+        except SamuelError:
+            raise
+        except Exception as e:  # noqa: BLE001 - the user's environment, in one line
+            from samuel.errors import one_line
+
+            raise EvaluationError(f"{self._where(i)}: the environment's {what} raised "
+                                  f"{one_line(e)}") from e
 
     def _reward(self, i: int, r) -> float:
         try:
@@ -1111,10 +1111,9 @@ class _SingleEnvs(EpisodeBatch):
 
     def _observation(self, i: int, o) -> np.ndarray:
         o = np.asarray(o)
-        shape = tuple(self.domain.observation_space.shape or ())
-        if o.shape != shape:  # it would be misread (or fail to broadcast) further on
+        if o.shape != self.shape:  # it would be misread (or fail to broadcast) further on
             raise DomainError(f"{self._where(i)}: the environment's observation has shape "
-                              f"{o.shape}, not its observation space's {shape}")
+                              f"{o.shape}, not its observation space's {self.shape}")
         return o
 
     def reset(self, seeds: np.ndarray) -> np.ndarray:
@@ -1123,9 +1122,11 @@ class _SingleEnvs(EpisodeBatch):
         self.returns[:] = 0.0
         self.seeds[:m] = seeds
         self.resetting = True
-        obs = [self._observation(i, _call(self, i, "reset", self.envs[i].reset,
-                                          seed=int(seeds[i]))[0]) for i in range(m)]
-        self.resetting = False
+        try:
+            obs = [self._observation(i, self._call(i, "reset", self.envs[i].reset,
+                                                   seed=int(seeds[i]))[0]) for i in range(m)]
+        finally:
+            self.resetting = False
         self.obs = np.stack(obs)
         return self.domain.readings(self.obs)
 
@@ -1139,7 +1140,7 @@ class _SingleEnvs(EpisodeBatch):
         discrete = self.domain._action_kind == "discrete"
         for i in np.flatnonzero(alive[:m]):
             a = int(actions[i]) if discrete else actions[i]
-            o, r, te, tr, _ = _call(self, i, "step", self.envs[i].step, a)
+            o, r, te, tr, _ = self._call(i, "step", self.envs[i].step, a)
             self.obs[i] = self._observation(i, o)
             reward[i] = self._reward(i, r)
             term[i], trunc[i] = bool(te), bool(tr)

@@ -494,10 +494,11 @@ class _Builder:
         rules: list[Rule] = []
         last_id = 0
         lines: dict[int, int] = {}  # rule id: line of the rule that has it
+        headers = [next((p for p in node.children if p.data == "header"), None)
+                   for node in tree.children]
         given = set()  # the ids RULE lines give or name as parents, anywhere in the file:
         # no fresh id takes one (nor makes a false lineage)
-        for node in tree.children:
-            header = next((p for p in node.children if p.data == "header"), None)
+        for header in headers:
             if header is None:
                 continue
             toks = [header.children[1]] + [t for part in header.children[2:]
@@ -505,12 +506,11 @@ class _Builder:
                                            for t in _tokens(part)[1:]]
             given.update(_int(t) for t in toks  # a malformed one is said in its turn
                          if _INT.match(t) and _count_ok(t.lstrip("+-")))
-        for node in tree.children:
+        for node, header in zip(tree.children, headers, strict=True):
             fresh = last_id + 1
             while fresh in given:
                 fresh += 1
             rule = self.rule(node, fresh)
-            header = next((p for p in node.children if p.data == "header"), None)
             if rule.id in lines and header is not None:  # a headless rule gets a fresh id
                 tok = header.children[1]
                 raise self.error(f"rule id {rule.id} is the id of the rule at line "

@@ -319,10 +319,7 @@ class Learner:
     def test_plan(self, plan: Plan, episodes: int, stream: int = TEST_STREAM,
                   key: int | None = None) -> Trace:
         """Frozen-strength test of a plan on fresh episodes (no learning, no step log)."""
-        if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) \
-                or episodes < 1:
-            raise ConfigError(f"test_plan: episodes must be a whole number of at least 1, "
-                              f"got {episodes!r}")
+        _check_whole(episodes, 1, "test_plan: episodes must be a whole number of at least 1")
         gen = self.generation if key is None else key
         seeds = episode_seeds(self.settings.seed, gen, 0, episodes, stream)[None]
         task = (self.domain, plan.copy(), seeds, self.settings)
@@ -436,10 +433,8 @@ class Learner:
         run). More extends the run to that total: the settings take it, as ``samuel
         train --resume DIR --generations N`` does, so the new last generation is the one
         tested as last (not every generation past the old total)."""
-        if generations is not None and (isinstance(generations, bool) or not isinstance(
-                generations, (int, np.integer)) or generations < 0):
-            raise ConfigError(f"run: generations must be a whole number >= 0, got "
-                              f"{generations!r}")
+        if generations is not None:
+            _check_whole(generations, 0, "run: generations must be a whole number >= 0")
         end = self.settings.generations if generations is None else int(generations)
         if end > self.settings.generations:
             self.settings = self.settings.replace(generations=end)
@@ -450,6 +445,13 @@ class Learner:
             self.discard_prefetch()  # an observer stopped the run, or it failed
         assert self.best_plan is not None
         return self.best_plan
+
+
+def _check_whole(value: Any, least: int, what: str) -> None:
+    """``value`` is a whole number (not a bool) of at least ``least``, or ``what``, with
+    the value, is raised as a ConfigError."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+        raise ConfigError(f"{what}, got {value!r}")
 
 
 def _discard(prefetched: tuple) -> None:

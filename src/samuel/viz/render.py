@@ -176,12 +176,9 @@ def _settings_text(ep: Episode, k: int) -> str:
 def _options_text(domain: Domain) -> str:
     """The domain's options that are not its defaults, `` (mines=50, drift=7)``: the
     world the picture shows."""
-    try:
-        defaults = type(domain).resolve({})
-    except Exception:  # noqa: BLE001 - a domain of one's own; the caption does without
-        return ""
+    defaults = type(domain).resolve({})
     given = [f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-             for k, v in getattr(domain, "options", {}).items() if defaults.get(k) != v]
+             for k, v in domain.options.items() if defaults.get(k) != v]
     return f" ({', '.join(given)})" if given else ""
 
 
