@@ -101,6 +101,23 @@ def test_table2_writes_the_paper_layout(tmp_path) -> None:
         assert Image.open(tmp_path / f"learning_curve_{name}.png").size[0] > 100
 
 
+def test_table2s_run_folders_give_samuel_train_each_run(tmp_path, capsys) -> None:
+    """runs/DOMAIN-run-NN holds each run's best plan and a config.toml from which
+    ``samuel train --config`` makes the same run (adaptive start for evasion, the
+    paper's rules for tracking)."""
+    table2.reproduce(TINY2, tmp_path, verbose=False)
+    runs = sorted(p.name for p in (tmp_path / "runs").iterdir())
+    assert runs == ["auv-run-00", "dogfight-run-00", "evasion-run-00", "tracking-run-00"]
+    for name in ("evasion", "tracking"):
+        run = tmp_path / "runs" / f"{name}-run-00"
+        load_plan(run / "best.plan", make(name))
+        again = tmp_path / f"again-{name}"
+        assert main(["train", "--config", str(run / "config.toml"), "--out", str(again),
+                     "--workers", "1", "--quiet"]) == 0
+        assert (again / "best.plan").read_text() == (run / "best.plan").read_text()
+    capsys.readouterr()
+
+
 def test_table2_initial_performance_is_the_starting_plan() -> None:
     """The navigation row's initial figure is the paper's rules themselves on the
     generation-0 test episodes, not the plan extracted after the first evaluation."""

@@ -279,6 +279,35 @@ def test_render_draws_the_episode_as_samuel_render_does() -> None:
         SamuelEnv("reach", render_mode="human")
 
 
+def test_every_frame_of_an_episode_has_one_size() -> None:
+    """Video recorders need frames of one shape: the episode's first picture fixes it,
+    though the view (the track so far) grows; the next episode fits its own."""
+    env = SamuelEnv("dogfight", render_mode="rgb_array")
+    env.reset(seed=1)
+    shapes = {env.render().shape}
+    for _ in range(12):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        shapes.add(env.render().shape)
+        if terminated or truncated:
+            break
+    assert len(shapes) == 1, shapes
+
+
+def test_a_vector_environment_stacks_the_seed_words() -> None:
+    """``info["seed_word"]`` is a numpy uint64, so a vector environment stacks words of
+    2**63 and more (about half of those ``reset()`` draws) without overflow."""
+    env = SamuelEnv("reach")
+    _, info = env.reset(seed=2**64 - 1)
+    assert info["seed_word"] == 2**64 - 1 and isinstance(info["seed_word"], np.uint64)
+    venv = gymnasium.make_vec("samuel/Reach-v0", num_envs=2, vectorization_mode="sync")
+    _, infos = venv.reset(seed=[2**64 - 2, 3])
+    assert infos["seed_word"].dtype == np.uint64
+    assert list(infos["seed_word"]) == [2**64 - 2, 3]
+    for _ in range(40):  # ends and unseeded auto-resets on the way
+        venv.step(venv.action_space.sample())
+    venv.close()
+
+
 def test_module_colon_id_imports_the_registration() -> None:
     env = gymnasium.make("samuel.domains.gym_env:samuel/Reach-v0")
     assert env.unwrapped.domain.name == "reach"

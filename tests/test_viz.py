@@ -93,7 +93,7 @@ def test_plot_default_png(capsys, run_dir):
     path = run_dir / "learning_curve.png"
     assert str(path) in out
     img = Image.open(path)
-    assert img.format == "PNG" and img.size == (640, 400)
+    assert img.format == "PNG" and img.size == (640, 440)
     not_blank(img)
 
 
@@ -105,7 +105,7 @@ def test_plot_of_several_runs_compares_them(capsys, run_dir, tmp_path, monkeypat
     code, out, err = run(capsys, "plot", str(run_dir), str(other))
     assert code == 0 and "wrote comparison.png" in out, err
     img = Image.open(tmp_path / "comparison.png")
-    assert img.format == "PNG" and img.size == (680, 420)
+    assert img.format == "PNG" and img.size == (680, 438)  # a row of legend below
     not_blank(img)
     code, _, err = run(capsys, "plot", str(run_dir), str(tmp_path / "gone"), "--out",
                        "c2.png")
@@ -152,7 +152,7 @@ def test_plot_matplotlib_reads_it(capsys, run_dir, tmp_path):
     out = tmp_path / "c.png"
     assert run(capsys, "plot", str(run_dir), "--out", str(out))[0] == 0
     a = mpimg.imread(out)
-    assert a.shape[:2] == (400, 640) and a.std() > 0
+    assert a.shape[:2] == (440, 640) and a.std() > 0
 
 
 def test_plot_without_log_is_one_line_error(capsys, tmp_path):
@@ -431,8 +431,102 @@ def test_the_learning_curve_marks_the_paper_once_the_curve_reaches_its_generatio
 
 
 def test_the_picture_names_the_options_that_are_not_the_defaults():
-    from samuel.viz.render import _options_text
+    assert make("auv", mines=50, drift=7.0).options_text() == " (mines=50, drift=7)"
+    assert make("auv").options_text() == ""
+    assert make("reach", size=11).options_text() == " (size=11)"
 
-    assert _options_text(make("auv", mines=50, drift=7.0)) == " (mines=50, drift=7)"
-    assert _options_text(make("auv")) == ""
-    assert _options_text(make("reach", size=11)) == " (size=11)"
+
+def test_a_drifting_mine_is_drawn_with_its_path_from_where_it_started():
+    """Each copy of a drifting mine in view gets its path so far, ending at its centre now;
+    fixed mines get none."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    from samuel.domains import auv as A
+    from samuel.viz.render import scene_auv
+
+    for drift, want in ((0.0, False), (7.0, True)):
+        dom = make("auv", drift=drift)
+        plan = load_plan(auv_initial(), dom, initial_mean=dom.initial_mean())
+        ep = record_episode(dom, plan, seed=1, episode=0)
+        fig, ax = plt.subplots()
+        k = ep.steps
+        scene_auv(ax, ep, k, final=True)
+        trails = [c for c in ax.collections if isinstance(c, LineCollection)]
+        plt.close(fig)
+        assert bool(trails) == want
+        if want:
+            paths = trails[0].get_segments()
+            ends = {(round(p[-1][0], 6), round(p[-1][1], 6)) for p in paths}
+            ys_now = {round(ep.states[k, A.S_MINES + 2 * i + 1], 6)
+                      for i in range(int(ep.states[0, A.S_N_MINES]))}
+            assert all(len(p) == k + 1 for p in paths)
+            assert {y for _, y in ends} <= ys_now  # each path ends at a mine as it is now
+            starts = {round(p[0][1], 6) for p in paths}
+            assert starts != {y for _, y in ends}  # and did move
+
+
+def _plotted(monkeypatch) -> list:
+    """The figures ``samuel plot`` draws, kept open for the test to read."""
+    import matplotlib.pyplot as plt
+
+    figures: list = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: figures.append(fig))
+    return figures
+
+
+def test_the_learning_curve_names_the_runs_options_and_keeps_its_legend_off_the_curves(
+        capsys, run_dir, monkeypatch):
+    """The title says the world the run learned in (``reach (size=11)``); the legend is
+    below the axes, where neither axis' curves run; a one-generation log still shows a
+    point for each series."""
+    (run_dir / "settings.json").write_text(json.dumps(
+        {"domain": "reach", "options": {"size": 11}, "learn": {"seed": 3}}))
+    figures = _plotted(monkeypatch)
+    code, _, err = run(capsys, "plot", str(run_dir))
+    assert code == 0, err
+    ax = figures[-1].axes[0]
+    assert ax.get_title() == "reach (size=11), seed 3: best test success 76%"
+    box = ax.get_legend().get_window_extent()
+    assert box.y1 < ax.get_window_extent().y0  # wholly under the axes
+    lines = (run_dir / "log.csv").read_text().splitlines()
+    (run_dir / "log.csv").write_text("\n".join(lines[:2]) + "\n")
+    code, _, err = run(capsys, "plot", str(run_dir))
+    assert code == 0, err
+    drawn = [ln for a in figures[-1].axes for ln in a.get_lines()]
+    assert len(drawn) == 3 and all(ln.get_marker() not in (None, "None", "") for ln in drawn)
+
+
+def test_compared_runs_of_one_domain_with_other_options_say_whose_curve(
+        capsys, run_dir, tmp_path, monkeypatch):
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "log.csv").write_text((run_dir / "log.csv").read_text())
+    (other / "settings.json").write_text(json.dumps(
+        {"domain": "reach", "options": {"size": 11}, "learn": {}}))
+    monkeypatch.chdir(tmp_path)
+    figures = _plotted(monkeypatch)
+    code, _, err = run(capsys, "plot", str(run_dir), str(other), "--out", "c.png")
+    assert code == 0
+    assert "different options (reach; reach (size=11))" in err
+    ax = figures[-1].axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["run [reach] (best test 76%)", "other [reach (size=11)] (best test 76%)"]
+    assert ax.get_title().startswith("test success of 2 runs\n")
+
+
+def test_the_auv_view_holds_a_sonar_fan_that_points_back_past_the_start():
+    import matplotlib.pyplot as plt
+
+    from samuel.viz.render import scene_auv
+
+    dom = make("auv")
+    plan = parse_plan("IF\nTHEN turn is [30] AND speed is [5]\n", dom)
+    ep = record_episode(dom, plan, seed=1, episode=0)
+    fig, ax = plt.subplots()
+    scene_auv(ax, ep, ep.steps, final=True)
+    y_lo = ax.get_ylim()[0]
+    plt.close(fig)
+    from samuel.domains.auv import S_Y
+
+    assert y_lo <= ep.states[:, S_Y].min() - 200  # the fan's reach below the track

@@ -837,7 +837,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     check_output(out)
     plan = load_plan(plan_path, domain, initial_mean=domain.initial_mean())
     path, ep = render(domain, plan, out, seed=args.seed, episode=args.episode, settings=cps)
-    print(f"wrote {path} ({domain.name}, episode {args.episode} of --seed {args.seed}: "
+    print(f"wrote {path} ({domain.name}{domain.options_text()}, episode {args.episode} of "
+          f"--seed {args.seed}: "
           f"{ep.outcome()} after {ep.steps} decisions, payoff {ep.payoff:.4f})")
     return 0
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from samuel.cps.evaluate import CPSSettings, evaluate
 from samuel.cps.rng import episode_seeds
-from samuel.cps.trace import FAILURE, RUNNING, SUCCESS, TIMEOUT
+from samuel.cps.trace import STATUS_NAMES
 from samuel.domains.base import Domain
 from samuel.errors import SamuelError
 from samuel.lang.format import format_rule
@@ -29,9 +29,6 @@ EVAL_STREAM = 9
 """Episode seeds of ``samuel eval`` and ``samuel explain``: episode E is the same in both."""
 
 _DEFAULT_CPS = CPSSettings()
-
-STATUS_NAMES = {RUNNING: "running", SUCCESS: "success", FAILURE: "failure",
-                TIMEOUT: "timeout"}
 
 
 @dataclass(frozen=True)

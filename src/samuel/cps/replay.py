@@ -13,8 +13,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from samuel.cps.evaluate import CPSSettings, evaluate
-from samuel.cps.explain import _DEFAULT_CPS, EVAL_STREAM, STATUS_NAMES, Reading, _reading
+from samuel.cps.explain import _DEFAULT_CPS, EVAL_STREAM, Reading, _reading
 from samuel.cps.rng import episode_seeds
+from samuel.cps.trace import STATUS_NAMES
 from samuel.domains.base import Domain
 from samuel.errors import SamuelError
 from samuel.lang.rule import Plan
@@ -47,6 +48,10 @@ class EpisodeReplay:
     sensors: tuple[str, ...]
     controls: tuple[str, ...]
     decisions: tuple[Decision, ...]
+    outcome: str = ""
+    """How it ended in the domain's words (``Domain.outcome``: "hit a mine")."""
+    options: str = ""
+    """The domain's options that are not its defaults (``Domain.options_text``)."""
 
 
 def replay(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0,
@@ -69,10 +74,11 @@ def replay(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0,
         won = tuple(None if int(w) < 0 else ids[int(w)] for w in trace.winners[0, t])
         full = None if trace.full is None else tuple(bool(f) for f in trace.full[0, t])
         decisions.append(Decision(t, readings, chosen, won, bool(trace.partial[0, t]), full))
-    status = STATUS_NAMES.get(int(trace.status[0]), str(int(trace.status[0])))
-    return EpisodeReplay(domain.name, seed, episode, status, float(trace.payoffs[0]),
-                         tuple(s.name for s in domain.sensors),
-                         tuple(c.name for c in domain.controls), tuple(decisions))
+    code = int(trace.status[0])
+    return EpisodeReplay(domain.name, seed, episode, STATUS_NAMES.get(code, str(code)),
+                         float(trace.payoffs[0]), tuple(s.name for s in domain.sensors),
+                         tuple(c.name for c in domain.controls), tuple(decisions),
+                         domain.outcome(code), domain.options_text())
 
 
 def format_replay(r: EpisodeReplay) -> str:
@@ -91,7 +97,8 @@ def format_replay(r: EpisodeReplay) -> str:
         rows.append([step, *(x.value for x in d.readings), *acted])
     widths = [max([len("step"), *(len(row[0]) for row in rows)])]
     widths += [max([len(h), *(len(row[k + 1]) for row in rows)]) for k, h in enumerate(head)]
-    lines = [f"{r.domain}: episode {r.episode} of --seed {r.seed}: {r.status} after "
+    ended = r.status if r.outcome in ("", r.status) else f"{r.status} ({r.outcome})"
+    lines = [f"{r.domain}{r.options}: episode {r.episode} of --seed {r.seed}: {ended} after "
              f"{len(r.decisions)} decisions, payoff {r.payoff:.4f} "
              f"(*: decided by a partial match)",
              "  ".join(h.rjust(w) for h, w in zip(["step", *head], widths, strict=True))]
@@ -104,6 +111,7 @@ def replay_json(r: EpisodeReplay) -> dict:
     """The replay as plain data (``samuel trace --json``): readings and settings as the
     plan language writes them."""
     return {"domain": r.domain, "seed": r.seed, "episode": r.episode, "status": r.status,
+            "outcome": r.outcome or r.status,
             "payoff": r.payoff, "sensors": list(r.sensors), "controls": list(r.controls),
             "decisions": [{"step": d.step, "readings": [x.value for x in d.readings],
                            "settings": [value_text(v) for v in d.settings],

@@ -14,6 +14,11 @@ import numpy as np
 RUNNING, SUCCESS, FAILURE, TIMEOUT = 0, 1, 2, 3
 """Episode status codes returned by a world model's step (TIMEOUT: the step cap was hit)."""
 
+STATUS_NAMES = {RUNNING: "running", SUCCESS: "success", FAILURE: "failure",
+                TIMEOUT: "timeout"}
+"""The status codes' names (``samuel trace``, ``--json`` and a SamuelEnv's ``info``);
+a domain's own words for them: ``Domain.outcome``."""
+
 
 @dataclass
 class Trace:

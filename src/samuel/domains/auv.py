@@ -545,6 +545,8 @@ class AUVDomain(Domain):
     world_module = "samuel.domains.auv"
     payoff_range = (0.0, 1.0)
     success_label = "rendezvous"
+    failure_label = "hit a mine"
+    timeout_label = "out of fuel"
     initial_plan = "auv_initial.plan"
     learn_defaults = {"specialize_sensors": 0.02, "blame_decay": 0.3}  # docs/learning.md
     OPTIONS = {

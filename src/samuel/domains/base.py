@@ -72,6 +72,10 @@ class Domain:
     world_module: ClassVar[str] = ""
     payoff_range: ClassVar[tuple[float, float]] = (0.0, 1.0)
     success_label: ClassVar[str] = "success"
+    failure_label: ClassVar[str] = "failure"
+    timeout_label: ClassVar[str] = "timeout"
+    """How an episode ended, in the domain's words (``outcome``): pictures, ``samuel
+    trace`` and ``samuel render`` say them."""
     initial_plan: ClassVar[str | None] = None
     """File name under ``samuel/plans`` of the domain's shipped initial rules, if any."""
     learn_defaults: ClassVar[dict[str, Any]] = {}
@@ -136,6 +140,29 @@ class Domain:
 
     def control_index(self, name: str) -> int:
         return [c.name for c in self.controls].index(name)
+
+    def outcome(self, status: int) -> str:
+        """The end of an episode with world-model status ``status``, in the domain's words
+        (``running`` for an episode under way)."""
+        from samuel.cps.trace import FAILURE, STATUS_NAMES, SUCCESS, TIMEOUT
+
+        words = {SUCCESS: self.success_label, FAILURE: self.failure_label,
+                 TIMEOUT: self.timeout_label}
+        return words.get(status, STATUS_NAMES.get(status, str(status)))
+
+    def options_text(self) -> str:
+        """The options that are not the defaults, `` (mines=50, drift=7)`` (empty if
+        none): which world a picture or a replay shows."""
+        return self.options_text_of(self.options)
+
+    @classmethod
+    def options_text_of(cls, options: dict[str, Any]) -> str:
+        """``options_text`` of options as a run's settings.json holds them (unknown keys
+        are left out)."""
+        defaults = cls.resolve({})
+        given = [f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                 for k, v in options.items() if k in defaults and defaults[k] != v]
+        return f" ({', '.join(given)})" if given else ""
 
     def describe(self) -> dict[str, Any]:
         return {

@@ -442,6 +442,8 @@ class DogfightDomain(Domain):
     world_module = "samuel.domains.dogfight"
     payoff_range = (0.0, 1.0)
     success_label = "kill"
+    failure_label = "shot down"
+    timeout_label = "draw"
     learn_defaults = dict(A.ADAPTIVE_LEARN_DEFAULTS)
     OPTIONS = {
         "noise": Option(1.0, "scale of all sensor and effector noise (0 = exact)", 0.0, 10.0),

@@ -379,6 +379,7 @@ class EvasionDomain(Domain):
     world_module = "samuel.domains.evasion"
     payoff_range = (0.0, 1000.0)
     success_label = "escaped"
+    failure_label = "hit"
     learn_defaults = {**A.ADAPTIVE_LEARN_DEFAULTS, "blame_decay": 0.3}  # docs/learning.md
     OPTIONS = {
         "noise": Option(1.0, "scale of all sensor and effector noise (0 = exact)", 0.0, 10.0),

@@ -43,7 +43,9 @@ Rewards, episode end
     end, so it is part of the task, not a cut-off. ``truncated`` only where the runner's
     own cap of ``max_steps`` decisions ends an episode the domain has not ended (status
     ``timeout``; the domains here end theirs first). ``info`` holds ``status`` (name),
-    ``payoff`` and ``steps``; after the episode has ended, ``step`` raises until
+    ``payoff``, ``steps`` and ``seed_word`` (the episode's seed word, a ``numpy.uint64``:
+    a vector environment stacks it into a uint64 array, where a Python int of 2**63 or
+    more would overflow); after the episode has ended, ``step`` raises until
     ``reset``. (Until 2026-12-25 every TIMEOUT was ``truncated``.)
 
 Randomness
@@ -80,7 +82,7 @@ from gymnasium import spaces
 
 from samuel import domains
 from samuel.cps.rng import episode_states
-from samuel.cps.trace import FAILURE, RUNNING, SUCCESS, TIMEOUT
+from samuel.cps.trace import RUNNING, STATUS_NAMES, TIMEOUT
 from samuel.domains.base import Domain
 from samuel.lang.sensors import CyclicSensor, LinearSensor, PatternSensor, StructuredSensor
 
@@ -92,9 +94,6 @@ ENV_IDS: dict[str, str] = {
     "tracking": "samuel/Tracking-v0",
 }
 """Domain name -> Gymnasium id (registered for the names present in the registry)."""
-
-STATUS_NAMES = {RUNNING: "running", SUCCESS: "success", FAILURE: "failure",
-                TIMEOUT: "timeout"}
 
 _NUMERIC = "biuf"
 """numpy dtype kinds an observation entry may hold: bool, int, uint, float."""
@@ -296,13 +295,15 @@ class SamuelEnv(gymnasium.Env):
         self._status = RUNNING
         self._done = True
         self.seed_word: int | None = None
+        self._frame_size: tuple[float, float] | None = None
 
     def _obs(self) -> dict[str, Any]:
         return readings_to_obs(self.domain, self._readings)
 
     def _info(self, payoff: float | None = None) -> dict[str, Any]:
         info: dict[str, Any] = {"status": STATUS_NAMES[self._status], "steps": self._t,
-                                "seed_word": self.seed_word}
+                                "seed_word": None if self.seed_word is None
+                                else np.uint64(self.seed_word)}
         if payoff is not None:
             info["payoff"] = payoff
         return info
@@ -326,6 +327,7 @@ class SamuelEnv(gymnasium.Env):
         self._status = RUNNING
         self._done = False
         self._payoff_now = 0.0
+        self._frame_size: tuple[float, float] | None = None
         if self.render_mode is not None:  # the episode so far, for render's picture
             self._states = [self._state.copy()]
             self._seen = [self._readings.copy()]
@@ -378,14 +380,17 @@ class SamuelEnv(gymnasium.Env):
             return draw(self._params, self._state, self._readings)
         if self._rng is None:  # before the first reset: nothing has happened yet
             return bar_chart(self.domain, self._readings, 0.0)
-        from samuel.viz.render import Episode, picture
+        from samuel.viz.render import GIF_DPI, Episode, picture
 
         controls = len(self.domain.controls)
         ep = Episode(self.domain, self._params, np.array(self._states),
                      np.array(self._seen), np.array(self._actions, dtype=np.int64).reshape(
                          len(self._actions), controls),
                      self._status, self._payoff_now, int(self.seed_word or 0), -1)
-        return picture(ep)
+        frame = picture(ep, size=self._frame_size)
+        if self._frame_size is None:  # the episode's first picture sets every frame's size
+            self._frame_size = (frame.shape[1] / GIF_DPI, frame.shape[0] / GIF_DPI)
+        return frame
 
     def close(self) -> None:
         pass

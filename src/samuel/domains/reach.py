@@ -244,6 +244,7 @@ class ReachDomain(Domain):
     world_module = "samuel.domains.reach"
     payoff_range = (0.0, 1.0)
     success_label = "reached"
+    timeout_label = "out of time"
     OPTIONS = {
         "size": Option(9, "side of the square grid, in cells", 5, 25),
         "steps": Option(0, "decision limit; 0 = auto, ceil(size**2 / 2)", 0, 2000),

@@ -393,6 +393,8 @@ class TrackingDomain(Domain):
     world_module = "samuel.domains.tracking"
     payoff_range = (0.0, 1.0)
     success_label = "tracked"
+    failure_label = "captured"
+    timeout_label = "lost (mean range too large)"
     initial_plan = "tracking_initial.plan"
     OPTIONS = {
         "noise": Option(1.0, "scale of all sensor and effector noise (0 = exact)", 0.0, 10.0),

@@ -9,6 +9,10 @@ paper's rules, strengths as given) on the generation-0 test's episodes, "generat
 performance" the test at the last generation, both as mean (and spread) over runs. (The
 extracted plan at generation 0 is the best of the first evaluation, whose strengths have
 moved: it is the learning curve's first point, not the initial performance.)
+
+Each run keeps a folder ``runs/DOMAIN-run-NN`` with its best tested plan (``best.plan``,
+as ``samuel train`` keeps it: the best of its tests, not necessarily the last) and a
+``config.toml`` from which ``samuel train --config`` makes the same run.
 """
 
 from __future__ import annotations
@@ -23,9 +27,11 @@ import numpy as np
 
 from samuel import domains
 from samuel.experiments.table1 import run_seed
+from samuel.lang.format import format_plan
 from samuel.lang.parse import load_plan
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
+from samuel.run.config import RunConfig, write_config
 
 ROWS: tuple[tuple[str, str, bool], ...] = (
     ("Evasion", "evasion", False),
@@ -61,16 +67,23 @@ QUICK = Protocol(runs=2, generations=10, population=30, episodes=10, test_interv
 2026-12-25): shows the shape and the files, not the figures."""
 
 
+def run_settings(protocol: Protocol, name: str, run: int) -> LearnSettings:
+    """The learning settings of run ``run`` of domain ``name`` (its ``config.toml``)."""
+    seed = run_seed(protocol.seed, 1000 * (1 + [r[1] for r in ROWS].index(name)) + run)
+    return LearnSettings.for_domain(domains.domain_class(name),
+                                    population=protocol.population,
+                                    episodes=protocol.episodes,
+                                    generations=protocol.generations,
+                                    test_interval=protocol.test_interval,
+                                    test_episodes=protocol.test_episodes, seed=seed)
+
+
 def run_one(task: tuple[Protocol, str, bool, int, bool]) -> dict[str, Any]:
-    """One training run of one domain; returns its learning curve."""
+    """One training run of one domain; returns its learning curve and best plan."""
     protocol, name, seeded, run, verbose = task
     domain = domains.make(name)
-    seed = run_seed(protocol.seed, 1000 * (1 + [r[1] for r in ROWS].index(name)) + run)
-    settings = LearnSettings.for_domain(domain, population=protocol.population,
-                                        episodes=protocol.episodes,
-                                        generations=protocol.generations,
-                                        test_interval=protocol.test_interval,
-                                        test_episodes=protocol.test_episodes, seed=seed)
+    settings = run_settings(protocol, name, run)
+    seed = settings.seed
     start_plan = None
     if seeded:
         start_plan = load_plan(domain.initial_plan_path(), domain,
@@ -86,6 +99,7 @@ def run_one(task: tuple[Protocol, str, bool, int, bool]) -> dict[str, Any]:
     curve = [(r["generation"], r["test_success"]) for r in learner.history
              if "test_success" in r]
     return {"domain": name, "run": run, "seed": seed, "initial": initial, "curve": curve,
+            "best_plan": format_plan(learner.best_plan, domain),
             "seconds": time.perf_counter() - start}
 
 
@@ -141,7 +155,8 @@ def markdown(summary: dict[str, Any]) -> str:
 
 def reproduce(protocol: Protocol, out: Path, backend: Any = None,
               verbose: bool = True) -> dict[str, Any]:
-    """Run every row; write table2.md, table2.json and one learning curve PNG per domain."""
+    """Run every row; write table2.md, table2.json, one learning curve PNG per domain and
+    each run's folder (``runs/DOMAIN-run-NN``: best.plan, config.toml)."""
     from samuel.viz.curves import plot_learning_curve
 
     start = time.perf_counter()
@@ -156,6 +171,14 @@ def reproduce(protocol: Protocol, out: Path, backend: Any = None,
                             out / f"learning_curve_{r['domain']}.png",
                             initial=r["initial"]["mean"], title=f"{row} (Table 2 protocol)",
                             paper=(50, PAPER[row][1] / 100))
+    seeded = {name: rules for _, name, rules in ROWS}
+    for r in results:
+        run_dir = out / "runs" / f"{r['domain']}-run-{r['run']:02d}"
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "best.plan").write_text(r["best_plan"])
+        write_config(run_dir, RunConfig(r["domain"], domains.make(r["domain"]).options,
+                                        run_settings(protocol, r["domain"], r["run"]),
+                                        adaptive=not seeded[r["domain"]]))
     (out / "table2.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "table2.md").write_text(markdown(summary))
     return summary

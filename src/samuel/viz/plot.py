@@ -41,6 +41,8 @@ class RunLog:
     test_success: list[float]
     domain: str = ""
     seed: int | None = None
+    options: str = ""
+    """The run's domain options that are not the defaults, `` (mines=50)``."""
 
 
 def _number(text: str | None, where: str, column: str) -> float:
@@ -98,9 +100,21 @@ def read_log(run_dir: str | Path) -> RunLog:
             log.domain = str(data.get("domain", ""))
             seed = data.get("learn", {}).get("seed")
             log.seed = int(seed) if seed is not None else None
+            log.options = _options_text(log.domain, data.get("options") or {})
         except (ValueError, AttributeError, TypeError):
             pass  # the title is a nicety; the log is what counts
     return log
+
+
+def _options_text(name: str, options: dict) -> str:
+    """``Domain.options_text`` of a run's settings.json, without making the domain (a
+    gym: domain would build its environment); empty where the domain is unknown."""
+    from samuel import domains
+
+    try:
+        return domains.domain_class(name).options_text_of(options)
+    except Exception:  # an unknown or unloadable domain: the title goes without
+        return ""
 
 
 def output_path(out: str | Path | None, default: Path) -> Path:
@@ -125,9 +139,10 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     g = log.generation
     tested = [(x, y * 100.0) for x, y in zip(g, log.test_success, strict=True)
               if not math.isnan(y)]
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=100)
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=100)
+    dot = "o" if len(g) == 1 else None  # a line of one point draws nothing
     ax.plot(g, [y * 100.0 for y in log.success_rate], color="tab:green", lw=1.0, alpha=0.85,
-            label="population training success")
+            marker=dot, ms=4, label="population training success")
     if tested:
         tx, ty = zip(*tested, strict=True)
         ax.plot(tx, ty, color="tab:blue", lw=2.2, marker="o", ms=5,
@@ -140,15 +155,17 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     ax.grid(alpha=0.3)
     right = ax.twinx()
     right.plot(g, log.mean_payoff, color="tab:orange", lw=1.0, ls="--", alpha=0.9,
-               label="population mean payoff")
+               marker=dot, ms=4, label="population mean payoff")
     right.set_ylabel("mean payoff", color="tab:orange")
     right.tick_params(axis="y", colors="tab:orange")
     lo = min((v for v in log.mean_payoff if not math.isnan(v)), default=0.0)
     hi = max((v for v in log.mean_payoff if not math.isnan(v)), default=1.0)
     right.set_ylim(min(0.0, lo), hi * 1.1 if hi > 0 else 1.0)
     handles = ax.get_legend_handles_labels()[0] + right.get_legend_handles_labels()[0]
-    ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.9)
-    title = log.domain or Path(run_dir).name
+    # below the axes: inside, the right-hand axis' curve (drawn later) would cross it
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3,
+              fontsize=8, frameon=False)
+    title = (log.domain + log.options) if log.domain else Path(run_dir).name
     if log.seed is not None:
         title += f", seed {log.seed}"
     best = max((y for _, y in tested), default=None)
@@ -192,9 +209,13 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None,
                 note(f"{run} is given twice{also}: its curve is drawn twice")
             seen.setdefault(key, run)
         named = sorted({log.domain for _, log in logs if log.domain})
+        worlds = sorted({log.domain + log.options for _, log in logs if log.domain})
         if len(named) > 1:
             note(f"the runs are of different domains ({', '.join(named)}): their success "
                  f"rates share one axis")
+        elif len(worlds) > 1:
+            note(f"the runs are of one domain with different options ({'; '.join(worlds)}):"
+                 f" each curve's label says which")
     path = output_path(out, Path(COMPARISON_NAME))
     import matplotlib
 
@@ -202,7 +223,8 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None,
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    fig, ax = plt.subplots(figsize=(6.8, 4.2), dpi=100)
+    worlds = sorted({log.domain + log.options for _, log in logs if log.domain})
+    fig, ax = plt.subplots(figsize=(6.8, 4.2 + 0.18 * ((len(logs) + 1) // 2)), dpi=100)
     lo, hi = math.inf, -math.inf
     for k, (_, log) in enumerate(logs):
         color = f"C{k % 10}"
@@ -212,6 +234,8 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None,
                   if not math.isnan(y)]
         best = max((y for _, y in tested), default=None)
         label = labels[k]
+        if len(worlds) > 1 and log.domain:  # runs of several worlds: say whose curve
+            label += f" [{log.domain + log.options}]"
         label += f" (best test {best:.0f}%)" if best is not None else " (not tested)"
         if tested:
             tx, ty = zip(*tested, strict=True)
@@ -224,10 +248,12 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None,
     ax.set_ylim(0, 100)
     ax.set_xlim(lo, max(hi, lo + 1))
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
-    domains = sorted({log.domain for _, log in logs if log.domain})
-    ax.set_title(f"{', '.join(domains) or 'runs'}: test success of {len(logs)} runs "
-                 f"(dashed: population training success)", fontsize=10)
+    # below the axes, two to a row: inside, it would hide the curves it names
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2 if len(logs) > 1 else 1,
+              fontsize=8, frameon=False)
+    world = worlds[0] + ": " if len(worlds) == 1 else ""
+    ax.set_title(f"{world}test success of {len(logs)} runs\n(dashed: population training "
+                 f"success)", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)

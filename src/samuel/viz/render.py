@@ -12,7 +12,8 @@ A *scene* (``SCENES``, one per domain) maps that record to matplotlib artists:
 the track up to it; ``final`` is True for the still picture of the whole episode. Limits
 are taken from the whole episode, so every frame of an animation has the same view.
 
-- ``auv``: the mines (every copy of the repeating tile in view), the goal and its
+- ``auv``: the mines (every copy of the repeating tile in view; a drifting mine with its
+  path so far and, dotted, where it started), the goal and its
   rendezvous circle, the sonar fan (7 cells of 10 degrees, range 200; a cell that reads a
   return is shaded, with a tick at the range it reads) at the current position (in the
   still picture: the last one), and the track, coloured by the episode's outcome;
@@ -59,16 +60,6 @@ FPS = 8
 
 OUTCOME_COLOURS = {SUCCESS: "tab:green", FAILURE: "tab:red", TIMEOUT: "tab:orange",
                    RUNNING: "tab:gray"}
-STATUS_NAMES = {RUNNING: "running", SUCCESS: "success", FAILURE: "failure",
-                TIMEOUT: "timeout"}
-OUTCOME_WORDS: dict[str, dict[int, str]] = {
-    "auv": {FAILURE: "hit a mine", TIMEOUT: "out of fuel"},
-    "reach": {TIMEOUT: "out of time"},
-    "evasion": {FAILURE: "hit"},
-    "dogfight": {FAILURE: "shot down", TIMEOUT: "draw"},
-    "tracking": {FAILURE: "captured", TIMEOUT: "lost (mean range too large)"},
-}
-"""How an episode ended, in each domain's words (success: ``Domain.success_label``)."""
 
 
 @dataclass
@@ -94,13 +85,8 @@ class Episode:
         return len(self.actions)
 
     def outcome(self) -> str:
-        """How the episode ended, in the domain's words (``OUTCOME_WORDS``)."""
-        words = OUTCOME_WORDS.get(self.domain.name, {})
-        if self.status in words:
-            return words[self.status]
-        if self.status == SUCCESS:
-            return self.domain.success_label
-        return STATUS_NAMES.get(self.status, str(self.status))
+        """How the episode ended, in the domain's words (``Domain.outcome``)."""
+        return self.domain.outcome(self.status)
 
     def colour(self) -> str:
         return OUTCOME_COLOURS.get(self.status, "tab:gray")
@@ -173,24 +159,15 @@ def _settings_text(ep: Episode, k: int) -> str:
                      for ctl, i in zip(ep.domain.controls, ep.actions[k], strict=True))
 
 
-def _options_text(domain: Domain) -> str:
-    """The domain's options that are not its defaults, `` (mines=50, drift=7)``: the
-    world the picture shows."""
-    defaults = type(domain).resolve({})
-    given = [f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-             for k, v in domain.options.items() if defaults.get(k) != v]
-    return f" ({', '.join(given)})" if given else ""
-
-
 def _caption(ax, ep: Episode, k: int, final: bool) -> list:
-    name = ep.domain.name + _options_text(ep.domain)
+    name = ep.domain.name + ep.domain.options_text()
     head = f"{name}, episode {ep.episode} of --seed {ep.seed}" if ep.episode >= 0 \
         else f"{name}, seed word {ep.seed}"  # a SamuelEnv's episode
     if ep.status == RUNNING and k >= ep.steps:  # a SamuelEnv's episode, under way
         tail = f"after {ep.steps} decisions" + (
             f" (last: {_settings_text(ep, ep.steps - 1)})" if ep.steps else "")
     elif final or k >= ep.steps:
-        tail = f"{ep.outcome()} after {ep.steps} decisions, payoff {ep.payoff:.3f}"
+        tail = f"{ep.outcome()} after {ep.steps} decisions, payoff {ep.payoff:.4f}"
     else:
         tail = f"decision {k}: {_settings_text(ep, k)}"
     return [ax.set_title(f"{head}\n{tail}", fontsize=9,
@@ -203,7 +180,7 @@ def _track(ax, xs, ys, colour, **kw) -> list:
 
 
 def scene_auv(ax, ep: Episode, k: int, final: bool) -> list:
-    from matplotlib.collections import PatchCollection
+    from matplotlib.collections import LineCollection, PatchCollection
     from matplotlib.patches import Circle, Wedge
 
     from samuel.domains import auv as A
@@ -216,7 +193,7 @@ def scene_auv(ax, ep: Episode, k: int, final: bool) -> list:
     # one view for every frame: the whole track, the goal, a tile to either side
     x_lo = min(s[:, A.S_X].min(), gx) - max(w, reach)
     x_hi = max(s[:, A.S_X].max(), gx) + max(w, reach)
-    y_lo = min(s[:, A.S_Y].min(), 0.0) - 60.0
+    y_lo = min(s[:, A.S_Y].min() - reach, -60.0)  # the sonar fan, if it points back
     y_hi = max(s[:, A.S_Y].max() + reach, gy + p[A.P_GOAL_RADIUS] + 40.0)
     ax.set_xlim(x_lo, x_hi)
     ax.set_ylim(y_lo, y_hi)
@@ -226,8 +203,11 @@ def scene_auv(ax, ep: Episode, k: int, final: bool) -> list:
     cur = s[k]
     r = p[A.P_RADIUS]
     mines = []
+    trails = []  # drifting mines: each copy's path so far, shifted with it
     for i in range(n):
         mx, my = cur[A.S_MINES + 2 * i], cur[A.S_MINES + 2 * i + 1]
+        path = s[: k + 1, A.S_MINES + 2 * i: A.S_MINES + 2 * i + 2]
+        moved = bool(np.any(path != path[0]))
         mx0 = mx - w * math.floor((mx + w / 2.0) / w)  # folded into the tile
         j_lo = math.floor((x_lo - r - mx0) / w)
         j_hi = math.ceil((x_hi + r - mx0) / w)
@@ -235,6 +215,17 @@ def scene_auv(ax, ep: Episode, k: int, final: bool) -> list:
             cx = mx0 + j * w
             if x_lo - r <= cx <= x_hi + r:
                 mines.append(Circle((cx, my), r))
+                if moved:
+                    trails.append(path + np.array([cx - mx, 0.0]))
+    if trails:
+        lines = LineCollection(trails, colors="#555555", linewidths=0.8, alpha=0.6,
+                               zorder=3)
+        ax.add_collection(lines)
+        arts.append(lines)
+        starts = PatchCollection([Circle(tuple(t[0]), r) for t in trails], facecolor="none",
+                                 edgecolor="#777777", lw=0.6, ls=":", zorder=3)
+        ax.add_collection(starts)
+        arts.append(starts)
     coll = PatchCollection(mines, facecolor="#333333", edgecolor="none", alpha=0.8, zorder=3)
     ax.add_collection(coll)
     arts.append(coll)
@@ -339,7 +330,7 @@ def _two_tracks(ax, ep: Episode, k: int, final: bool, a: tuple[int, int, int],
                                 arrowprops={"arrowstyle": "-|>", "color": colour,
                                             "lw": 1.5}))
         arts += ax.plot([s[0, ix]], [s[0, iy]], marker="s", color=colour, ms=5)
-    arts.append(ax.legend(loc="upper right", fontsize=8))
+    arts.append(ax.legend(loc="best", fontsize=8))
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     arts += _caption(ax, ep, k, final)
@@ -455,15 +446,21 @@ def _fit(fig, ax, height: float = 7.0) -> None:
         fig.set_size_inches(6.0, min(max(6.0 / ratio + 1.0, 3.6), 9.0))
 
 
-def picture(ep: Episode, k: int | None = None) -> np.ndarray:
+def picture(ep: Episode, k: int | None = None,
+            size: tuple[float, float] | None = None) -> np.ndarray:
     """Frame ``k`` (default: the last) of ``ep`` as ``render_episode`` draws it, as a
-    uint8 RGB array (height, width, 3): what ``SamuelEnv.render`` returns."""
+    uint8 RGB array (height, width, 3): what ``SamuelEnv.render`` returns. ``size``
+    (inches, at ``GIF_DPI``) fixes the picture's size instead of fitting it to the view,
+    so that every frame of an episode has one shape (video recorders need that)."""
     scene = scene_for(ep.domain)
     plt, fig, ax = _figure()
     try:
         k = ep.steps if k is None else k
         scene(ax, ep, k, k >= ep.steps and ep.status != RUNNING)
-        _fit(fig, ax)
+        if size is None:
+            _fit(fig, ax)
+        else:
+            fig.set_size_inches(*size)
         fig.tight_layout()
         fig.set_dpi(GIF_DPI)
         fig.canvas.draw()
