@@ -5,6 +5,7 @@ learn behaviors for autonomous vehicles").
 """
 
 __version__ = "0.1.0"
+__all__ = ["Policy", "__version__"]
 
 
 def __getattr__(name: str):
@@ -14,3 +15,7 @@ def __getattr__(name: str):
 
         return Policy
     raise AttributeError(f"module 'samuel' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), "Policy"])

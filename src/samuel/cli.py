@@ -511,7 +511,6 @@ def cmd_train(args: argparse.Namespace) -> int:
     from samuel import domains
     from samuel.lang.parse import load_plan
     from samuel.run.backends import make_backend
-    from samuel.run.config import write_config
     from samuel.run.progress import make_progress
     from samuel.run.train import train
 
@@ -540,9 +539,9 @@ def cmd_train(args: argparse.Namespace) -> int:
             print(f"samuel: note: replacing the run in {out} (--resume {out} continues "
                   "it instead)", file=sys.stderr)
         try:
-            write_config(out, replace(cfg, out=str(out)))
             with make_progress(cfg.quiet) as progress:
-                learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,))
+                learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,),
+                                config=replace(cfg, out=str(out)))
         finally:
             backend.close()
     _summary(out, learner, bool(cfg.init_rules))

@@ -33,10 +33,9 @@ import numpy as np
 from samuel.cps.compile import compile_plans
 from samuel.cps.decide import decide
 from samuel.cps.rng import episode_states
-from samuel.errors import RuleSyntaxError
 from samuel.lang.format import format_rule
 from samuel.lang.rule import Plan
-from samuel.lang.semantics import Problem, check_rule
+from samuel.lang.semantics import signature_of
 
 
 @dataclass
@@ -100,17 +99,8 @@ class Policy:
 
     def __init__(self, plan: Plan, domain: Any, *, seed: int = 0,
                  bid_bias: float = float("inf")) -> None:
-        if isinstance(domain, str):
-            from samuel import domains
-
-            domain = domains.make(domain)
-        for rule in plan.rules:  # a plan parsed without its domain is checked here, or
-            try:  # a condition on a sensor the domain lacks would silently drop out
-                check_rule(domain, rule)
-            except Problem as e:
-                raise RuleSyntaxError(f"rule {rule.id} does not fit domain {domain.name}: "
-                                      f"{e.message}", filename="plan") from None
-        self.plan = plan.copy()
+        domain = signature_of(domain)  # a name: the domain with its default options
+        self.plan = plan.copy()  # compile_plans checks it fits the domain
         self.domain = domain
         self._n_values = np.array([s.n_values for s in domain.sensors], dtype=np.int64)
         self.bid_bias = float(bid_bias)

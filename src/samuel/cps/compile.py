@@ -18,9 +18,16 @@ from itertools import chain
 import numpy as np
 from numba import njit, uint64
 
-from samuel.errors import SamuelError
+from samuel.errors import RuleSyntaxError, SamuelError
 from samuel.lang.rule import Action, Condition, ControlStats, Plan, Rule
-from samuel.lang.semantics import Signature, action_mask, condition_mask, pattern_bits
+from samuel.lang.semantics import (
+    Problem,
+    Signature,
+    action_mask,
+    check_rule,
+    condition_mask,
+    pattern_bits,
+)
 from samuel.lang.sensors import Control, PatternSensor, Sensor
 
 STAT_FIELDS = tuple(f.name for f in fields(ControlStats))
@@ -129,6 +136,12 @@ class _Columns:
         return i
 
     def _add(self, rule: Rule) -> int:
+        try:  # once per new body: a plan built in Python, or parsed without its domain,
+            check_rule(self.sig, rule)  # may name what the domain lacks, which the
+        except Problem as e:  # columns below would silently drop
+            name = getattr(self.sig, "name", "")
+            raise RuleSyntaxError(f"rule {rule.id} does not fit domain {name}: "
+                                  f"{e.message}", filename="plan") from None
         i = self.n
         if i == len(self.cond):
             grow = max(64, len(self.cond))

@@ -85,9 +85,11 @@ def evaluate_steps(domain: Domain, plans: Sequence[Plan], seeds: np.ndarray, *,
     trim = record == "successes"
     record = bool(record)
     seeds = np.asarray(seeds, dtype=np.uint64)
+    if seeds.ndim != 2 or len(seeds) != len(plans):
+        raise ValueError(f"seeds must be one row of episode seeds per plan, shape "
+                         f"({len(plans)}, episodes), not {seeds.shape} (one plan's row: "
+                         f"seeds[None])")
     n_p, n_e = seeds.shape
-    if n_p != len(plans):
-        raise ValueError("one row of episode seeds per plan")
     if getattr(domain, "episode_loop", "compiled") == "python":  # e.g. Gymnasium domains
         from samuel.cps.pyloop import evaluate_python
 

@@ -193,6 +193,11 @@ def prune(domain: Domain, plan: Plan, seeds: np.ndarray,
     """Prune ``plan`` to its winners over the episodes ``seeds`` (one row), keeping the
     ties it needs to decide as the plan did there, and score both plans there and, with
     ``fresh``, on those other episodes."""
+    for name, rows in (("seeds", seeds), ("fresh", fresh)):
+        shape = np.shape(rows) if rows is not None else (1, 1)
+        if len(shape) != 2 or shape[0] != 1:
+            raise ValueError(f"{name} must be one row of episode seeds, shape (1, episodes), "
+                             f"not {shape} (episode_seeds(...)[None])")
     traces: list[Trace] = []
     won: set[tuple[int, int]] = set()
     for tr in _chunks(domain, plan, seeds, record=True):

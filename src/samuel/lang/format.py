@@ -17,7 +17,7 @@ import tempfile
 from os import PathLike
 from pathlib import Path
 
-from samuel.errors import SamuelError
+from samuel.errors import RuleSyntaxError, SamuelError
 from samuel.lang import semantics
 from samuel.lang.rule import Any, ControlStats, Members, Pattern, Plan, Range, Rule
 from samuel.lang.sensors import INF
@@ -108,13 +108,14 @@ def _body_lines(rule: Rule, sensors: tuple[str, ...] | None,
     return out
 
 
-def _names(domain: semantics.Signature | None):
+def _names(domain: semantics.Signature | str | None):
+    domain = semantics.signature_of(domain)  # a domain's name: made with its defaults
     if domain is None:
         return None, None
     return tuple(s.name for s in domain.sensors), tuple(c.name for c in domain.controls)
 
 
-def format_rule(rule: Rule, domain: semantics.Signature | None = None) -> str:
+def format_rule(rule: Rule, domain: semantics.Signature | str | None = None) -> str:
     """One rule: header, conditions, actions, statistics; no trailing newline."""
     return _format(rule, _names(domain))
 
@@ -137,7 +138,7 @@ def _format(rule: Rule, layout: tuple) -> str:
     return "\n".join(lines)
 
 
-def format_plan(plan: Plan, domain: semantics.Signature | None = None) -> str:
+def format_plan(plan: Plan, domain: semantics.Signature | str | None = None) -> str:
     """The whole plan, one blank line between rules; conditions and actions in the domain's
     sensor and control order when a domain is given, else in each rule's own order."""
     if not plan.rules:
@@ -146,7 +147,8 @@ def format_plan(plan: Plan, domain: semantics.Signature | None = None) -> str:
     return "\n\n".join(_format(r, layout) for r in plan.rules) + "\n"
 
 
-def format_plans(plans: list[Plan], domain: semantics.Signature | None = None) -> list[str]:
+def format_plans(plans: list[Plan], domain: semantics.Signature | str | None = None
+                 ) -> list[str]:
     """``format_plan`` of each plan; a rule object several plans hold is formatted once.
     After reproduction, offspring hold their parents' rule objects: in a checkpoint of an
     AUV run at generation 50, 8,267 rules were 5,003 objects, and writing the numbers
@@ -166,14 +168,25 @@ def format_plans(plans: list[Plan], domain: semantics.Signature | None = None) -
 
 
 def save_plan(plan: Plan, path: str | PathLike[str],
-              domain: semantics.Signature | None = None) -> None:
+              domain: semantics.Signature | str | None = None) -> None:
     """Write a plan file atomically: a temporary file in the same directory, fsync, rename.
 
     A reader never sees a half-written plan; a failure leaves the old file in place and
-    raises ``SamuelError`` naming the path.
+    raises ``SamuelError`` naming the path. The text is read back first (``load_plan``'s
+    checks, with the domain if given): a plan that would not load again (two rules of one
+    id, a strength above its mean, a plan built in Python) is refused, not written.
     """
+    from samuel.lang.parse import parse_plan
+
+    domain = semantics.signature_of(domain)
     text = format_plan(plan, domain)
     path = Path(path)
+    try:
+        parse_plan(text, domain, filename=str(path), stat_bounds=True)
+    except RuleSyntaxError as e:
+        where = f"line {e.line}: " if e.line is not None else ""
+        raise SamuelError(f"not writing plan file {path}: it would not load again "
+                          f"({where}{e.reason})") from None
     try:
         mode = path.stat().st_mode & 0o777
     except OSError:

@@ -81,7 +81,7 @@ def _parser() -> Lark:
     return Lark(grammar, parser="lalr", lexer="contextual")
 
 
-def parse_plan(text: str, domain: semantics.Signature | None = None, *,
+def parse_plan(text: str, domain: semantics.Signature | str | None = None, *,
                filename: str = "<plan>", initial_mean: float | None = None,
                strength_bias: float = 0.1, stat_bounds: bool = False) -> Plan:
     """Parse plan text; with ``domain``, also check every condition and action against it.
@@ -97,8 +97,10 @@ def parse_plan(text: str, domain: semantics.Signature | None = None, *,
     ``initial_mean`` by default the domain's starting mean (``Domain.initial_mean``, the
     middle of its payoff range, as ``samuel train`` reads plans; 0.5 without a domain).
     Raises ``RuleSyntaxError`` (file, line, column, caret) for anything wrong. A leading
-    UTF-8 byte-order mark (saved by some Windows editors) is ignored.
+    UTF-8 byte-order mark (saved by some Windows editors) is ignored. ``domain`` may be
+    a domain's name, made with its default options.
     """
+    domain = semantics.signature_of(domain)
     if text.startswith(_BOM):
         text = text[1:]
     try:
@@ -117,7 +119,7 @@ def starting_mean(domain: object, initial_mean: float | None) -> float:
     return float(start()) if callable(start) else 0.5
 
 
-def load_plan(path: str | PathLike[str], domain: semantics.Signature | None = None,
+def load_plan(path: str | PathLike[str], domain: semantics.Signature | str | None = None,
               **kw) -> Plan:
     """Read and parse a plan file, statistics within ``STAT_BOUNDS`` (and, with a
     domain, within what learning in it can give: ``Learnable``); an unreadable

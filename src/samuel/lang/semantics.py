@@ -48,6 +48,16 @@ class Problem(Exception):
         self.part = part
 
 
+def signature_of(domain: Signature | str | None) -> Signature | None:
+    """A domain given by its name (``"auv"``) made with its default options; anything
+    else as given. The plan functions take either, as ``samuel.Policy`` does."""
+    if isinstance(domain, str):
+        from samuel import domains
+
+        return domains.make(domain)
+    return domain
+
+
 def sensor_named(sig: Signature, name: str) -> Sensor:
     for s in sig.sensors:
         if s.name == name:

@@ -82,7 +82,8 @@ def initial_population(domain: Domain, settings: LearnSettings,
         base = Plan([general_rule([c.name for c in domain.controls], domain.initial_mean())])
         base.rules[0].id = 1
     else:
-        base = seed_plan
+        base = seed_plan.copy()
+        _number_rules([base], 1 + base.max_id())  # rules built in Python have id 0
     return [base.copy() for _ in range(settings.population)]
 
 
@@ -95,7 +96,13 @@ class Learner:
     test_success and test_payoff (and test_return, the mean of the environment's own
     returns, for a Gymnasium domain). ``best_plan`` is the tested plan with the best
     ``best_score``: (success rate, payoff) over its test and its ``validate_episodes``
-    validation episodes together; ``best_test`` is that plan's test.
+    validation episodes together; ``best_test`` is that plan's test. With
+    ``test_episodes`` 0 nothing is tested, and ``best_plan`` is the plan of the best
+    training payoff in the latest generation.
+
+    The learner owns the plans it is given (their statistics are learned in place); a
+    plan object given twice is copied, and rules whose ids are not positive or repeat
+    in their plan get fresh ones (``_number_rules``).
     """
 
     domain: Domain
@@ -119,7 +126,13 @@ class Learner:
                               "initial_population(domain, settings) makes one")
         self.next_id = max(self.next_id, 1 + max((p.max_id() for p in self.population),
                                                  default=0))
-        self.population = _own_rules(list(self.population))
+        seen: set[int] = set()  # a plan given twice ([plan] * n) is learned as n plans
+        population = []
+        for plan in self.population:
+            population.append(plan.copy() if id(plan) in seen else plan)
+            seen.add(id(plan))
+        self.next_id = _number_rules(population, self.next_id)
+        self.population = _own_rules(population)
         if self.best_score is None:  # a run from before validation: its test alone
             self.best_score = self.best_test
 
@@ -381,8 +394,9 @@ class Learner:
             pooled = self._validated(champion, score)
             if pooled > self.best_score:
                 self.best_score, self.best_test, self.best_plan = pooled, score, champion
-        elif self.best_plan is None:
-            self.best_plan = self.population[int(payoffs.argmax())].copy()
+        elif self.best_plan is None or s.test_episodes == 0:  # untested: the latest
+            self.best_plan = self.population[int(payoffs.argmax())].copy()  # generation's
+            # best training payoff (the first one's alone would stay at generation 0)
         self.history.append(record)
         # reproduce after the last generation too, so a run extended later (--resume
         # --generations) continues exactly as a longer run would have
@@ -461,6 +475,27 @@ def _discard(prefetched: tuple) -> None:
     if gate is not None:
         gate.discard()
     results.close()
+
+
+def _number_rules(population: list[Plan], next_id: int) -> int:
+    """Give a fresh id (from ``next_id``) to every rule whose id is not positive or
+    repeats another's in its plan: a plan file, a checkpoint and a trace name rules by
+    id, so two rules of a plan may not share one. Rules of one body get one id, so the
+    copies of a seed plan stay alike. Returns the next free id."""
+    fresh: dict[int, int] = {}
+    for plan in population:
+        ids = [r.id for r in plan.rules]
+        if min(ids, default=1) > 0 and len(set(ids)) == len(ids):
+            continue
+        taken: set[int] = set()
+        for rule in plan.rules:
+            if rule.id <= 0 or rule.id in taken:
+                key = id(rule.body)
+                if key not in fresh or fresh[key] in taken:
+                    fresh[key], next_id = next_id, next_id + 1
+                rule.id = fresh[key]
+            taken.add(rule.id)
+    return next_id
 
 
 def _own_rules(population: list[Plan]) -> list[Plan]:

@@ -77,22 +77,39 @@ def write_settings(out: Path, domain: Domain, settings: LearnSettings,
     (out / "settings.json").write_text(json.dumps(data, indent=2) + "\n")
 
 
+SEED_PLAN = "init_rules.plan"
+"""Where ``train`` keeps the plan a run from Python was seeded with (its config.toml's
+``init_rules``), so that ``samuel train --config`` makes the same run."""
+
+
 def train(domain: Domain, settings: LearnSettings, seed_plan: Plan | None = None,
           out: Path | None = None, backend: Any = None,
-          observers: tuple[Any, ...] = ()) -> Learner:
+          observers: tuple[Any, ...] = (), config: RunConfig | None = None) -> Learner:
     """Run the learning module to ``settings.generations``; write outputs to ``out``
-    (holding its run lock, ``samuel.run.lock``)."""
+    (holding its run lock, ``samuel.run.lock``): settings.json, config.toml, log.csv,
+    checkpoint.json and best.plan. ``config`` is what config.toml says (``samuel train``
+    passes its own); without it, the file is made from the arguments: the population
+    starts from ``seed_plan`` (kept as ``init_rules.plan``) or, without one, from the
+    maximally general rule (``adaptive``), as it does here."""
+    population = initial_population(domain, settings, seed_plan)
     if out is None:
-        learner = Learner(domain, settings, initial_population(domain, settings, seed_plan),
-                          backend=backend, observers=list(observers))
+        learner = Learner(domain, settings, population, backend=backend,
+                          observers=list(observers))
         learner.run()
         return learner
     out = Path(out)
     with hold_run(out):
         write_settings(out, domain, settings)
+        if config is None:
+            seeded = seed_plan is not None and bool(seed_plan.rules)
+            if seeded:  # the seed as the population has it (ids given), before learning
+                save_plan(population[0], out / SEED_PLAN, domain)
+            config = RunConfig(domain.name, domain.options, settings,
+                               init_rules=str((out / SEED_PLAN).resolve()) if seeded else None,
+                               adaptive=not seeded, out=str(out))
+        write_config(out, config)
         obs = [RunWriter(out), Checkpointer(out / CHECKPOINT), *observers]
-        learner = Learner(domain, settings, initial_population(domain, settings, seed_plan),
-                          backend=backend, observers=obs)
+        learner = Learner(domain, settings, population, backend=backend, observers=obs)
         learner.run()
         if learner.best_plan is not None:
             save_plan(learner.best_plan, out / "best.plan", domain)
@@ -107,12 +124,12 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
     ``log.csv`` is rewritten from the checkpoint's history and then appended to, and
     ``best.plan`` kept current, so a run stopped at any point and resumed ends with the same
     files as one that never stopped. A new ``generations`` is written to ``settings.json``
-    and ``config.toml``. Going beyond a finished run's end continues from its final
-    population exactly as a longer run would have, with one difference: the old last
-    generation was tested (a run tests its last generation), so its test stays in the log
-    and may have given the kept plan. The extended run equals a longer run exactly when
-    the old total is a multiple of ``test_interval`` (100 of 10: yes; 6 of 10: no). Going
-    back before the checkpoint is refused.
+    and to ``config.toml`` if the folder has one (``train`` writes it). Going beyond a
+    finished run's end continues from its final population exactly as a longer run would
+    have, with one difference: the old last generation was tested (a run tests its last
+    generation), so its test stays in the log and may have given the kept plan. The extended
+    run equals a longer run exactly when the old total is a multiple of ``test_interval``
+    (100 of 10: yes; 6 of 10: no). Going back before the checkpoint is refused.
 
     A ``config.toml`` whose domain or options were edited since the run began is
     rewritten to the run's own (the checkpoint's), and ``note`` is told: the run goes
