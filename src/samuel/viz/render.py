@@ -25,8 +25,9 @@ are taken from the whole episode, so every frame of an animation has the same vi
   control's setting over the decisions.
 
 Formats by extension: ``.png`` (the final frame: the whole track) or ``.gif``
-(``matplotlib.animation`` with ``PillowWriter``; at most ``MAX_FRAMES`` frames, the steps
-subsampled evenly, the last frame held; dpi 80).
+(each state drawn once on the Agg canvas and written by Pillow, as matplotlib's
+``PillowWriter`` writes, which draws each frame three times; at most ``MAX_FRAMES``
+frames, the steps subsampled evenly, the last frame held; dpi 80).
 """
 
 from __future__ import annotations
@@ -482,23 +483,26 @@ def render_episode(ep: Episode, out: str | Path) -> Path:
             fig.tight_layout()
             fig.savefig(path, dpi=PNG_DPI)
             return path
-        from matplotlib.animation import FuncAnimation, PillowWriter
-
-        if not PillowWriter.isAvailable():
+        try:
+            from PIL import Image
+        except ImportError:
             raise SamuelError("GIF output needs Pillow (pip install pillow); write a .png "
-                              "instead")
+                              "instead") from None
         frames = frame_indices(ep.steps)
-
-        def draw(k: int) -> list:
-            ax.clear()
-            arts = scene(ax, ep, k, k >= ep.steps)
-            return arts
-
-        draw(frames[-1])
+        scene(ax, ep, frames[-1], True)  # the whole episode sets the size and layout
         _fit(fig, ax)
         fig.tight_layout()
-        anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-        anim.save(path, writer=PillowWriter(fps=FPS), dpi=GIF_DPI)
+        fig.set_dpi(GIF_DPI)
+        drawn: dict[int, Image.Image] = {}
+        for k in frames:  # each state drawn once (the held last frame too)
+            if k not in drawn:
+                ax.clear()
+                scene(ax, ep, k, k >= ep.steps)
+                fig.canvas.draw()
+                drawn[k] = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+        images = [drawn[k] for k in frames]
+        images[0].save(path, save_all=True, append_images=images[1:],
+                       duration=int(1000 / FPS), loop=0)
         return path
     finally:
         plt.close(fig)
