@@ -255,6 +255,16 @@ def test_malformed_set(capsys, good_plan, pair):
     assert repr(pair.partition("=")[2]) in line or repr(pair) in line
 
 
+def test_an_option_set_twice_to_two_values_is_refused(capsys, good_plan):
+    code, _, err = run(capsys, "eval", "reach", str(good_plan), "--set", "size=7",
+                       "--set", "size=9")
+    line = assert_usage_error(code, err)
+    assert "--set size is given twice (size=7, then size=9)" in line
+    code, _, err = run(capsys, "eval", "reach", str(good_plan), "--set", "size=7",
+                       "--set", "size = 7", "--episodes", "2")
+    assert code == 0, err  # the same value twice says the same thing
+
+
 def test_nan_option_rejected(capsys, good_plan):
     code, _, err = run(capsys, "eval", "reach", str(good_plan), "--set", "noise=nan")
     assert_usage_error(code, err)

@@ -41,7 +41,11 @@ def _options(pairs: list[str]) -> dict[str, str]:
         key, sep, value = pair.partition("=")
         if not sep or not key.strip():
             raise SamuelError(f"--set expects KEY=VALUE, got {pair!r}")
-        out[key.strip()] = value.strip()
+        key, value = key.strip(), value.strip()
+        if key in out and out[key] != value:  # which one was meant is not ours to guess
+            raise SamuelError(f"--set {key} is given twice ({key}={out[key]}, then "
+                              f"{key}={value}): give each option once")
+        out[key] = value
     return out
 
 
