@@ -262,7 +262,7 @@ def _broken(state: dict, how: str) -> str:
     ("overflowing statistic", ["damaged", "population[0]", "mean must be at most 1e100"]),
     ("bad setting", ["damaged", "population"]),
     ("bad generation", ["damaged", "generation"]),
-    ("bad domain", ["damaged", "nowhere"]),
+    ("bad domain", ["its domain nowhere cannot be made here: unknown domain"]),
     ("negative generation", ["damaged", "generation -5 is out of range"]),
     ("huge generation", ["damaged", "generation 1000000000000000000000000000000 is out"]),
     ("generation past the bound", ["damaged", "generation 1000002 is out of range"]),

@@ -76,7 +76,33 @@ def test_a_plugin_domain_run_in_python_is_not_checked(monkeypatch):
       ("    return 0.5 * max(0.0", "    return 2.0 + max(0.0")],
      "outside payoff_range 0 .. 1"),
     ([("    state[S_TIME] = 0.0\n", "    state[S_TIME] = undefined_name\n")],
-     "its world model fails (episode 0 of its check): TypingError"),
+     "its world model fails in world_reset (episode 0 of its check, at reset): "
+     "NameError: name 'undefined_name' is not defined"),  # its Python source, run first
+    ([("        self.state_size = 3\n", "        self.state_size = 2\n")],
+     "world_reset indexes past the end of an array (episode 0 of its check, at reset; "
+     "state holds state_size = 2 values, params 2): IndexError"),
+    ([('        return np.array([self.options["steps"], self.options["noise"]], '
+       'dtype=np.float64)', '        return np.array([self.options["steps"]], '
+                             'dtype=np.float64)')],
+     "world_sense indexes past the end of an array (episode 0 of its check, decision 0; "
+     "state holds state_size = 3 values, params 1)"),
+    ([('        return np.array([self.options["steps"], self.options["noise"]], '
+       'dtype=np.float64)', '        return [self.options["steps"], self.options["noise"]]')],
+     "params() returned list, not a 1-D float64 numpy array"),
+    ([("        self.state_size = 3\n", "")], "it has no state_size"),
+    ([('LinearSensor("distance", DISTANCE)', 'LinearSensor("dock distance", DISTANCE)')],
+     "sensor name 'dock distance' cannot be written in a plan file"),
+    ([('LinearSensor("speed", SPEED)', 'LinearSensor("distance", SPEED)')],
+     "two sensors are named 'distance'"),
+    ([("    payoff_range = (0.0, 1.0)\n", "    payoff_range = (1.0, 0.0)\n")],
+     "payoff_range (1, 0) must go from low to high"),
+    ([("    return RUNNING\n", "    if state[S_TIME] < 5.0:\n        return RUNNING\n")],
+     "world_step returned None, not a status: every path through it must return one "
+     "(episode 0 of its check, decision 4)"),
+    ([("    readings[2] = min(int(state[S_TIME]), int(params[P_STEPS]))",
+       "    readings[2] = min(int(state[S_TIME]), len(object.__name__))")],
+     "its world model fails in world_sense (episode 1 of its check, decision 0): "
+     "TypingError: Untyped global name 'object'"),  # Python runs it; numba does not
 ])
 def test_a_breach_of_the_protocol_is_one_line(tmp_path, monkeypatch, changes, words):
     domain = _domain(tmp_path, monkeypatch, *changes)
@@ -86,11 +112,18 @@ def test_a_breach_of_the_protocol_is_one_line(tmp_path, monkeypatch, changes, wo
     assert "\n" not in msg and msg.startswith("domain docking: ") and words in msg, msg
 
 
+def test_a_compile_error_names_the_source_line(tmp_path, monkeypatch):
+    code = "readings[2] = min(int(state[S_TIME]), len(object.__name__))"
+    domain = _domain(tmp_path, monkeypatch, (
+        "readings[2] = min(int(state[S_TIME]), int(params[P_STEPS]))", code))
+    with pytest.raises(DomainError, match=r"\.py, line \d+: " + re.escape(code) + r"\)$"):
+        check_world(domain)
+
+
 def test_learning_stops_at_a_payoff_outside_the_payoff_range(tmp_path, monkeypatch):
     """A payoff that only good plans reach passes check_world's random walks; the run
     stops at the first one, before a checkpoint or plan holds statistics that would not
     read back."""
-    from samuel.errors import EvaluationError
     from samuel.learn.loop import Learner, initial_population
     from samuel.learn.settings import LearnSettings
 
@@ -99,6 +132,19 @@ def test_learning_stops_at_a_payoff_outside_the_payoff_range(tmp_path, monkeypat
     d.payoff_range = (lo, lo + 0.5 * (hi - lo))  # successes (payoff hi) now lie beyond it
     s = LearnSettings(population=8, episodes=10, generations=30, seed=1, test_episodes=0)
     learner = Learner(d, s, initial_population(d, s))
-    with pytest.raises(EvaluationError, match=r"payoff 1 is outside the domain's "
-                                              r"payoff_range 0 \.\. 0\.5"):
+    with pytest.raises(DomainError, match=r"payoff 1 is outside the domain's "
+                                          r"payoff_range 0 \.\. 0\.5"):
         learner.run()
+
+
+def test_learning_stops_at_a_nan_payoff(tmp_path, monkeypatch):
+    """NaN is in no range: a payoff that only good plans reach as NaN stops the run
+    (it filled log.csv with nan and left a checkpoint that would not load)."""
+    from samuel.learn.loop import Learner, initial_population
+    from samuel.learn.settings import LearnSettings
+
+    d = _domain(tmp_path, monkeypatch, ("    if status == SUCCESS:\n        return 1.0\n",
+                                        "    if status == SUCCESS:\n        return np.nan\n"))
+    s = LearnSettings(population=8, episodes=10, generations=30, seed=1, test_episodes=0)
+    with pytest.raises(DomainError, match=r"payoff nan is outside"):
+        Learner(d, s, initial_population(d, s)).run()

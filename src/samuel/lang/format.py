@@ -26,8 +26,14 @@ _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*\Z")
 _KEYWORDS = frozenset({"IF", "THEN", "AND", "ANY", "INF", "RULE", "STATS"})
 
 
+def writable_name(name: object) -> bool:
+    """Whether a plan file can name a sensor, control or value ``name``: letters, digits,
+    ``_`` and ``-``, starting with a letter or ``_``, and not a keyword."""
+    return isinstance(name, str) and bool(_NAME.match(name)) and name not in _KEYWORDS
+
+
 def _name(name: str, what: str) -> str:
-    if not isinstance(name, str) or not _NAME.match(name) or name in _KEYWORDS:
+    if not writable_name(name):
         raise ValueError(f"cannot write {what} name {name!r}: use letters, digits, _ and -, "
                          f"starting with a letter or _, and not a keyword")
     return name

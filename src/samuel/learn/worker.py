@@ -22,7 +22,7 @@ from samuel.cps.compile import STAT_FIELDS
 from samuel.cps.evaluate import CPSSettings, drive, evaluate_steps
 from samuel.cps.trace import Trace
 from samuel.domains.base import Domain
-from samuel.errors import EvaluationError, SamuelError
+from samuel.errors import DomainError, EvaluationError, SamuelError
 from samuel.lang.rule import ControlStats, Plan, Rule
 from samuel.learn.allocation import few_collections
 from samuel.learn.modify import modify
@@ -216,9 +216,10 @@ def _check_payoffs(domain: Domain, traces: list[Trace], seeds: np.ndarray,
     lo, hi = (float(x) for x in domain.payoff_range)
     for k, trace in enumerate(traces):
         p = trace.payoffs
-        if p.size and (p.min() < lo or p.max() > hi):
-            e = int(np.flatnonzero((p < lo) | (p > hi))[0])
-            raise EvaluationError(
+        inside = (p >= lo) & (p <= hi)  # NaN is in no range
+        if not inside.all():
+            e = int(np.flatnonzero(~inside)[0])
+            raise DomainError(
                 f"{domain.name}: plan {label + k}, episode seed {int(seeds[k, e])}: payoff "
                 f"{float(p[e]):g} is outside the domain's payoff_range {lo:g} .. {hi:g}, "
                 f"which must bound every payoff (docs/domains.md)")

@@ -187,8 +187,9 @@ def _domain(state: dict[str, Any], where: str) -> Domain:
     try:
         domain = domains.make(state["domain"], **options)
     except SamuelError as e:
-        if spec is None:
-            raise
+        if spec is None:  # the checkpoint is sound; the domain (not installed, or a
+            raise CheckpointError(f"{where}: its domain {state['domain']} cannot be made "
+                                  f"here: {e}") from None  # plugin that fails) is not
         raise CheckpointError(f"{where}: its domain does not set up from the sensor spec "
                               f"{spec} as that file is now: {e}") from None
     saved = state.get("source_digest")  # absent: written before digests, or no file
