@@ -5,6 +5,8 @@ never a traceback."""
 
 from __future__ import annotations
 
+import os
+
 import gymnasium
 import numpy as np
 import pytest
@@ -53,6 +55,8 @@ class Ones(gymnasium.Env):
                 obs = np.zeros(3, dtype=np.float32)
             elif self.fault == "raise":
                 raise RuntimeError("boom inside step")
+            elif self.fault == "four":  # the old gym API: done, not terminated/truncated
+                return obs, reward, False, {}
         return obs, reward, False, False, {}
 
 
@@ -80,7 +84,15 @@ class Pair(gymnasium.Env):
         return self.observation_space.sample(), 1.0, False, False, {}
 
 
-for fault in ("nan", "inf", "shape", "raise"):
+class BareReset(Ones):
+    """A reset that returns the observation alone (the old gym API)."""
+
+    def reset(self, *, seed=None, options=None):
+        return super().reset(seed=seed)[0]
+
+
+gymnasium.register("samuel-fault/bare-v0", entry_point=BareReset, max_episode_steps=STEPS)
+for fault in ("nan", "inf", "shape", "raise", "four"):
     gymnasium.register(f"samuel-fault/{fault}-v0", entry_point=Ones, kwargs={"fault": fault},
                        max_episode_steps=STEPS)
 gymnasium.register("samuel-wrapped/Reward10-v0", max_episode_steps=STEPS,
@@ -171,6 +183,10 @@ def run(capsys, *argv: str) -> tuple[int, str]:
     ("shape", 2, "step 4: the environment's observation has shape (3,), not its "
                  "observation space's (2,)"),
     ("raise", 1, "step 4: the environment's step raised RuntimeError: boom inside step"),
+    ("four", 2, "step 4: the environment's step returned 4 values, not the 5 of "
+                "Gymnasium's API (obs, reward, terminated, truncated, info)"),
+    ("bare", 2, "at reset: the environment's reset returned a ndarray, not the tuple of "
+                "Gymnasium's API (obs, info)"),
 ])
 def test_an_environment_fault_is_one_line_naming_episode_and_step(capsys, tmp_path, fault,
                                                                   code, words) -> None:
@@ -217,3 +233,29 @@ def test_cartpole_takes_its_own_time_limit_on_the_vector_path_too() -> None:
     seeds = episode_seeds(0, 0, 0, 20)[None]
     steps = [evaluate(d, [plan], seeds, learn=False, record=False)[0].steps for d in runs]
     assert steps[0].max() <= 30 and list(steps[0]) == list(steps[1])
+
+
+def test_a_module_in_this_folder_is_hinted_and_python_m_samuel_imports_it(tmp_path):
+    """The samuel command does not import from the current folder (python -m does): the
+    message says so, and ``python -m samuel`` takes the same command."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / "here_envs.py").write_text(
+        "import gymnasium\n"
+        "from gymnasium.envs.classic_control import CartPoleEnv\n"
+        "gymnasium.register('HereCart-v0', entry_point=CartPoleEnv, max_episode_steps=20)\n")
+    script = Path(sys.executable).parent / "samuel"
+    argv = ["domains", "gym:here_envs:HereCart-v0", "--set", "return_lo=0", "--set",
+            "return_hi=20"]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    got = subprocess.run([str(script), *argv], cwd=tmp_path, capture_output=True, text=True,
+                         env=env, timeout=120)
+    assert got.returncode == 2 and "Traceback" not in got.stderr, got.stderr
+    assert "here_envs is in this folder, which the samuel command does not import from: " \
+           "run python -m samuel" in got.stderr
+    got = subprocess.run([sys.executable, "-m", "samuel", *argv], cwd=tmp_path,
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert got.returncode == 0, got.stderr
+    assert got.stdout.startswith("gym:here_envs:HereCart-v0: the Gymnasium environment")

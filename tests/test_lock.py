@@ -88,6 +88,25 @@ def test_the_lock_is_reentrant_within_a_thread_and_refuses_another(tmp_path):
     assert lock._held == {}
 
 
+def test_resume_of_a_run_still_in_generation_0_says_it_is_held(tmp_path, capsys):
+    """A live run has its lock and no checkpoint until generation 0 ends: --resume says
+    it is in use, not that it stopped (and not to start it again)."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.toml").write_text("domain = 'reach'\n")
+    (out / "log.csv").write_text("generation\n")
+    proc = _holder(out)
+    try:
+        assert main(["train", "--resume", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert "in use by another samuel run" in err and "stopped" not in err, err
+    finally:
+        proc.stdin.close()
+        proc.wait(timeout=30)
+    assert main(["train", "--resume", str(out), "--quiet"]) == 2  # now: it stopped
+    assert "stopped during generation 0" in capsys.readouterr().err
+
+
 def test_resume_of_a_folder_without_a_run_creates_nothing(tmp_path, capsys):
     gone = tmp_path / "none"
     assert main(["train", "--resume", str(gone), "--quiet"]) == 2

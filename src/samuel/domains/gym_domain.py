@@ -220,10 +220,18 @@ def _import_env_module(env_id: str) -> str:
     try:
         importlib.import_module(module)
     except Exception as e:  # ImportError, or the module's own error while importing
+        import os
+
         from samuel.errors import one_line
 
+        hint = ""
+        top = module.split(".")[0]
+        if isinstance(e, ModuleNotFoundError) and e.name == top and (
+                os.path.exists(f"{top}.py") or os.path.isdir(top)):
+            hint = (f"; {top} is in this folder, which the samuel command does not import "
+                    f"from: run python -m samuel ..., or set PYTHONPATH=.")
         raise DomainError(f"gym:{env_id}: cannot import module {module!r} "
-                          f"({one_line(e)})") from None
+                          f"({one_line(e)}){hint}") from None
     return plain
 
 
@@ -1080,6 +1088,10 @@ wrapper of the environment's own stays (an entry point's ``TransformReward``,
 spaces, which the sensors and controls are built from, are theirs."""
 
 
+_RESET_RETURNS = ("obs", "info")
+_STEP_RETURNS = ("obs", "reward", "terminated", "truncated", "info")
+
+
 class _SingleEnvs(EpisodeBatch):
     """Generic: one environment per slot, made as ``STEPPED`` says."""
 
@@ -1102,6 +1114,18 @@ class _SingleEnvs(EpisodeBatch):
             raise EvaluationError(f"{self._where(i)}: the environment's {what} raised "
                                   f"{one_line(e)}") from e
 
+    def _returned(self, i: int, what: str, got, names: tuple[str, ...]) -> tuple:
+        """What ``reset``/``step`` returned, checked to be the tuple Gymnasium's API
+        gives (``names``): a 4-tuple step (the old gym API) would not unpack here."""
+        api = f"Gymnasium's API ({', '.join(names)})"
+        if not isinstance(got, tuple):
+            raise DomainError(f"{self._where(i)}: the environment's {what} returned a "
+                              f"{type(got).__name__}, not the tuple of {api}")
+        if len(got) != len(names):
+            raise DomainError(f"{self._where(i)}: the environment's {what} returned "
+                              f"{len(got)} values, not the {len(names)} of {api}")
+        return got
+
     def _reward(self, i: int, r) -> float:
         try:
             return float(r)
@@ -1123,8 +1147,9 @@ class _SingleEnvs(EpisodeBatch):
         self.seeds[:m] = seeds
         self.resetting = True
         try:
-            obs = [self._observation(i, self._call(i, "reset", self.envs[i].reset,
-                                                   seed=int(seeds[i]))[0]) for i in range(m)]
+            obs = [self._observation(i, self._returned(
+                i, "reset", self._call(i, "reset", self.envs[i].reset, seed=int(seeds[i])),
+                _RESET_RETURNS)[0]) for i in range(m)]
         finally:
             self.resetting = False
         self.obs = np.stack(obs)
@@ -1140,7 +1165,9 @@ class _SingleEnvs(EpisodeBatch):
         discrete = self.domain._action_kind == "discrete"
         for i in np.flatnonzero(alive[:m]):
             a = int(actions[i]) if discrete else actions[i]
-            o, r, te, tr, _ = self._call(i, "step", self.envs[i].step, a)
+            o, r, te, tr, _ = self._returned(i, "step", self._call(i, "step",
+                                                                   self.envs[i].step, a),
+                                             _STEP_RETURNS)
             self.obs[i] = self._observation(i, o)
             reward[i] = self._reward(i, r)
             term[i], trunc[i] = bool(te), bool(tr)

@@ -35,9 +35,13 @@ _guard = threading.Lock()
 
 
 def hold_existing_run(out: str | os.PathLike[str], checkpoint: str = "checkpoint.json"):
-    """``hold_run`` for ``--resume``: only a folder that holds a run's checkpoint is locked
-    (nothing is created elsewhere; the caller reports the missing run)."""
-    return hold_run(out) if (Path(out) / checkpoint).is_file() else nullcontext()
+    """``hold_run`` for ``--resume``: only a folder that holds a run's checkpoint, or its
+    lock file, is locked (nothing is created elsewhere; the caller reports the missing
+    run). A run still in generation 0 has a lock and no checkpoint yet: it is said to be
+    held, not to have stopped."""
+    folder = Path(out)
+    held = (folder / checkpoint).is_file() or (folder / LOCK_NAME).is_file()
+    return hold_run(out) if held else nullcontext()
 
 
 @contextmanager

@@ -171,12 +171,23 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     best = max((y for _, y in tested), default=None)
     if best is not None:
         title += f": best test success {best:.0f}%"
-    ax.set_title(title, fontsize=10)
+    ax.set_title(_wrapped(title), fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+TITLE_WIDTH = 78
+"""Characters of a title line at fontsize 10 across the figure (a gym: domain's id with
+its options runs longer: it is wrapped, not cut at both edges)."""
+
+
+def _wrapped(title: str) -> str:
+    import textwrap
+
+    return "\n".join(textwrap.wrap(title, TITLE_WIDTH, break_on_hyphens=False)) or title
 
 
 def _labels(runs: list[Path]) -> list[str]:
@@ -252,8 +263,8 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None,
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2 if len(logs) > 1 else 1,
               fontsize=8, frameon=False)
     world = worlds[0] + ": " if len(worlds) == 1 else ""
-    ax.set_title(f"{world}test success of {len(logs)} runs\n(dashed: population training "
-                 f"success)", fontsize=10)
+    ax.set_title(_wrapped(f"{world}test success of {len(logs)} runs") + "\n(dashed: "
+                 "population training success)", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
