@@ -400,17 +400,3 @@ def test_a_world_model_without_returns_gives_none() -> None:
     trace = evaluate(d, [Plan([general_rule([c.name for c in d.controls])])], seeds, learn=False,
                      record=False)[0]
     assert trace.returns is None and trace.mean_return() is None
-
-
-def test_a_cyclic_sensor_on_a_discrete_observation_reads_its_whole_numbers(tmp_path):
-    """FrozenLake's cell 0 .. 15, read round a circle: 16 values, 15 next to 0 (the
-    default bins split 0 .. 15 into 9 before, and 15 read as 0)."""
-    spec = tmp_path / "lake.toml"
-    spec.write_text('[payoff]\nlo = 0\nhi = 1\n\n[[sensor]]\nname = "cell"\nkind = "cyclic"\n')
-    d = domains.make("gym:FrozenLake-v1", sensors=str(spec))
-    assert d.sensors[0].kind == "cyclic" and d.sensors[0].values == tuple(range(16))
-    assert all(type(v) is int for v in d.sensors[0].values)
-    r = d.readings(np.array([[0], [7], [15]]))[:, 0]
-    assert [d.sensors[0].values[i] for i in r] == [0, 7, 15]
-    plan = parse_plan("IF cell is [15 .. 0] THEN action is ANY\n", d)  # wraps round
-    evaluate(d, [plan], _seeds(1, 2), learn=False)

@@ -81,8 +81,6 @@ Sensor spec file (TOML)
         [[sensor]]
         name = "heading"
         kind = "cyclic"          # values lo, lo + (hi-lo)/bins, ... < hi; wraps at hi
-                                 # (a Discrete dimension without lo, hi, bins: its whole
-                                 # numbers, the last next to the first)
         lo = -3.14159
         hi = 3.14159
         bins = 8
@@ -783,21 +781,10 @@ class GymDomain(Domain):
                                       f"not values")
                 lo = float(sp.get("lo", lo_b))
                 hi = float(sp.get("hi", hi_b))
-                whole = False
-                if kind == "discrete" and not {"lo", "hi", "bins"} & set(sp):
-                    # whole numbers lo_b .. hi_b round the circle: hi_b + 1 is lo_b again
-                    # (until 2026-12-25 the default bins split lo_b .. hi_b, and hi_b
-                    # read as lo_b)
-                    hi, bins, whole = hi_b + 1.0, int(hi_b - lo_b) + 1, True
-                    if bins > 64:
-                        raise DomainError(f"{at}: a cyclic sensor of {bins} whole numbers "
-                                          f"(at most 64 values): give bins")
                 if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
                     raise DomainError(f"{at}: a cyclic sensor needs finite lo < hi")
                 step = (hi - lo) / bins
                 values = tuple(_round(lo + k * step, 4) for k in range(bins))
-                if whole:  # written as the linear sensors of a discrete space are
-                    values = tuple(int(v) for v in values)
                 if list(values) != sorted(set(values)):
                     raise DomainError(f"{at}: too many bins for lo .. hi")
                 sensors.append(CyclicSensor(name, values))
