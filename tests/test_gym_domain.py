@@ -400,3 +400,18 @@ def test_a_world_model_without_returns_gives_none() -> None:
     trace = evaluate(d, [Plan([general_rule([c.name for c in d.controls])])], seeds, learn=False,
                      record=False)[0]
     assert trace.returns is None and trace.mean_return() is None
+
+
+def test_a_cyclic_sensor_on_a_discrete_observation_with_lo_hi_bins_reads_its_cells(
+        tmp_path):
+    """FrozenLake's cell 0 .. 15 round a circle, as the spec format's comment says to
+    write it (lo = 0, hi = 16, bins = 16): 15 next to 0, each cell its own value."""
+    spec = tmp_path / "lake.toml"
+    spec.write_text('[payoff]\nlo = 0\nhi = 1\n\n[[sensor]]\nname = "cell"\nkind = "cyclic"\n'
+                    'lo = 0\nhi = 16\nbins = 16\n')
+    d = domains.make("gym:FrozenLake-v1", sensors=str(spec))
+    assert d.sensors[0].kind == "cyclic" and d.sensors[0].values == tuple(range(16))
+    r = d.readings(np.array([[0], [7], [15]]))[:, 0]
+    assert [d.sensors[0].values[i] for i in r] == [0, 7, 15]
+    plan = parse_plan("IF cell is [15 .. 0] THEN action is ANY\n", d)  # wraps round
+    evaluate(d, [plan], _seeds(1, 2), learn=False)

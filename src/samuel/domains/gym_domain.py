@@ -81,6 +81,9 @@ Sensor spec file (TOML)
         [[sensor]]
         name = "heading"
         kind = "cyclic"          # values lo, lo + (hi-lo)/bins, ... < hi; wraps at hi
+                                 # (a Discrete(n) dimension's whole numbers round the
+                                 # circle: lo = 0, hi = n, bins = n; the defaults split
+                                 # 0 .. n - 1 into `bins` and read n - 1 as 0)
         lo = -3.14159
         hi = 3.14159
         bins = 8
