@@ -263,6 +263,10 @@ def test_an_option_set_twice_to_two_values_is_refused(capsys, good_plan):
     code, _, err = run(capsys, "eval", "reach", str(good_plan), "--set", "size=7",
                        "--set", "size = 7", "--episodes", "2")
     assert code == 0, err  # the same value twice says the same thing
+    code, _, err = run(capsys, "eval", "reach", str(good_plan), "--set", "sensors=a.toml",
+                       "--sensors", "b.toml")
+    assert "--set sensors and --sensors give two (sensors=a.toml, then sensors=b.toml)" in \
+        assert_usage_error(code, err)
 
 
 def test_nan_option_rejected(capsys, good_plan):

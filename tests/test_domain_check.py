@@ -77,15 +77,15 @@ def test_a_plugin_domain_run_in_python_is_not_checked(monkeypatch):
      "outside payoff_range 0 .. 1"),
     ([("    state[S_TIME] = 0.0\n", "    state[S_TIME] = undefined_name\n")],
      "its world model fails in world_reset (episode 0 of its check, at reset): "
-     "NameError: name 'undefined_name' is not defined"),  # its Python source, run first
+     "TypingError: NameError: name 'undefined_name' is not defined"),
     ([("        self.state_size = 3\n", "        self.state_size = 2\n")],
-     "world_reset indexes past the end of an array (episode 0 of its check, at reset; "
-     "state holds state_size = 2 values, params 2): IndexError"),
+     "world_reset indexes an array out of its bounds (episode 0 of its check, at reset; "
+     "state holds state_size = 2 values, params 2, readings 3, action 1): IndexError"),
     ([('        return np.array([self.options["steps"], self.options["noise"]], '
        'dtype=np.float64)', '        return np.array([self.options["steps"]], '
                              'dtype=np.float64)')],
-     "world_sense indexes past the end of an array (episode 0 of its check, decision 0; "
-     "state holds state_size = 3 values, params 1)"),
+     "world_sense indexes an array out of its bounds (episode 0 of its check, decision "
+     "0; state holds state_size = 3 values, params 1"),
     ([('        return np.array([self.options["steps"], self.options["noise"]], '
        'dtype=np.float64)', '        return [self.options["steps"], self.options["noise"]]')],
      "params() returned list, not a 1-D float64 numpy array"),
@@ -102,7 +102,7 @@ def test_a_plugin_domain_run_in_python_is_not_checked(monkeypatch):
     ([("    readings[2] = min(int(state[S_TIME]), int(params[P_STEPS]))",
        "    readings[2] = min(int(state[S_TIME]), len(object.__name__))")],
      "its world model fails in world_sense (episode 1 of its check, decision 0): "
-     "TypingError: Untyped global name 'object'"),  # Python runs it; numba does not
+     "TypingError: Untyped global name 'object'"),  # Python ran episode 0 as it is
 ])
 def test_a_breach_of_the_protocol_is_one_line(tmp_path, monkeypatch, changes, words):
     domain = _domain(tmp_path, monkeypatch, *changes)
@@ -148,3 +148,14 @@ def test_learning_stops_at_a_nan_payoff(tmp_path, monkeypatch):
     s = LearnSettings(population=8, episodes=10, generations=30, seed=1, test_episodes=0)
     with pytest.raises(DomainError, match=r"payoff nan is outside"):
         Learner(d, s, initial_population(d, s)).run()
+
+
+def test_what_python_refuses_and_numba_computes_is_left_to_the_compiled_run(tmp_path,
+                                                                             monkeypatch):
+    """math.sqrt of a negative number raises in Python and is nan in numba: a world that
+    clamps that nan away is fine compiled and must pass."""
+    domain = _domain(tmp_path, monkeypatch, (
+        "    state[S_TIME] += 1.0\n",
+        "    state[S_TIME] += 1.0 + min(0.0, math.sqrt(-1e-17) if True else 0.0) * 0.0\n"),
+        ("import numpy as np\n", "import math\n\nimport numpy as np\n"))
+    check_world(domain)

@@ -58,6 +58,17 @@ def test_a_plan_parsed_without_its_domain_is_checked_where_it_runs(reach, text, 
         assert "does not fit domain reach" in str(err.value) and words in str(err.value)
 
 
+def test_a_plan_that_does_not_fit_is_said_once_from_a_worker_process(reach):
+    """The error crosses from a pool worker whole: not re-prefixed (``<plan>: plan:``)."""
+    import pickle
+
+    err = RuleSyntaxError("rule 1 does not fit domain reach: unknown sensor", filename="plan")
+    assert str(pickle.loads(pickle.dumps(err))) == str(err)
+    err = RuleSyntaxError("bad", filename="x.plan", line=2, column=3, source="a\nbcd\n")
+    again = pickle.loads(pickle.dumps(err))
+    assert str(again) == str(err) and (again.line, again.column) == (2, 3)
+
+
 def test_seeds_of_the_wrong_shape_are_named(reach):
     plan = parse_plan(GENERAL, reach)
     with pytest.raises(ValueError, match=r"shape \(1, episodes\), not \(3,\)"):
@@ -85,10 +96,20 @@ def test_rules_built_in_python_get_ids_and_the_run_writes_files_it_reads(reach, 
     assert again.generation == learner.generation
     save_plan(learner.best_plan, tmp_path / "best.plan", reach)
     load_plan(tmp_path / "best.plan", reach)
-    # a population built by hand with clashing ids is numbered too
+    # a population built by hand with clashing ids is numbered too, a rule alike in
+    # every plan with one id
     own = Learner(reach, s, [built_in_python() for _ in range(4)])
     for plan in own.population:
         assert len({r.id for r in plan.rules}) == 3 and min(r.id for r in plan.rules) > 0
+        assert [r.id for r in plan.rules] == [r.id for r in own.population[0].rules]
+    # one rule object twice in a plan: two rules, two ids
+    r = Rule({"distance": Range(0, 3)}, {"move": Members(("north",))})
+    twice = Learner(reach, s, [Plan([r, r, Rule({}, {"move": ANY})]) for _ in range(6)])
+    for plan in twice.population:
+        assert len({x.id for x in plan.rules}) == 3 and len({id(x) for x in plan.rules}) == 3
+    twice.run()
+    save_checkpoint(twice, tmp_path / "twice.json")
+    load_checkpoint(tmp_path / "twice.json")
 
 
 def test_a_plan_given_twice_is_learned_as_two_plans(reach):
@@ -109,8 +130,13 @@ def test_without_tests_the_kept_plan_is_the_latest_generations_best(reach):
     not generation 0's (which was kept until now: the general rule alone)."""
     s = small(reach, test_episodes=0, generations=12, population=12, episodes=8)
     learner = Learner(reach, s, initial_population(reach, s))
-    learner.run()
-    assert len(learner.best_plan.rules) > 1  # SPECIALIZE has added rules since
+    kept = []
+    for _ in range(s.generations + 1):
+        learner.step()
+        kept.append(learner.best_plan)
+    assert all(a is not b for a, b in zip(kept, kept[1:], strict=False))  # new each time
+    assert len(kept[-1].rules) > 1  # SPECIALIZE has added rules since generation 0
+    assert max(r.born for r in kept[-1].rules) > 0
 
 
 def test_save_plan_refuses_a_plan_it_could_not_load_again(reach, tmp_path):
@@ -153,3 +179,16 @@ def test_a_run_folder_from_python_has_a_config_that_makes_the_same_run(reach, tm
     assert (tmp_path / "adaptive2" / "best.plan").read_text() == \
         (adaptive / "best.plan").read_text()
     capsys.readouterr()
+
+
+def test_a_run_of_a_domain_class_no_name_makes_writes_no_config(reach, tmp_path):
+    """A domain class used from Python directly (not installed, or another class than
+    its name makes): no config.toml could make the run again, so none is written."""
+    from samuel.domains.reach import ReachDomain
+
+    class Mine(ReachDomain):
+        pass
+
+    out = tmp_path / "mine"
+    train(Mine(), small(reach), None, out)
+    assert (out / "best.plan").is_file() and not (out / "config.toml").exists()

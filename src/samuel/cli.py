@@ -43,8 +43,10 @@ def _options(pairs: list[str]) -> dict[str, str]:
             raise SamuelError(f"--set expects KEY=VALUE, got {pair!r}")
         key, value = key.strip(), value.strip()
         if key in out and out[key] != value:  # which one was meant is not ours to guess
-            raise SamuelError(f"--set {key} is given twice ({key}={out[key]}, then "
-                              f"{key}={value}): give each option once")
+            told = "--set sensors and --sensors give two" if key == "sensors" else \
+                f"--set {key} is given twice"  # main appends --sensors FILE last
+            raise SamuelError(f"{told} ({key}={out[key]}, then {key}={value}): give each "
+                              f"option once")
         out[key] = value
     return out
 

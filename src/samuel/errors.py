@@ -52,6 +52,16 @@ class RuleSyntaxError(SamuelError, ValueError):
         else:
             text = f"{filename}: {message}"
         super().__init__(text)
+        self._source = source
+
+    def __reduce__(self):  # from a worker process: the parts, not the text (its args),
+        return (_rule_syntax_error, (self.reason, self.filename, self.line,  # which
+                                     self.column, self._source))  # would be re-prefixed
+
+
+def _rule_syntax_error(reason: str, filename: str, line: int | None, column: int | None,
+                       source: str | None) -> RuleSyntaxError:
+    return RuleSyntaxError(reason, filename=filename, line=line, column=column, source=source)
 
 
 SHOWN_WIDTH = 100

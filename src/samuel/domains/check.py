@@ -32,8 +32,10 @@ _STATUSES = {RUNNING: "RUNNING", SUCCESS: "SUCCESS", FAILURE: "FAILURE", TIMEOUT
 def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> None:
     """Raise ``DomainError`` for the first breach of the world-model protocol seen in
     ``episodes`` random-walk episodes (settings drawn uniformly, seeded). The first
-    episode runs the functions' Python source (``py_func``), where an index past the end
-    of ``state`` or ``params`` raises, as it does not in compiled code."""
+    episode runs the functions' Python source (``py_func``) first, where an index past
+    the end of ``state`` or ``params`` raises, as it does not in compiled code (helpers
+    the functions call stay compiled); any other error there is left to the compiled
+    run of the same episode, since Python's ``math`` raises where numba gives nan."""
     name = getattr(domain, "name", "") or type(domain).__name__
     _check_signature(domain, name)
     try:
@@ -59,10 +61,13 @@ def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> N
     state = np.zeros(domain.state_size, dtype=np.float64)
     readings = np.zeros(len(sizes), dtype=np.int64)
     action = np.zeros(len(n_settings), dtype=np.int64)
-    for e in range(episodes):
+    python = {fn: f.py_func for fn, f in funcs.items()}
+    e, source = 0, True  # episode 0 from the source first, then compiled
+    while e < episodes:
         rng = states[e].copy()
         where = f"episode {e} of its check"
-        run = {fn: f.py_func for fn, f in funcs.items()} if e == 0 else funcs
+        run = python if source else funcs
+        drawn = draws.bit_generator.state
         status = RUNNING
         state[:] = 0.0  # as the kernel hands each reset a zeroed state
         fn, t = "world_reset", -1
@@ -102,16 +107,24 @@ def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> N
             raise
         except IndexError as err:  # Python source only: compiled code does not check
             raise DomainError(
-                f"domain {name}: {fn} indexes past the end of an array ({where}"
+                f"domain {name}: {fn} indexes an array out of its bounds ({where}"
                 f"{_decision(t)}; state holds state_size = {domain.state_size} values, "
-                f"params {len(params)}): {one_line(err)}") from None
+                f"params {len(params)}, readings {len(sizes)}, action {len(n_settings)}): "
+                f"{one_line(err)}") from None
         except Exception as err:  # numba's typing errors, the world's own
+            if source:  # Python's math raises where numba's gives nan (a sqrt of -1e-17,
+                # a log of 0): the compiled episode decides
+                draws.bit_generator.state = drawn
+                source = False
+                continue
             raise DomainError(f"domain {name}: its world model fails in {fn} ({where}"
                               f"{_decision(t)}): {_error_text(err)}") from None
         if not (math.isfinite(payoff) and lo - 1e-9 <= payoff <= hi + 1e-9):
             raise DomainError(f"domain {name}: world_payoff gave {payoff} for a "
                               f"{_STATUSES[status]}, outside payoff_range {lo:g} .. "
                               f"{hi:g} ({where})")
+        source = False
+        e += 1
 
 
 def _decision(t: int) -> str:

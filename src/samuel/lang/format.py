@@ -180,7 +180,7 @@ def save_plan(plan: Plan, path: str | PathLike[str],
     A reader never sees a half-written plan; a failure leaves the old file in place and
     raises ``SamuelError`` naming the path. The text is read back first (``load_plan``'s
     checks, with the domain if given): a plan that would not load again (two rules of one
-    id, a strength above its mean, a plan built in Python) is refused, not written.
+    id, a strength above its mean) is refused, not written.
     """
     from samuel.lang.parse import parse_plan
 

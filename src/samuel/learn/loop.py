@@ -131,8 +131,8 @@ class Learner:
         for plan in self.population:
             population.append(plan.copy() if id(plan) in seen else plan)
             seen.add(id(plan))
-        self.next_id = _number_rules(population, self.next_id)
-        self.population = _own_rules(population)
+        self.population = _own_rules(population)  # first: one object held twice in a
+        self.next_id = _number_rules(self.population, self.next_id)  # plan, two ids
         if self.best_score is None:  # a run from before validation: its test alone
             self.best_score = self.best_test
 
@@ -480,9 +480,10 @@ def _discard(prefetched: tuple) -> None:
 def _number_rules(population: list[Plan], next_id: int) -> int:
     """Give a fresh id (from ``next_id``) to every rule whose id is not positive or
     repeats another's in its plan: a plan file, a checkpoint and a trace name rules by
-    id, so two rules of a plan may not share one. Rules of one body get one id, so the
-    copies of a seed plan stay alike. Returns the next free id."""
-    fresh: dict[int, int] = {}
+    id, so two rules of a plan may not share one. Rules of the same conditions and
+    actions get one id, so the copies of a seed plan stay alike. The plans' rule objects
+    must be their own (``_own_rules``). Returns the next free id."""
+    fresh: dict[tuple, int] = {}
     for plan in population:
         ids = [r.id for r in plan.rules]
         if min(ids, default=1) > 0 and len(set(ids)) == len(ids):
@@ -490,7 +491,7 @@ def _number_rules(population: list[Plan], next_id: int) -> int:
         taken: set[int] = set()
         for rule in plan.rules:
             if rule.id <= 0 or rule.id in taken:
-                key = id(rule.body)
+                key = (rule.body.ckey, rule.body.akey)
                 if key not in fresh or fresh[key] in taken:
                     fresh[key], next_id = next_id, next_id + 1
                 rule.id = fresh[key]

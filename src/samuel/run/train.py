@@ -90,7 +90,8 @@ def train(domain: Domain, settings: LearnSettings, seed_plan: Plan | None = None
     checkpoint.json and best.plan. ``config`` is what config.toml says (``samuel train``
     passes its own); without it, the file is made from the arguments: the population
     starts from ``seed_plan`` (kept as ``init_rules.plan``) or, without one, from the
-    maximally general rule (``adaptive``), as it does here."""
+    maximally general rule (``adaptive``), as it does here. No config.toml is written
+    where no file could make the run again (``_config_of``)."""
     population = initial_population(domain, settings, seed_plan)
     if out is None:
         learner = Learner(domain, settings, population, backend=backend,
@@ -101,19 +102,38 @@ def train(domain: Domain, settings: LearnSettings, seed_plan: Plan | None = None
     with hold_run(out):
         write_settings(out, domain, settings)
         if config is None:
-            seeded = seed_plan is not None and bool(seed_plan.rules)
-            if seeded:  # the seed as the population has it (ids given), before learning
-                save_plan(population[0], out / SEED_PLAN, domain)
-            config = RunConfig(domain.name, domain.options, settings,
-                               init_rules=str((out / SEED_PLAN).resolve()) if seeded else None,
-                               adaptive=not seeded, out=str(out))
-        write_config(out, config)
+            config = _config_of(domain, settings, seed_plan, population[0], out)
+        if config is not None:
+            write_config(out, config)
         obs = [RunWriter(out), Checkpointer(out / CHECKPOINT), *observers]
         learner = Learner(domain, settings, population, backend=backend, observers=obs)
         learner.run()
         if learner.best_plan is not None:
             save_plan(learner.best_plan, out / "best.plan", domain)
     return learner
+
+
+def _config_of(domain: Domain, settings: LearnSettings, seed_plan: Plan | None,
+               start: Plan, out: Path) -> RunConfig | None:
+    """The config.toml of a run begun from Python, or None where no file can make it
+    again: a domain class its name does not make (one used from Python directly, not
+    installed), or a seed plan that would not load again (a plan file refuses it)."""
+    from samuel import domains
+
+    try:
+        if domains.domain_class(domain.name) is not type(domain):
+            return None
+    except SamuelError:
+        return None
+    seeded = seed_plan is not None and bool(seed_plan.rules)
+    if seeded:  # the seed as the population has it (ids given), before learning
+        try:
+            save_plan(start, out / SEED_PLAN, domain)
+        except SamuelError:
+            return None
+    return RunConfig(domain.name, domain.options, settings,
+                     init_rules=str((out / SEED_PLAN).resolve()) if seeded else None,
+                     adaptive=not seeded, out=str(out))
 
 
 def resume(out: Path, generations: int | None = None, backend: Any = None,
