@@ -132,6 +132,10 @@ def test_messages_that_need_the_environment_name_the_file_too(tmp_path):
         "SPEC.toml: 2 [[control]] tables for the 1 action dimensions of gym:CartPole-v1"
     assert spec_error(tmp_path, '[[control]]\nname = "p"\nsettings = ["a", "b", "c"]\n') == \
         "SPEC.toml: control p: settings must list 2 names"
+    assert spec_error(tmp_path, '[[sensor]]\nname = "c"\nkind = "structured"\n'
+                                'values = [0, 1, 2]\nleaves = ["any", "b", "c"]\n') == \
+        "SPEC.toml: sensor c: a leaf may not be named any without a hierarchy: the " \
+        "leaves go under a root named any (name the leaf otherwise, or give the hierarchy)"
 
 
 class Bits(gymnasium.Env):

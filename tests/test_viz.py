@@ -434,6 +434,8 @@ def test_the_picture_names_the_options_that_are_not_the_defaults():
     assert make("auv", mines=50, drift=7.0).options_text() == " (mines=50, drift=7)"
     assert make("auv").options_text() == ""
     assert make("reach", size=11).options_text() == " (size=11)"
+    gym = make("gym:MountainCarContinuous-v0", **{"env.goal_velocity": 0.1})
+    assert gym.options_text() == " (env.goal_velocity=0.1)"  # the environment's own too
 
 
 def test_a_drifting_mine_is_drawn_with_its_path_from_where_it_started():

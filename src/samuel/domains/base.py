@@ -157,11 +157,11 @@ class Domain:
 
     @classmethod
     def options_text_of(cls, options: dict[str, Any]) -> str:
-        """``options_text`` of options as a run's settings.json holds them (unknown keys
-        are left out)."""
+        """``options_text`` of options as a run's settings.json holds them (keys beyond
+        the defaults, a Gymnasium environment's ``env.*``, are shown as given)."""
         defaults = cls.resolve({})
         given = [f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                 for k, v in options.items() if k in defaults and defaults[k] != v]
+                 for k, v in options.items() if k not in defaults or defaults[k] != v]
         return f" ({', '.join(given)})" if given else ""
 
     def describe(self) -> dict[str, Any]:

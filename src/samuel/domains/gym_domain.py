@@ -820,6 +820,11 @@ class GymDomain(Domain):
                     raise DomainError(f"{at}: hierarchy must be a table")
                 tree = {str(k): [str(c) for c in v] for k, v in hierarchy.items()}
                 if not tree:
+                    if "any" in [str(x) for x in leaves]:  # the root it would go under
+                        raise DomainError(f"{at}: a leaf may not be named any without a "
+                                          f"hierarchy: the leaves go under a root named "
+                                          f"any (name the leaf otherwise, or give the "
+                                          f"hierarchy)")
                     tree = {"any": [str(x) for x in leaves]}
                 sensor = StructuredSensor.of(name, tree)
                 inner = {p for p, _ in sensor.children}
