@@ -192,3 +192,14 @@ def test_a_run_of_a_domain_class_no_name_makes_writes_no_config(reach, tmp_path)
     out = tmp_path / "mine"
     train(Mine(), small(reach), None, out)
     assert (out / "best.plan").is_file() and not (out / "config.toml").exists()
+
+
+def test_a_gym_domain_without_a_return_range_reads_plans_and_decides_by_name():
+    """Reading a plan and deciding with it need no return range (payoffs are 0 .. 1
+    whatever it is): by name, such a domain gets a stand-in, as samuel show does."""
+    import samuel
+
+    plan = parse_plan("IF x0 is [0 .. 3]\nTHEN action is [2]\n",
+                      "gym:FrozenLake-v1")
+    policy = samuel.Policy(plan, "gym:FrozenLake-v1")
+    assert policy(np.array(1)) == 2

@@ -680,15 +680,10 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def _domain_to_read(name: str, options: dict[str, Any]) -> Domain:
-    """A domain to check plans against: a gym domain without a return range (which maps
-    returns to payoffs, and reading a plan needs none) gets a stand-in one."""
+    """A domain to check plans against (``domains.make_to_read``)."""
     from samuel import domains
-    from samuel.domains.gym_domain import ReturnRangeMissing
 
-    try:
-        return domains.make(name, **options)
-    except ReturnRangeMissing:
-        return domains.make(name, **{**options, "return_lo": 0, "return_hi": 1})
+    return domains.make_to_read(name, **options)
 
 
 def cmd_explain(args: argparse.Namespace) -> int:

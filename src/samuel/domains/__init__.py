@@ -97,6 +97,18 @@ def make(name: str, **options: Any) -> Domain:
     return domain
 
 
+def make_to_read(name: str, **options: Any) -> Domain:
+    """``make``, for reading plans and deciding with them: a Gymnasium domain without a
+    return range (which maps returns to payoffs, in 0 .. 1 whatever the range) gets a
+    stand-in one, which neither needs."""
+    from samuel.domains.gym_domain import ReturnRangeMissing
+
+    try:
+        return make(name, **options)
+    except ReturnRangeMissing:
+        return make(name, **{**options, "return_lo": 0, "return_hi": 1})
+
+
 _CHECKED: set[tuple[type, str]] = set()
 
 

@@ -49,12 +49,13 @@ class Problem(Exception):
 
 
 def signature_of(domain: Signature | str | None) -> Signature | None:
-    """A domain given by its name (``"auv"``) made with its default options; anything
+    """A domain given by its name (``"auv"``) made with its default options (a Gymnasium
+    one without a return range with a stand-in: ``domains.make_to_read``); anything
     else as given. The plan functions take either, as ``samuel.Policy`` does."""
     if isinstance(domain, str):
         from samuel import domains
 
-        return domains.make(domain)
+        return domains.make_to_read(domain)
     return domain
 
 
