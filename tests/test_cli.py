@@ -563,7 +563,10 @@ def test_show_checks_a_gym_plan_without_a_return_range(capsys, tmp_path):
     code, out, err = run(capsys, "show", str(plan), "--domain", "gym:Taxi-v4")
     assert code == 0 and "IF x0 is [0 .. 5]" in out and "STATS action mean 0.5" in out, err
     code, _, err = run(capsys, "eval", "gym:Taxi-v4", str(plan))
-    assert "no return range is declared" in assert_usage_error(code, err)
+    line = assert_usage_error(code, err)
+    assert "no return range is declared" in line and "return_hi=500" not in line
+    code, _, err = run(capsys, "eval", "gym:FrozenLake-v1", str(plan))
+    assert "(its reward_threshold, a solved return, is 0.7)" in assert_usage_error(code, err)
     plan.write_text("IF x0 is [0 .. 600]\nTHEN action is [1]\n")
     code, _, err = run(capsys, "show", str(plan), "--domain", "gym:Taxi-v4")
     assert "600" in assert_usage_error(code, err, lines=None)

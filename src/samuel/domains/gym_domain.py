@@ -646,10 +646,14 @@ class GymDomain(Domain):
         self._obs_layout()
         self._check_action_space()
         if not self.return_hi > self.return_lo:
+            told = getattr(env.spec, "reward_threshold", None) if env.spec else None
+            known = f" (its reward_threshold, a solved return, is {told:g})" \
+                if isinstance(told, (int, float)) else ""
             raise ReturnRangeMissing(
                 f"{self.name}: no return range is declared (return_lo={self.return_lo}, "
-                f"return_hi={self.return_hi}): set both, e.g. --set return_lo=0 --set "
-                f"return_hi=500, or give them in the sensor spec's [payoff] table")
+                f"return_hi={self.return_hi}): set both to the lowest and highest return "
+                f"an episode can give{known}, --set return_lo=LO --set return_hi=HI, or "
+                f"give them in the sensor spec's [payoff] table")
         if not limit:
             raise DomainError(f"{self.name} has no max_episode_steps: set --set max_steps=N")
         self.max_steps = int(limit)
