@@ -132,7 +132,13 @@ def test_training_into_a_finished_run_says_it_replaces_it(tmp_path, capsys):
     assert main(["train", "reach", "--out", str(out), *flags]) == 0
     assert "replacing" not in capsys.readouterr().err
     assert main(["train", "reach", "--out", str(out), *flags]) == 0
-    assert f"replacing the run in {out}" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"replacing the run in {out}" in err and "stay, of the old run" not in err
+    (out / "learning_curve.png").write_bytes(b"png")  # what plot and prune left there
+    (out / "best_pruned.plan").write_text("")
+    assert main(["train", "reach", "--out", str(out), *flags]) == 0
+    assert "(--resume " + str(out) + " continues it instead); best_pruned.plan, " \
+           "learning_curve.png stay, of the old run" in capsys.readouterr().err
 
 
 def test_the_lock_holder_removes_what_a_killed_writer_left(tmp_path, capsys):

@@ -542,8 +542,15 @@ def cmd_train(args: argparse.Namespace) -> int:
         # (an unreachable scheduler, --backend threads with one) leaves a finished run's
         # files as they were, and is the only message
         if (out / "checkpoint.json").exists():  # said even with --quiet: work is lost
+            from samuel.run.lock import LOCK_NAME
+
+            own = {"checkpoint.json", "log.csv", "best.plan", "config.toml",
+                   "settings.json", LOCK_NAME}
+            left = sorted(p.name for p in out.iterdir() if p.is_file()
+                          and p.name not in own and not p.name.startswith("."))
+            stale = f"; {', '.join(left)} stay, of the old run" if left else ""
             print(f"samuel: note: replacing the run in {out} (--resume {out} continues "
-                  "it instead)", file=sys.stderr)
+                  f"it instead){stale}", file=sys.stderr)
         try:
             with make_progress(cfg.quiet) as progress:
                 learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,),
