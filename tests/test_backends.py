@@ -326,6 +326,54 @@ def test_an_unreachable_scheduler_is_one_clear_error() -> None:
         DaskBackend(f"tcp://127.0.0.1:{_free_port()}", timeout="1s")
 
 
+class _Failing:
+    """A Dask future whose result raises ``err``."""
+
+    def __init__(self, err: BaseException) -> None:
+        self.err = err
+
+    def result(self):
+        raise self.err
+
+    def done(self) -> bool:
+        return True
+
+
+def test_what_the_dask_cluster_raises_is_one_line() -> None:
+    """A worker that cannot import the domain's module, workers that keep dying, a
+    scheduler gone: one line each (tracebacks before), the run's own errors unchanged."""
+    import asyncio
+
+    from distributed import KilledWorker
+    from distributed.comm.core import CommClosedError
+
+    from samuel.errors import DomainError, SamuelError
+    from samuel.run.backends import _DaskResults
+
+    def said(err: BaseException) -> BaseException:
+        with pytest.raises(BaseException) as info:
+            list(_DaskResults(None, [_Failing(err)], "tcp://10.0.0.1:8786"))
+        return info.value
+
+    missing = ModuleNotFoundError("No module named 'mydocking'", name="mydocking")
+    got = said(missing)
+    assert type(got) is SamuelError
+    assert str(got).startswith("a Dask worker cannot import module 'mydocking': the "
+                               "workers need the domain's (or environment's) module too")
+    got = said(KilledWorker("task-1", "tcp://10.0.0.2:4000", 3))
+    assert isinstance(got, EvaluationError) and "Dask workers kept dying" in str(got)
+    for gone in (CommClosedError("in <TCP (closed)>: Stream is closed"),
+                 asyncio.CancelledError(), OSError("connection reset")):
+        got = said(gone)
+        assert isinstance(got, EvaluationError), gone
+        assert str(got).startswith("the Dask scheduler at tcp://10.0.0.1:8786 went away")
+        assert str(got).endswith("--resume continues") and "\n" not in str(got)
+    own = DomainError("reach: payoff nan is outside")
+    assert said(own) is own  # a task's own error goes through as it is
+    assert type(said(ZeroDivisionError("x"))) is ZeroDivisionError
+    assert type(said(KeyboardInterrupt())) is KeyboardInterrupt
+
+
 def test_a_world_model_error_names_plan_and_episode_seed(fail_on_episode) -> None:
     """An exception inside evaluation stops the run with plan, episode seed and error."""
     d = domains.make("reach")
@@ -657,3 +705,39 @@ def test_workers_that_die_under_a_script_hint_at_the_main_guard(monkeypatch, tmp
     del script.__file__  # an interactive session
     script.__spec__ = None
     assert backends._script_hint() == ""
+
+
+def test_a_threads_run_resumes_on_dask_when_a_scheduler_is_given(tmp_path, capsys) -> None:
+    """The run's own backend gives way to --scheduler (threads takes none): it was
+    refused with a flag the user never gave."""
+    from samuel.cli import main
+
+    out = tmp_path / "run"
+    small = ["--population", "6", "--episodes", "2", "--quiet"]
+    assert main(["train", "reach", "--generations", "1", "--workers", "2", "--backend",
+                 "threads", "--out", str(out), *small]) == 0
+    assert main(["train", "--resume", str(out), "--generations", "2", "--scheduler",
+                 "local", "--workers", "1", "--quiet"]) == 0, capsys.readouterr().err
+    again = tmp_path / "again"  # the same, extended serially
+    assert main(["train", "reach", "--generations", "1", "--workers", "1", "--out",
+                 str(again), *small]) == 0
+    assert main(["train", "--resume", str(again), "--generations", "2", "--quiet"]) == 0
+    assert (out / "log.csv").read_text() == (again / "log.csv").read_text()
+    assert (out / "best.plan").read_text() == (again / "best.plan").read_text()
+
+
+def test_a_scheduler_without_workers_is_said(capsys) -> None:
+    from samuel.cli import _note_idle
+
+    class Idle:
+        name, scheduler = "dask", "tcp://10.0.0.1:8786"
+
+        def workers_now(self) -> int:
+            return 0
+
+    _note_idle(Idle())
+    assert capsys.readouterr().err == ("samuel: note: the Dask scheduler at "
+                                       "tcp://10.0.0.1:8786 has no workers yet: the run "
+                                       "waits until one joins\n")
+    _note_idle(SerialBackend())
+    assert capsys.readouterr().err == ""

@@ -539,6 +539,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     out = Path(cfg.out) if cfg.out else Path("runs") / f"{folder}-s{cfg.learn.seed}"
     with hold_run(out):  # before any file is written: one run per folder
         backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)  # a bad one
+        _note_idle(backend)
         # (an unreachable scheduler, --backend threads with one) leaves a finished run's
         # files as they were, and is the only message
         if (out / "checkpoint.json").exists():  # said even with --quiet: work is lost
@@ -579,6 +580,13 @@ def _resume(args: argparse.Namespace) -> int:
         return _resume_in(out, args)
 
 
+def _note_idle(backend: Any) -> None:
+    """Say so when a Dask scheduler has no workers: the run waits for them, silently."""
+    if getattr(backend, "name", "") == "dask" and not backend.workers_now():
+        print(f"samuel: note: the Dask scheduler at {backend.scheduler} has no workers yet: "
+              f"the run waits until one joins", file=sys.stderr)
+
+
 def _resume_in(out: Path, args: argparse.Namespace) -> int:
     from samuel.run.backends import make_backend
     from samuel.run.config import read_config
@@ -596,8 +604,10 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
         if workers is None and kind is None and scheduler is None:
             scheduler = run.get("scheduler")  # Dask again only if nothing else is asked
         workers = run.get("workers") if workers is None else workers
-        kind = run.get("backend") if kind is None else kind
+        if kind is None and not (args.scheduler and run.get("backend") == "threads"):
+            kind = run.get("backend")  # a --scheduler given moves a threads run to Dask
     backend = make_backend(workers, scheduler, kind)
+    _note_idle(backend)
     ran = _Generations()
     try:
         with make_progress(args.quiet) as progress:

@@ -41,7 +41,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from samuel.cps.turns import gates_closed, python_turn, release_turn, try_turn
-from samuel.errors import SamuelError
+from samuel.errors import EvaluationError, SamuelError
 from samuel.learn.allocation import raise_threshold
 
 MAX_RESTARTS = 5
@@ -519,6 +519,7 @@ class DaskBackend:
         except ImportError:  # pragma: no cover - dask is a core dependency
             raise SamuelError("the Dask backend needs 'dask[distributed]' installed") from None
         self._cluster = None
+        self.scheduler = scheduler
         if scheduler == "local":
             n = workers or os.cpu_count() or 1
             one_blas_thread()
@@ -535,18 +536,22 @@ class DaskBackend:
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})) or
                            (workers or 1))
 
+    def workers_now(self) -> int:
+        """The workers the scheduler has now (0: tasks wait for one to join)."""
+        return len(self.client.scheduler_info().get("workers", {}))
+
     def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> list[Any]:
         return list(self.imap(fn, tasks))
 
     def imap(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
         tasks = list(tasks)
-        n = max(1, len(self.client.scheduler_info().get("workers", {})) or self.workers)
+        n = max(1, self.workers_now() or self.workers)
         # pickled and submitted here, by the time this returns: the caller may then
         # change what the tasks hold (``PoolBackend.imap``)
         blobs = [pickle.dumps(c, pickle.HIGHEST_PROTOCOL)
                  for c in _chunks(tasks, _chunk_size(len(tasks), n))]
         futures = self.client.map(_run_pickled, [fn] * len(blobs), blobs, pure=False)
-        return _DaskResults(self.client, futures)
+        return _DaskResults(self.client, futures, self.scheduler)
 
     def close(self) -> None:
         self.client.close()
@@ -557,9 +562,42 @@ class DaskBackend:
 class _DaskResults(_Submitted):
     """``DaskBackend.imap``'s results, in order."""
 
-    def __init__(self, client: Any, futures: list[Any]) -> None:
+    def __init__(self, client: Any, futures: list[Any], scheduler: str = "") -> None:
         self._client, self._futures = client, futures
-        self._gen = (item for f in futures for item in f.result())
+        self._scheduler = scheduler
+        self._gen = (item for f in futures for item in self._result(f))
+
+    def _result(self, future: Any) -> list[Any]:
+        """A chunk's results; what the cluster (not the task) raised, in one line: the
+        finished generations are in the checkpoint, and ``--resume`` goes on from it."""
+        try:
+            return future.result()
+        except SamuelError:
+            raise
+        except ModuleNotFoundError as e:  # the task unpickled on a worker without it
+            raise SamuelError(f"a Dask worker cannot import module {e.name!r}: the workers "
+                              f"need the domain's (or environment's) module too: install "
+                              f"it where they run, or start them with it on PYTHONPATH"
+                              ) from None
+        except (KeyboardInterrupt, SystemExit, GeneratorExit):
+            raise
+        except BaseException as e:  # noqa: BLE001 - the cluster's own errors, named (an
+            kind = type(e).__name__  # asyncio CancelledError is no Exception)
+            if kind == "KilledWorker":
+                why = "Dask workers kept dying on a task (out of memory?)"
+            elif kind in ("CommClosedError", "CancelledError", "FutureCancelledError",
+                          "StreamClosedError") or isinstance(e, (OSError, TimeoutError)):
+                why = f"the Dask scheduler at {self._scheduler} went away"
+            else:
+                raise
+            from samuel.errors import one_line
+
+            try:
+                detail = one_line(e)
+            except Exception:  # noqa: BLE001 - a message that cannot print itself
+                detail = kind
+            raise EvaluationError(f"{why} ({detail}); the checkpoint keeps the finished "
+                                  f"generations: --resume continues") from None
 
     def _cancel(self) -> None:
         self._client.cancel([f for f in self._futures if not f.done()])
