@@ -37,7 +37,7 @@ def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> N
     the functions call stay compiled); any other error there is left to the compiled
     run of the same episode, since Python's ``math`` raises where numba gives nan."""
     name = getattr(domain, "name", "") or type(domain).__name__
-    _check_signature(domain, name)
+    params = _check_signature(domain, name)
     try:
         module = importlib.import_module(domain.world_module)
     except Exception as e:
@@ -52,7 +52,6 @@ def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> N
             raise DomainError(f"domain {name}: {domain.world_module}.{fn} is not compiled: "
                               "the world functions must be numba @njit functions")
         funcs[fn] = f
-    params = domain.params()
     sizes = [s.n_values for s in domain.sensors]
     n_settings = [c.n_settings for c in domain.controls]
     lo, hi = domain.payoff_range
@@ -153,11 +152,11 @@ _REQUIRED = ("sensors", "controls", "state_size", "max_steps", "payoff_range",
              "world_module")
 
 
-def _check_signature(domain: Any, name: str) -> None:
+def _check_signature(domain: Any, name: str) -> np.ndarray:
     """What the kernel reads off the domain, there and of the right kind: sensors and
     controls with names a plan file can write, no two sensors or two controls of one name,
     a state of at least one value,
-    params a 1-D float64 array, a payoff range from low to high."""
+    params a 1-D float64 array (returned), a payoff range from low to high."""
     missing = [a for a in _REQUIRED if not hasattr(domain, a)]
     if missing:
         raise DomainError(f"domain {name}: it has no {', '.join(missing)} (set in setup(), "
@@ -194,6 +193,7 @@ def _check_signature(domain: Any, name: str) -> None:
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise DomainError(f"domain {name}: payoff_range ({lo:g}, {hi:g}) must go from low "
                           f"to high, both finite")
+    return params
 
 
 def _shape(x: Any) -> str:

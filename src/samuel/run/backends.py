@@ -41,7 +41,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from samuel.cps.turns import gates_closed, python_turn, release_turn, try_turn
-from samuel.errors import DomainError, EvaluationError, SamuelError
+from samuel.errors import DomainError, EvaluationError, SamuelError, one_line
 from samuel.learn.allocation import raise_threshold
 
 MAX_RESTARTS = 5
@@ -578,17 +578,14 @@ class _DaskResults(_Submitted):
                               f"install it where they run, or start them with it on "
                               f"PYTHONPATH)") from None
             raise
-        except SamuelError:
-            raise
         except ModuleNotFoundError as e:  # the task unpickled on a worker without it
             raise SamuelError(f"a Dask worker cannot import module {e.name!r}: the workers "
                               f"need the domain's (or environment's) module too: install "
                               f"it where they run, or start them with it on PYTHONPATH"
                               ) from None
-        except (KeyboardInterrupt, SystemExit, GeneratorExit):
-            raise
         except BaseException as e:  # noqa: BLE001 - the cluster's own errors, named (an
-            kind = type(e).__name__  # asyncio CancelledError is no Exception)
+            kind = type(e).__name__  # asyncio CancelledError is no Exception); the
+            # rest (the run's own errors, an interrupt) goes on as it is
             if kind == "KilledWorker":
                 why = "Dask workers kept dying on a task (out of memory?)"
             elif kind in ("CommClosedError", "CancelledError", "FutureCancelledError",
@@ -596,8 +593,6 @@ class _DaskResults(_Submitted):
                 why = f"the Dask scheduler at {self._scheduler} went away"
             else:
                 raise
-            from samuel.errors import one_line
-
             try:
                 detail = one_line(e)
             except Exception:  # noqa: BLE001 - a message that cannot print itself

@@ -211,6 +211,7 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None,
     drawn all the same (success is a fraction in every domain)."""
     logs = [(Path(d), read_log(d)) for d in run_dirs]
     labels = _labels([run for run, _ in logs])
+    worlds = sorted({log.domain + log.options for _, log in logs if log.domain})
     if note is not None:
         seen: dict[str, Path] = {}
         for run, _ in logs:
@@ -220,7 +221,6 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None,
                 note(f"{run} is given twice{also}: its curve is drawn twice")
             seen.setdefault(key, run)
         named = sorted({log.domain for _, log in logs if log.domain})
-        worlds = sorted({log.domain + log.options for _, log in logs if log.domain})
         if len(named) > 1:
             note(f"the runs are of different domains ({', '.join(named)}): their success "
                  f"rates share one axis")
@@ -234,7 +234,6 @@ def compare_runs(run_dirs: list[str | Path], out: str | Path | None = None,
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    worlds = sorted({log.domain + log.options for _, log in logs if log.domain})
     fig, ax = plt.subplots(figsize=(6.8, 4.2 + 0.18 * ((len(logs) + 1) // 2)), dpi=100)
     lo, hi = math.inf, -math.inf
     for k, (_, log) in enumerate(logs):
