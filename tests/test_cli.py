@@ -17,7 +17,7 @@ from samuel.cli import main
 from samuel.domains import make
 from samuel.lang.format import format_plan
 from samuel.lang.parse import load_plan, parse_plan
-from samuel.run.train import LOG_FIELDS
+from samuel.run.train import LOG_FIELDS, log_row
 
 TRAIN = ["--generations", "2", "--population", "6", "--episodes", "3", "--seed", "1",
          "--quiet"]
@@ -119,12 +119,21 @@ def test_train_writes_outputs(trained, dom):
     for r in rows[1:]:
         assert 0.0 <= float(r[1]) <= 1.0  # best payoff in the payoff range
     assert rows[1][6] != "" and rows[3][6] != ""  # tested at generation 0 and at the end
+    cells = [c for r in rows[1:] for c in r[1:] if c]
+    assert all(len(c.lstrip("-").replace(".", "").lstrip("0")) <= 12 for c in cells
+               if "e" not in c)  # at most 12 significant digits: no float noise
     settings = json.loads((trained / "settings.json").read_text())
     assert settings["domain"] == "reach"
     assert settings["options"]["size"] == 9
     learn = settings["learn"]
     assert (learn["generations"], learn["population"], learn["episodes"], learn["seed"]) == \
         (2, 6, 3, 1)
+
+
+def test_log_rows_round_floats_and_keep_the_rest():
+    record = {"generation": 3, "best_payoff": 0.12499999999999999, "mean_payoff": 1 / 3,
+              "success_rate": 0.1 + 0.2, "mean_rules": 5.0, "test_success": ""}
+    assert log_row(record) == [3, "0.125", "0.333333333333", "0.3", "", "5", "", "", ""]
 
 
 def test_train_prints_summary_and_progress(capsys, tmp_path):

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+import pytest
 from PIL import Image
 
 from samuel.cli import main
 from samuel.domains import make
 from samuel.experiments import table1, table2
 from samuel.lang.parse import load_plan
+from samuel.spread import sample_sd
 
 TINY1 = table1.Protocol(runs=2, generations=2, population=4, episodes=2, test_interval=1,
                         test_episodes=10, seed=3)
@@ -24,6 +27,8 @@ def test_table1_writes_the_paper_layout(tmp_path) -> None:
     for row in data["table"].values():
         assert len(row["learned"]["runs"]) == 2 and len(row["initial"]["runs"]) == 2
         assert 0.0 <= row["learned"]["mean"] <= 1.0
+        a, b = row["learned"]["runs"]
+        assert row["learned"]["sd"] == pytest.approx(abs(a - b) / 2 ** 0.5)  # n - 1
     assert data["curve"]["generations"] == [0, 1, 2]
     text = (tmp_path / "table1.md").read_text()
     # the paper's 96 % beside the mean over runs; its 46, 91, 41 % beside the best plan,
@@ -158,3 +163,11 @@ def test_table1_champion_weighs_the_validation_that_chose_a_runs_plan() -> None:
                 "tests": {"learned": {"25 mines": fresh}}}
 
     assert table1.champion([run(0, 0.9, 0.7, 0.8), run(1, 0.8, 0.8, 0.75)])["run"] == 1
+
+
+def test_sample_sd_divides_by_n_minus_one_and_gives_one_run_no_spread() -> None:
+    assert sample_sd([0.2, 0.4, 0.9]) == pytest.approx(np.std([0.2, 0.4, 0.9], ddof=1))
+    assert sample_sd([0.7]) == 0.0
+    runs = [[0.1, 0.5], [0.3, 0.5]]
+    assert list(sample_sd(runs, axis=0)) == pytest.approx([2 ** 0.5 / 10, 0.0])
+    assert list(sample_sd([[0.1, 0.5]], axis=0)) == [0.0, 0.0]

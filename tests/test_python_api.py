@@ -125,6 +125,20 @@ def test_a_plan_given_twice_is_learned_as_two_plans(reach):
     assert format_plan(a.best_plan, reach) == format_plan(b.best_plan, reach)
 
 
+@pytest.mark.parametrize("given", [3, 10])
+def test_a_population_of_any_size_breeds_the_settings_size(reach, given):
+    """Generation 0 evaluates every plan given; from generation 1 the population has
+    settings.population plans (Learner's docstring)."""
+    s = small(reach)
+    learner = Learner(reach, s, [Plan([]) for _ in range(given)] +
+                      initial_population(reach, s)[:1])
+    learner.step()
+    assert learner.history[0]["mean_rules"] == pytest.approx(1 / (given + 1))  # every plan
+    assert len(learner.population) == s.population != given + 1
+    learner.step()
+    assert len(learner.population) == s.population
+
+
 def test_without_tests_the_kept_plan_is_the_latest_generations_best(reach):
     """test_episodes 0: the plan kept is the last generation's best by training payoff,
     not generation 0's (which was kept until now: the general rule alone)."""

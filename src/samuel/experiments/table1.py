@@ -30,6 +30,7 @@ from samuel.lang.parse import load_plan, parse_plan
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
 from samuel.run.config import RunConfig, write_config
+from samuel.spread import sample_sd
 
 PAPER_DRIFT = 7.0
 """The paper's drifting mines: "random walks at a speed of seven units" (the AUV's
@@ -155,7 +156,7 @@ def champion(results: list[dict[str, Any]]) -> dict[str, Any]:
 
 def _stats(values: list[float]) -> dict[str, Any]:
     a = np.asarray(values, dtype=float)
-    return {"mean": float(a.mean()), "sd": float(a.std()), "min": float(a.min()),
+    return {"mean": float(a.mean()), "sd": sample_sd(a), "min": float(a.min()),
             "max": float(a.max()), "runs": [float(v) for v in a]}
 
 
@@ -177,7 +178,7 @@ def summarize(protocol: Protocol, results: list[dict[str, Any]], wall: float,
         "protocol": asdict(protocol),
         "table": table,
         "curve": {"generations": gens, "runs": curves,
-                  "mean": list(np.mean(curves, axis=0)), "sd": list(np.std(curves, axis=0))},
+                  "mean": list(np.mean(curves, axis=0)), "sd": list(sample_sd(curves, axis=0))},
         "runs": [{k: r[k] for k in ("run", "seed", "best_test", "best_score", "train_seconds")}
                  for r in results],
         "wall_seconds": wall,
@@ -192,7 +193,7 @@ def markdown(summary: dict[str, Any]) -> str:
         f"{p['runs']} runs x {p['generations']} generations, population {p['population']}, "
         f"{p['episodes']} episodes per evaluation; each test {p['test_episodes']} episodes; "
         f"drifting mines at speed {p.get('drift', PAPER_DRIFT):g}. "
-        "Mean ± sd over runs; paper in brackets"
+        "Mean ± sd (the sample sd, n - 1) over runs; paper in brackets"
         + (" (the paper's after 100 generations)" if p["generations"] != 100 else "")
         + ", beside the figure it stands for: the paper's 96 % is the mean of its runs, its "
         "other learned figures are those of its best plan of the whole experiment "

@@ -32,6 +32,7 @@ from samuel.lang.parse import load_plan
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
 from samuel.run.config import RunConfig, write_config
+from samuel.spread import sample_sd
 
 ROWS: tuple[tuple[str, str, bool], ...] = (
     ("Evasion", "evasion", False),
@@ -105,7 +106,7 @@ def run_one(task: tuple[Protocol, str, bool, int, bool]) -> dict[str, Any]:
 
 def _stats(values: list[float]) -> dict[str, Any]:
     a = np.asarray(values, dtype=float)
-    return {"mean": float(a.mean()), "sd": float(a.std()), "runs": [float(v) for v in a]}
+    return {"mean": float(a.mean()), "sd": sample_sd(a), "runs": [float(v) for v in a]}
 
 
 def summarize(protocol: Protocol, results: list[dict[str, Any]], wall: float) -> dict:
@@ -133,7 +134,7 @@ def markdown(summary: dict[str, Any]) -> str:
         "",
         f"{p['runs']} runs x {g} generations, population {p['population']}, "
         f"{p['episodes']} episodes per evaluation; tests of {p['test_episodes']} episodes. "
-        "Success in percent, mean ± sd over runs; paper in brackets"
+        "Success in percent, mean ± sd (the sample sd, n - 1) over runs; paper in brackets"
         + (" (the paper's figures are at generation 50)" if g != 50 else "")
         + "; the paper's Navigation has 13 sensors, one more than its section 2.1.1 lists.",
         "",

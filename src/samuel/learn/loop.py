@@ -102,7 +102,9 @@ class Learner:
 
     The learner owns the plans it is given (their statistics are learned in place); a
     plan object given twice is copied, and rules whose ids are not positive or repeat
-    in their plan get fresh ones (``_number_rules``).
+    in their plan get fresh ones (``_number_rules``). The population given may have
+    any size: generation 0 evaluates every plan given, and selection breeds
+    ``settings.population`` plans from them, the size from generation 1 on.
     """
 
     domain: Domain

@@ -39,6 +39,18 @@ LOG_FIELDS = ("generation", "best_payoff", "mean_payoff", "success_rate", "basel
 """``log.csv``'s columns; ``test_return`` (the tested plan's mean return in the
 environment's own units) is filled for Gymnasium domains only."""
 
+LOG_DIGITS = 12
+"""Significant digits of ``log.csv``'s numbers: enough for any figure a reader compares,
+and no float noise (0.125, not 0.12499999999999999). The exact values live in the
+checkpoint, which resumes from them; the log is for reading and plotting."""
+
+
+def log_row(record: dict[str, Any]) -> list[Any]:
+    """One ``log.csv`` row: ``record``'s fields in ``LOG_FIELDS`` order, floats rounded to
+    ``LOG_DIGITS`` significant digits, a missing field blank."""
+    return [format(v, f".{LOG_DIGITS}g") if isinstance(v, float) else v
+            for v in (record.get(k, "") for k in LOG_FIELDS)]
+
 
 class RunWriter:
     """Writes ``log.csv`` row by row and ``best.plan`` when the best plan changes."""
@@ -55,12 +67,12 @@ class RunWriter:
         writer = csv.writer(buf)
         writer.writerow(LOG_FIELDS)
         for record in history or ():
-            writer.writerow([record.get(k, "") for k in LOG_FIELDS])
+            writer.writerow(log_row(record))
         write_atomic(out / "log.csv", buf.getvalue())
 
     def on_generation(self, learner: Learner, record: dict[str, Any]) -> None:
         with open(self.out / "log.csv", "a", newline="") as f:
-            csv.writer(f).writerow([record.get(k, "") for k in LOG_FIELDS])
+            csv.writer(f).writerow(log_row(record))
         if learner.best_plan is not None and id(learner.best_plan) != self._best_id:
             self._best_id = id(learner.best_plan)
             save_plan(learner.best_plan, self.out / "best.plan", learner.domain)
@@ -167,7 +179,8 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
         except SamuelError as err:  # the checkpoint is the run: write the file again
             if note is not None:
                 note(f"{err}; the run goes on from its checkpoint, and {saved.name} is "
-                     f"written again from it")
+                     f"written again from it (its domain, options and learning settings; "
+                     f"the checkpoint holds no workers, backend or init_rules to write)")
             write_config(out, RunConfig(learner.domain.name, learner.domain.options,
                                         learner.settings))
             file, apart = read_config(saved), {}

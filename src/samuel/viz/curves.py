@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from samuel.spread import sample_sd
+
 
 def plot_learning_curve(generations: Sequence[int], runs: Sequence[Sequence[float]],
                         out: Path, *, initial: float | None = None, title: str = "",
@@ -32,7 +34,7 @@ def plot_learning_curve(generations: Sequence[int], runs: Sequence[Sequence[floa
 
     g = np.asarray(generations, dtype=float)
     y = np.asarray(runs, dtype=float) * 100.0
-    mean, sd = y.mean(axis=0), y.std(axis=0)
+    mean, sd = y.mean(axis=0), sample_sd(y, axis=0)
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
     if len(y) > 1:
         ax.fill_between(g, y.min(axis=0), y.max(axis=0), color="tab:blue", alpha=0.12,
