@@ -222,6 +222,28 @@ def test_reward_at_the_end_terminated_and_truncated() -> None:
     env.reset(seed=0, options={})  # nothing to drop
 
 
+def test_a_reset_that_raised_leaves_no_episode_to_step() -> None:
+    """As gymnasium.make makes it: step after a refused reset says "call reset()" (it went
+    on with the episode before), and a good reset then steps. Gymnasium's
+    PassiveEnvChecker, which the registration leaves out, raised a TypeError of its own
+    on every step once its first reset had raised."""
+    stay = np.array([4])
+    env = gymnasium.make("samuel/Reach-v0")
+    with pytest.raises(ValueError, match="reset takes no options"):
+        env.reset(options={"size": 5})
+    with pytest.raises(RuntimeError, match=r"its reset raised\): call reset\(\)"):
+        env.step(stay)
+    env.reset(seed=1)
+    assert env.step(stay)[1:4] == (0.0, False, False)
+    env.step(stay)
+    with pytest.raises(ValueError, match="reset takes no options"):
+        env.reset(seed=2, options={"size": 5})
+    with pytest.raises(RuntimeError, match=r"call reset\(\)"):
+        env.step(stay)
+    assert "PassiveEnvChecker" not in str(env)
+    env.close()
+
+
 def test_episodes_match_the_compiled_kernel_when_no_tie_breaks() -> None:
     from samuel.policy import Policy
 

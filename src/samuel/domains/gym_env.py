@@ -46,7 +46,16 @@ Rewards, episode end
     ``payoff``, ``steps`` and ``seed_word`` (the episode's seed word, a ``numpy.uint64``:
     a vector environment stacks it into a uint64 array, where a Python int of 2**63 or
     more would overflow); after the episode has ended, ``step`` raises until
-    ``reset``. (Until 2026-12-25 every TIMEOUT was ``truncated``.)
+    ``reset``, as after a ``reset`` that raised (``reset(options=...)`` is refused):
+    "call reset()". (Until 2026-12-25 every TIMEOUT was ``truncated``.)
+
+Registration
+    With ``disable_env_checker=True``: ``gymnasium.make`` adds no ``PassiveEnvChecker``
+    (``OrderEnforcing<SamuelEnv>``). Once its first ``reset`` had raised, that wrapper
+    failed every later ``step`` with a ``TypeError`` of its own (it compares the first
+    step's data with the first reset's, which it never got), whatever the environment
+    did; ``gymnasium.make(ID, disable_env_checker=False)`` still adds it. The environments
+    pass ``gymnasium.utils.env_checker.check_env`` (the tests run it).
 
 Randomness
     ``reset(seed=s)`` starts the episode whose xoshiro state is
@@ -309,6 +318,7 @@ class SamuelEnv(gymnasium.Env):
         return info
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self._done = True  # a reset that raises leaves no episode to step on with
         if options:  # they would be dropped without a word
             raise ValueError(f"reset takes no options (got {sorted(options)}): a domain's "
                              f"options go to gymnasium.make(ID, KEY=VALUE), and hold for "
@@ -336,7 +346,8 @@ class SamuelEnv(gymnasium.Env):
 
     def step(self, action):
         if self._done or self._rng is None:
-            raise RuntimeError("the episode has ended (or never started): call reset()")
+            raise RuntimeError("the episode has ended (or never started, or its reset raised): "
+                               "call reset()")
         a = np.asarray(action, dtype=np.int64).reshape(-1)
         n = self.action_space.nvec
         if a.shape != n.shape or (a < 0).any() or (a >= n).any():
@@ -434,7 +445,7 @@ def register_envs() -> list[str]:
             continue
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point="samuel.domains.gym_env:SamuelEnv",
-                               kwargs={"domain": name})
+                               kwargs={"domain": name}, disable_env_checker=True)
         done.append(env_id)
     return done
 
