@@ -564,6 +564,19 @@ def test_domains_shows_one_domain_as_its_options_set_it_up(capsys):
     assert "name it" in assert_usage_error(code, err)
 
 
+def test_a_gym_success_level_above_the_return_range_is_a_usage_error(capsys, tmp_path):
+    plan = tmp_path / "cp.plan"
+    plan.write_text("IF pole_angle is [-0.2 .. 0.2]\nTHEN push is [left]\n")
+    code, _, err = run(capsys, "eval", "gym:CartPole-v1", str(plan), "--set", "success=600")
+    line = assert_usage_error(code, err)
+    assert "success=600 is above return_hi=500" in line and "at most 500" in line
+    spec = tmp_path / "spec.toml"
+    spec.write_text("[payoff]\nlo = 0\nhi = 100\n")
+    code, _, err = run(capsys, "eval", "gym:CartPole-v1", str(plan), "--sensors", str(spec))
+    assert "success=475 (samuel's default for CartPole-v1) is above return_hi=100" in \
+        assert_usage_error(code, err)
+
+
 def test_show_checks_a_gym_plan_without_a_return_range(capsys, tmp_path):
     """Reading a plan needs the sensors, not the range that maps returns to payoffs;
     scoring episodes still needs it."""

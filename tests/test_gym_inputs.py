@@ -171,3 +171,58 @@ def test_a_worker_refuses_a_sensor_spec_edited_since_the_domain_was_set_up(tmp_p
     spec.write_text('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.2, 0.0, 0.2]\n')
     with pytest.raises(DomainError, match="has changed since this run set up its domain"):
         pickle.loads(blob)
+
+
+def _refused(match: str, **options) -> str:
+    with pytest.raises(DomainError, match=match) as info:
+        domains.make("gym:CartPole-v1", **options)
+    return str(info.value)
+
+
+def test_a_success_level_outside_the_return_range_is_refused(tmp_path) -> None:
+    """success above return_hi no episode reaches; below return_lo an episode of payoff 0
+    succeeds: refused, naming both values, however each was given."""
+    said = _refused(r"success=600 is above return_hi=500", success=600)
+    assert said.startswith("gym:CartPole-v1: success=600 is above return_hi=500, ")
+    assert "give success at most 500, or raise return_hi" in said
+    _refused(r"success=475 \(samuel's default for CartPole-v1\) is above return_hi=400",
+             return_hi=400)
+    _refused(r"success=-5 is below return_lo=0.*give success at least 0", success=-5)
+    _refused(r"train_success=501 is above return_hi=500.*no training episode",
+             train_success=501)
+    with pytest.raises(DomainError, match=r"success=0.7 \(the environment's reward_threshold\) "
+                                          r"is above return_hi=0.5"):
+        domains.make("gym:FrozenLake-v1", return_lo=0, return_hi=0.5)
+    spec = tmp_path / "spec.toml"  # the spec's [payoff] table, and options over it
+    spec.write_text("[payoff]\nhi = 400\n")
+    _refused(r"success=475 .* above return_hi=400", sensors=str(spec))
+    assert domains.make("gym:CartPole-v1", sensors=str(spec), success=400).success == 400
+    spec.write_text("[payoff]\nsuccess = 600\n")
+    _refused(r"success=600 is above return_hi=500", sensors=str(spec))
+    assert domains.make("gym:CartPole-v1", sensors=str(spec), return_hi=600).success == 600
+    # the edges stay, and a training level below the range (every training episode of
+    # some payoff a success) is left as it was
+    d = domains.make("gym:CartPole-v1", success=500, train_success=-10)
+    assert (d.success, d.train_success) == (500.0, -10.0)
+    assert domains.make("gym:CartPole-v1", success=0).success == 0.0
+    with pytest.raises(DomainError, match="return range is reversed"):  # said first
+        domains.make("gym:CartPole-v1", return_lo=600)
+
+
+def test_reading_a_plan_needs_no_success_level_in_a_stand_in_range() -> None:
+    """make_to_read's stand-in range (0 .. 1) is below FrozenLake's threshold of 0.7 only
+    in the domain it makes to read plans with, which never scores an episode."""
+    d = domains.make_to_read("gym:Taxi-v4")  # reward_threshold 8
+    assert (d.return_hi, d.success) == (1.0, 1.0)
+    with pytest.raises(DomainError, match="success=8 .* above return_hi=1"):
+        domains.make_to_read("gym:Taxi-v4", return_lo=0, return_hi=1)  # a range given
+
+
+def test_the_missing_range_says_the_user_chooses_it() -> None:
+    with pytest.raises(DomainError) as info:
+        domains.make("gym:CliffWalking-v1")
+    said = str(info.value)
+    assert "declares no reward_threshold, so you must choose both" in said
+    assert "500" not in said
+    with pytest.raises(DomainError, match=r"\(its reward_threshold, a solved return, is 8\)"):
+        domains.make("gym:Taxi-v4")

@@ -100,13 +100,15 @@ def make(name: str, **options: Any) -> Domain:
 def make_to_read(name: str, **options: Any) -> Domain:
     """``make``, for reading plans and deciding with them: a Gymnasium domain without a
     return range (which maps returns to payoffs, in 0 .. 1 whatever the range) gets a
-    stand-in one, which neither needs."""
+    stand-in one, which neither needs, and success levels in it (a reward_threshold of
+    200 is above a stand-in return_hi of 1)."""
     from samuel.domains.gym_domain import ReturnRangeMissing
 
     try:
         return make(name, **options)
     except ReturnRangeMissing:
-        return make(name, **{**options, "return_lo": 0, "return_hi": 1})
+        return make(name, **{**options, "return_lo": 0, "return_hi": 1, "success": 1,
+                             "train_success": 1})
 
 
 _CHECKED: set[tuple[type, str]] = set()

@@ -49,8 +49,10 @@ Arguments (``--set KEY=VALUE``, or keywords of ``make``)
     ``return_lo``, ``return_hi`` (float): the return range mapped to payoff [0, 1].
     ``success`` (float): return threshold of a success (default: ``TABLE``'s, else the
     environment's ``reward_threshold``, else ``return_hi``). ``train_success`` (float): the
-    same for training episodes (default: ``TABLE``'s, else ``success``). ``bins`` (int,
-    9): values per automatic sensor grid.
+    same for training episodes (default: ``TABLE``'s, else ``success``). ``success`` must
+    lie in ``return_lo .. return_hi`` and ``train_success`` not above ``return_hi`` (no
+    episode reaches a return above it), however each is given: else a DomainError naming
+    both values. ``bins`` (int, 9): values per automatic sensor grid.
     ``action_bins`` (int, 5): settings per Box action dimension. ``samples`` (int, 5000)
     and ``bin_seed`` (int, 0): random-action steps for quantile grids. ``max_steps`` (int,
     0 = the environment's). ``vector`` (int, 1): use the vectorized fast path when there
@@ -647,13 +649,18 @@ class GymDomain(Domain):
         self._check_action_space()
         if not self.return_hi > self.return_lo:
             told = getattr(env.spec, "reward_threshold", None) if env.spec else None
-            known = f" (its reward_threshold, a solved return, is {told:g})" \
-                if isinstance(told, (int, float)) else ""
+            if isinstance(told, (int, float)):
+                choose = (f"set both to the lowest and highest return an episode can give "
+                          f"(its reward_threshold, a solved return, is {told:g})")
+            else:  # nothing to suggest: no number here would be more than a guess
+                choose = ("samuel cannot tell them and the environment declares no "
+                          "reward_threshold, so you must choose both: the lowest and "
+                          "highest return an episode can give")
             raise ReturnRangeMissing(
                 f"{self.name}: no return range is declared (return_lo={self.return_lo}, "
-                f"return_hi={self.return_hi}): set both to the lowest and highest return "
-                f"an episode can give{known}, --set return_lo=LO --set return_hi=HI, or "
-                f"give them in the sensor spec's [payoff] table")
+                f"return_hi={self.return_hi}): {choose}, --set return_lo=LO --set "
+                f"return_hi=HI, or give them in the sensor spec's [payoff] table")
+        self._check_success_levels()
         if not limit:
             raise DomainError(f"{self.name} has no max_episode_steps: set --set max_steps=N")
         self.max_steps = int(limit)
@@ -664,6 +671,37 @@ class GymDomain(Domain):
         self._build_sensors(sensor_specs, source if "sensor" in spec else "")
         self._build_controls(control_specs, source if "control" in spec else "")
         self._batches: dict[tuple[str, int], Any] = {}
+
+    def _check_success_levels(self) -> None:
+        """``success`` within the return range, ``train_success`` not above it: a level
+        above ``return_hi`` (the highest return an episode can give) no episode reaches,
+        and one below ``return_lo`` makes an episode scored payoff 0 a success."""
+        lo, hi = self.return_lo, self.return_hi
+        for key, level in (("success", self.success), ("train_success", self.train_success)):
+            if level > hi:
+                episode = "training episode" if key == "train_success" else "episode"
+                why = (f"is above return_hi={hi:g}, the highest return an episode can "
+                       f"give, so no {episode} could succeed")
+                fix = f"at most {hi:g}, or raise return_hi"
+            elif level < lo and key == "success":
+                why = (f"is below return_lo={lo:g}, the return scored payoff 0, so an "
+                       f"episode of the lowest payoff would succeed")
+                fix = f"at least {lo:g}, or lower return_lo"
+            else:
+                continue
+            raise DomainError(f"{self.name}: {key}={level:g}{self._origin(key)} {why}: "
+                              f"give {key} {fix} (--set {key}=R, or {key} in the sensor "
+                              f"spec's [payoff] table)")
+
+    def _origin(self, key: str) -> str:
+        """Where a success level nobody gave comes from (TABLE, the environment's
+        reward_threshold), as ``" (...)"``; "" when it may have been given."""
+        opt = type(self).OPTIONS[key]
+        if key not in self.declared_success or float(self.options[key]) != opt.default:
+            return ""
+        if key in TABLE.get(self.table_key, {}):
+            return f" (samuel's default for {self.table_key})"
+        return " (the environment's reward_threshold)"
 
     def params(self) -> np.ndarray:
         return np.zeros(0)
