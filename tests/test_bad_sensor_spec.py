@@ -4,6 +4,7 @@ table or key that is wrong (exit status 2 from the CLI), never a Python tracebac
 from __future__ import annotations
 
 import re
+import warnings
 
 import gymnasium
 import numpy as np
@@ -12,7 +13,7 @@ import pytest
 from samuel import domains
 from samuel.cli import main
 from samuel.domains.gym_domain import load_spec
-from samuel.errors import DomainError
+from samuel.errors import DomainError, SpecWarning
 from samuel.lang.format import format_plan
 from samuel.lang.parse import parse_plan
 
@@ -226,3 +227,103 @@ def test_the_cli_reports_a_bad_spec_in_one_message(tmp_path, capsys):
         assert main(["eval", ENV, str(plan), *how, "--episodes", "2"]) == 2
         assert capsys.readouterr().err == \
             f"samuel: error: {spec}: sensor x0: index must be a whole number >= 0, got 'abc'\n"
+
+
+def _warned(tmp_path, env: str, text: str, **options) -> tuple[list[str], object]:
+    """The SpecWarnings (``SPEC.toml: ...``) of making ``env`` with the spec ``text``,
+    and the domain."""
+    path = tmp_path / "SPEC.toml"
+    path.write_text(text)
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        d = domains.make(env, sensors=str(path), **options)
+    said = [str(w.message).replace(str(path), "SPEC.toml") for w in got
+            if issubclass(w.category, SpecWarning)]
+    return said, d
+
+
+def test_keys_an_entry_does_not_use_are_ignored_with_a_warning(tmp_path):
+    """Refusing them would stop --resume of runs made with such a file: each ignored key
+    gets one warning naming the file, the entry and the key; the domain is what it was."""
+    text = ('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.1, 0.0, 0.1]\nlo = -1\n'
+            'bins = 5\nleaves = ["a", "b", "c"]\n'
+            '[[sensor]]\nname = "spin"\nindex = 3\nkind = "cyclic"\nlo = -1\nhi = 1\nbins = 4\n'
+            'hierarchy = { any = ["x"] }\n'
+            '[[control]]\nname = "push"\nsettings = ["l", "r"]\nvalues = [0, 1]\nbins = 2\n')
+    said, d = _warned(tmp_path, ENV, text)
+    assert said == [
+        'SPEC.toml: sensor angle: leaves is ignored: it is for kind = "structured" (this '
+        'sensor is linear)',
+        "SPEC.toml: sensor angle: lo is ignored: values gives the grid",
+        "SPEC.toml: sensor angle: bins is ignored: values gives the grid",
+        'SPEC.toml: sensor spin: hierarchy is ignored: it is for kind = "structured" (this '
+        'sensor is cyclic)',
+        "SPEC.toml: control push: values is ignored: it is for a Box action (this one is "
+        "Discrete: settings names its settings)",
+        "SPEC.toml: control push: bins is ignored: it is for a Box action (this one is "
+        "Discrete: settings names its settings)"]
+    plain, _ = _warned(tmp_path, ENV, '[[sensor]]\nname = "angle"\nindex = 2\n'
+                       'values = [-0.1, 0.0, 0.1]\n[[sensor]]\nname = "spin"\nindex = 3\n'
+                       'kind = "cyclic"\nlo = -1\nhi = 1\nbins = 4\n'
+                       '[[control]]\nname = "push"\nsettings = ["l", "r"]\n')
+    assert plain == []
+    path = tmp_path / "SPEC.toml"
+    path.write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SpecWarning)
+        again = domains.make(ENV, sensors=str(path))
+    assert again.sensors == d.sensors and again.controls == d.controls
+    import hashlib  # the digest --resume compares is the file's, as before
+
+    assert d.source_digest == hashlib.sha256(path.read_bytes()).hexdigest()
+    said, _ = _warned(tmp_path, "gym:Pendulum-v1", '[[control]]\nname = "torque"\n'
+                      'settings = ["a", "b"]\nvalues = [-2.0, 0.0, 2.0]\nbins = 4\n')
+    assert said == [
+        "SPEC.toml: control torque: settings is ignored: it is for a Discrete or "
+        "MultiDiscrete action (this one is Box: values, or bins, gives its settings)",
+        "SPEC.toml: control torque: bins is ignored: values gives the settings"]
+    said, _ = _warned(tmp_path, "gym:FrozenLake-v1", '[[sensor]]\nname = "cell"\nhi = 5\n',
+                      return_lo=0, return_hi=1)
+    assert said == ["SPEC.toml: sensor cell: hi is ignored: a Discrete observation dimension "
+                    "reads its whole numbers unless lo or bins is given"]
+
+
+def test_a_refused_spec_gets_its_error_alone(tmp_path):
+    path = tmp_path / "SPEC.toml"
+    path.write_text('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.1, 0.0, 0.1]\n'
+                    'bins = 5\n[[sensor]]\nname = "angle"\nindex = 3\n')
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        with pytest.raises(DomainError, match="sensor names must be distinct"):
+            domains.make(ENV, sensors=str(path))
+    assert [w for w in got if issubclass(w.category, SpecWarning)] == []
+
+
+def test_box_values_outside_the_bounds_are_a_warning(tmp_path):
+    """They reach env.step as they are (Pendulum clips them): a warning, since a run made
+    with them would otherwise no longer resume."""
+    said, d = _warned(tmp_path, "gym:Pendulum-v1", '[[control]]\nname = "torque"\n'
+                      'values = [-3.0, 0.0, 2.0, 2.5]\n')
+    assert said == ["SPEC.toml: control torque: values -3, 2.5 outside the action space's "
+                    "bounds -2 .. 2 reach env.step as they are (an environment may clip "
+                    "them, or refuse them)"]
+    assert d.controls[0].settings == (-3.0, 0.0, 2.0, 2.5)  # as before
+    said, _ = _warned(tmp_path, "gym:MountainCarContinuous-v0", '[[control]]\nname = "f"\n'
+                      'values = [-1.0, 0.1, 1.0]\n')  # float32 bounds, float32 values
+    assert said == []
+    said, _ = _warned(tmp_path, "gym:MountainCarContinuous-v0", '[[control]]\nname = "f"\n'
+                      'values = [-1.5, 0.0]\n')
+    assert said == ["SPEC.toml: control f: value -1.5 outside the action space's bounds "
+                    "-1 .. 1 reach env.step as they are (an environment may clip them, or "
+                    "refuse them)"]
+
+
+def test_the_command_line_prints_a_spec_warning_as_one_line(tmp_path, capsys):
+    path = tmp_path / "SPEC.toml"
+    path.write_text('[[sensor]]\nname = "angle"\nindex = 2\nvalues = [-0.1, 0.0, 0.1]\n'
+                    'bins = 5\n')
+    code = main(["domains", ENV, "--sensors", str(path)])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert err.splitlines() == [f"samuel: warning: {path}: sensor angle: bins is ignored: "
+                                f"values gives the grid"]

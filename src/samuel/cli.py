@@ -15,10 +15,11 @@ import math
 import os
 import signal
 import sys
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
-from samuel.errors import EvaluationError, SamuelError
+from samuel.errors import EvaluationError, SamuelError, SamuelWarning
 from samuel.run.backends import BACKENDS, MAX_WORKERS, default_workers, one_blas_thread
 from samuel.run.lock import hold_existing_run, hold_run
 
@@ -875,6 +876,18 @@ COMMANDS = {"domains": cmd_domains, "train": cmd_train, "eval": cmd_eval, "show"
             "trace": cmd_trace}
 
 
+def _warning_printer(shown: Any) -> Any:
+    """A ``warnings.showwarning`` that prints samuel's own warnings as one ``samuel:
+    warning:`` line (a sensor spec key that is ignored...), any other as ``shown`` does."""
+    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: Any = None, line: str | None = None) -> None:
+        if issubclass(category, SamuelWarning):
+            print(f"samuel: warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+    return show
+
+
 def main(argv: list[str] | None = None) -> int:
     one_blas_thread()  # before numpy loads: see samuel.run.backends
     parser = build_parser()
@@ -884,6 +897,8 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "sensors", None):  # --sensors FILE is --set sensors=FILE
         args.options.append(f"sensors={args.sensors}")
     old_term = signal.signal(signal.SIGTERM, _on_sigterm)
+    shown = warnings.showwarning
+    warnings.showwarning = _warning_printer(shown)
     try:
         return COMMANDS[args.command](args)
     except _Terminated:
@@ -916,6 +931,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     finally:
         signal.signal(signal.SIGTERM, old_term)
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":

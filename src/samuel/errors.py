@@ -80,6 +80,17 @@ def _cut(text: str, at: int) -> tuple[str, int]:
     return head + text[start:end] + tail, len(head) + at - start
 
 
+class SamuelWarning(UserWarning):
+    """Root of the warnings samuel gives on purpose: something given is ignored or
+    doubtful, but the run goes on (the CLI prints each as one ``samuel: warning:`` line)."""
+
+
+class SpecWarning(SamuelWarning):
+    """A sensor spec file says something that changes nothing: a key its entry's kind
+    does not use, a Box control value outside the action space's bounds. Refusing it
+    would stop ``--resume`` of a run made with the file (its digest is stored)."""
+
+
 class DomainError(SamuelError, ValueError):
     """An unknown domain, or a domain option that is unknown or out of range."""
 

@@ -101,7 +101,15 @@ Sensor spec file (TOML)
         settings = ["left", "right"]   # Discrete: names of settings 0..n-1
         # values = [-2.0, 0.0, 2.0]    # Box: the settings (or bins = 5)
 
-    Unknown keys are rejected naming the closest known one. Every name (sensor, control,
+    Unknown keys are rejected naming the closest known one. A known key the entry does not
+    use is ignored with a ``samuel.errors.SpecWarning`` naming the file, the entry and the
+    key (the CLI prints one ``samuel: warning:`` line each): ``leaves`` or ``hierarchy``
+    without ``kind = "structured"``; ``lo``, ``hi`` or ``bins`` beside ``values``; ``hi``
+    alone on a Discrete dimension; ``values`` or ``bins`` on a Discrete or MultiDiscrete
+    control; ``settings`` on a Box control, and ``bins`` beside its ``values``. Box control
+    ``values`` outside the action space's bounds get the same warning and reach
+    ``env.step`` as they are (an environment may clip them). They are not refused: a run
+    made with such a file would no longer ``--resume``. Every name (sensor, control,
     setting, leaf, hierarchy node) must be one a plan file can hold: letters, digits, _
     and -, starting with a letter or _, and not a keyword (IF THEN AND ANY INF RULE STATS).
     Errors name the file and the table: ``spec.toml: sensor angle: bins must be ...``.
@@ -113,6 +121,7 @@ import json
 import math
 import os
 import tomllib
+import warnings
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -122,7 +131,13 @@ import numpy as np
 
 from samuel.cps.trace import FAILURE, SUCCESS, TIMEOUT
 from samuel.domains.base import Domain, Option
-from samuel.errors import DomainError, EvaluationError, SamuelError, did_you_mean
+from samuel.errors import (
+    DomainError,
+    EvaluationError,
+    SamuelError,
+    SpecWarning,
+    did_you_mean,
+)
 from samuel.lang.format import _name as _plan_name
 from samuel.lang.sensors import (
     Control,
@@ -257,6 +272,33 @@ def _check_keys(where: str, table: dict, known: tuple[str, ...] | list[str]) -> 
         if key not in known:
             raise DomainError(f"{where}: unknown key {key!r}{did_you_mean(key, list(known))} "
                               f"(keys: {', '.join(known)})")
+
+
+def _warn_ignored(notes: list[str]) -> None:
+    """One ``SpecWarning`` per note (``FILE: sensor NAME: KEY is ignored: ...``): keys a
+    spec entry's kind does not use were, and are, ignored; refusing them now would stop
+    ``--resume`` of a run made with the file. Given once the whole spec has been built, so
+    a spec that is refused gets its error alone."""
+    for note in notes:
+        warnings.warn(note, SpecWarning, stacklevel=3)
+
+
+def _sensor_notes(at: str, t: dict, skind: str, dim_kind: str) -> list[str]:
+    """What a [[sensor]] table gives that its kind does not use (``_build_sensors`` reads
+    a structured sensor's leaves and hierarchy only, ``values`` before lo, hi and bins,
+    and a Discrete dimension's whole numbers unless lo or bins is given)."""
+    notes = []
+    if skind != "structured":
+        notes += [f'{at}: {key} is ignored: it is for kind = "structured" (this sensor is '
+                  f'{skind})' for key in ("leaves", "hierarchy") if key in t]
+    if skind != "cyclic" and "values" in t:  # a cyclic one's values are refused
+        notes += [f"{at}: {key} is ignored: values gives the grid" for key in
+                  ("lo", "hi", "bins") if key in t]
+    elif skind != "cyclic" and dim_kind == "discrete" and "hi" in t and \
+            "lo" not in t and "bins" not in t:
+        notes.append(f"{at}: hi is ignored: a Discrete observation dimension reads its "
+                     f"whole numbers unless lo or bins is given")
+    return notes
 
 
 def _entry(source: str, key: str, i: int, table: dict) -> str:
@@ -797,6 +839,7 @@ class GymDomain(Domain):
             specs = [{} for _ in range(n_dims)]
         samples: np.ndarray | None = None
         sensors, readers, dims = [], [], []
+        notes: list[str] = []
         bins_default = int(self.options["bins"])
         for i, sp in enumerate(specs):
             sp = dict(sp)
@@ -819,6 +862,8 @@ class GymDomain(Domain):
             if not 1 <= bins <= 64:
                 raise DomainError(f"{at}: bins must be 1 .. 64")
             lo_b, hi_b = float(low[dim]), float(high[dim])
+            if source:
+                notes += _sensor_notes(at, sp, skind, kind)
             if skind == "cyclic":
                 if "values" in sp:  # the reader needs an even grid round the circle
                     raise DomainError(f"{at}: a cyclic sensor's values are lo + k (hi - lo) "
@@ -894,6 +939,7 @@ class GymDomain(Domain):
         self.sensors = tuple(sensors)
         self._readers = tuple(readers)
         self.sensed_dims = tuple(dims)
+        _warn_ignored(notes)
 
     def readings(self, obs: Any) -> np.ndarray:
         """Sensor readings (value indices), int64 (M, S), of M observations."""
@@ -960,11 +1006,14 @@ class GymDomain(Domain):
                               f"{n} action dimensions of {self.name}")
         specs = specs or [{} for _ in range(n)]
         controls, tables = [], []
+        notes: list[str] = []
         default_name = "action" if kind == "discrete" else None
         for i, t in enumerate(specs):
             name = str(t.get("name", default_name or f"a{i}"))
             at = self._where(source, "control", i, t) if source else \
                 f"{self.name}: control {name}"
+            if source:
+                notes += self._control_notes(at, t, kind, i)
             if kind == "box":
                 if "values" in t:
                     values = _grid(t["values"], at)
@@ -992,6 +1041,37 @@ class GymDomain(Domain):
         self.controls = tuple(controls)
         self._action_kind = kind
         self._action_tables = tables
+        _warn_ignored(notes)
+
+    def _control_notes(self, at: str, t: dict, kind: str, i: int) -> list[str]:
+        """What a [[control]] table gives that its action does not use (a Box action
+        reads values, else bins; a Discrete or MultiDiscrete one settings), and Box values
+        outside the action space's bounds, which reach ``env.step`` as they are (a warning,
+        not an error: runs made with such a file, against an environment that clips its
+        actions, would no longer resume)."""
+        if kind != "box":
+            space = "Discrete" if kind == "discrete" else "MultiDiscrete"
+            return [f"{at}: {key} is ignored: it is for a Box action (this one is "
+                    f"{space}: settings names its settings)" for key in ("values", "bins")
+                    if key in t]
+        notes = []
+        if "settings" in t:
+            notes.append(f"{at}: settings is ignored: it is for a Discrete or MultiDiscrete "
+                         f"action (this one is Box: values, or bins, gives its settings)")
+        if "values" in t and "bins" in t:
+            notes.append(f"{at}: bins is ignored: values gives the settings")
+        if "values" in t:
+            sp = self.action_space
+            lo, hi = sp.low.ravel()[i], sp.high.ravel()[i]
+            sent = np.asarray(t["values"], dtype=float).astype(sp.dtype)  # as env.step
+            out = [v for v, x in zip(t["values"], sent, strict=True) if x < lo or x > hi]
+            if out:
+                which = "value" if len(out) == 1 else "values"
+                notes.append(f"{at}: {which} {', '.join(f'{v:g}' for v in out)} outside "
+                             f"the action space's bounds {float(lo):g} .. {float(hi):g} "
+                             f"reach env.step as they are (an environment may clip them, "
+                             f"or refuse them)")
+        return notes
 
     @staticmethod
     def _control(at: str, name: str, settings: tuple) -> Control:
@@ -1063,7 +1143,9 @@ def _rebuild(env_id: str, options: dict[str, Any], digest: str = "") -> GymDomai
     refuses it: its readings would not be the parent's."""
     key = json.dumps([env_id, options], sort_keys=True, default=str)
     if key not in _REBUILT:
-        domain = GymDomain.for_env(env_id)(**options)
+        with warnings.catch_warnings():  # the parent process warned of them already
+            warnings.simplefilter("ignore", SpecWarning)
+            domain = GymDomain.for_env(env_id)(**options)
         if domain.source_digest != digest:
             raise DomainError(f"{domain.name}: the sensor spec {options.get('sensors')} "
                               f"has changed since this run set up its domain; restore it")
