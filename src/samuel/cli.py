@@ -64,6 +64,8 @@ def _count(minimum: int, maximum: int | None = None):
     """An argparse type: a whole number in ``minimum`` .. ``maximum``."""
     def parse(text: str) -> int:
         try:
+            if "_" in text:  # int() reads 1_0 as 10: a slip here, as in --set (Option)
+                raise ValueError
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
@@ -88,6 +90,8 @@ def _real(minimum: float, maximum: float, *, above: bool = False):
     than ``minimum``)."""
     def parse(text: str) -> float:
         try:
+            if "_" in text:
+                raise ValueError
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
@@ -440,8 +444,7 @@ def _print_domain(d: Domain, detail: bool = False) -> None:
     declared = type(d).OPTIONS
     for key, value in d.options.items():
         o = declared.get(key)
-        bounds = "" if o is None or (o.lo is None and o.hi is None) else \
-            f"({'' if o.lo is None else f'{o.lo:g}'} .. {'' if o.hi is None else f'{o.hi:g}'}) "
+        bounds = f"({o.bounds_text()}) " if o is not None and o.bounds_text() else ""
         about = o.help if o is not None else ""
         print(f"  option  {f'{key}={value}':<18} {bounds}{about}".rstrip())
     learn = getattr(d, "learn_defaults", {})

@@ -29,17 +29,55 @@ from samuel.errors import DomainError, did_you_mean
 from samuel.lang.sensors import Control, Sensor
 
 
+def _num(x: float) -> str:
+    """A number as a message quotes it: ``25``, ``0.5``, ``20000`` (not ``20000.0``)."""
+    if isinstance(x, float) and x.is_integer() and abs(x) < 1e16:
+        return str(int(x))
+    return str(x)
+
+
 @dataclass(frozen=True)
 class Option:
-    """A domain option (``--set KEY=VALUE``): its type, default, bounds and meaning."""
+    """A domain option (``--set KEY=VALUE``): its type, default, bounds and meaning.
+
+    ``lo`` and ``hi`` are inclusive, None for no bound; ``above`` makes ``lo`` itself
+    refused (a distance or speed that must be more than 0)."""
 
     default: int | float
     help: str
     lo: float | None = None
     hi: float | None = None
+    above: bool = False
+
+    def bounds_text(self) -> str:
+        """The accepted values as a message says them: ``5 .. 25``, ``above 0, up to
+        20000``, ``at most 3``, ``only 1``; "" for none."""
+        lo = None if self.lo is None else _num(self.lo)
+        hi = None if self.hi is None else _num(self.hi)
+        if lo is None:
+            return "" if hi is None else f"at most {hi}"
+        if self.above:
+            return f"above {lo}" + ("" if hi is None else f", up to {hi}")
+        if hi is None:
+            return f"at least {lo}"
+        return f"only {lo}" if lo == hi else f"{lo} .. {hi}"
+
+    def accepted(self) -> str:
+        """What the option takes, in words: ``a whole number in 5 .. 25``."""
+        whole = type(self.default) is int
+        bounds = self.bounds_text()
+        if not bounds:
+            return "a whole number" if whole else "a finite number"
+        kind = "a whole number" if whole else "a number"
+        return f"{kind} {bounds}" if bounds[0].isalpha() else f"{kind} in {bounds}"
 
     def parse(self, key: str, raw: object) -> int | float:
         kind = type(self.default)
+        if isinstance(raw, str) and "_" in raw and kind in (int, float):
+            # int() and float() take Python's digit separators: 1_0 is 10, but on a
+            # command line it is a slip (10? 1.0?), so it is said rather than guessed
+            raise DomainError(f"option {key}: {raw!r} is not a number (write it without _): "
+                              f"{key} takes {self.accepted()}")
         try:
             if isinstance(raw, str):
                 value = kind(float(raw)) if kind is int and raw.strip().lstrip("-").isdigit() \
@@ -51,15 +89,18 @@ class Option:
                 if kind is int and value != raw:
                     raise TypeError
         except OverflowError:  # 400 digits make an infinite float
-            raise DomainError(f"option {key}: {str(raw)[:24]}... is out of range "
-                              f"[{self.lo} .. {self.hi}]") from None
+            raise DomainError(f"option {key}={str(raw)[:24]}... is out of range: {key} takes "
+                              f"{self.accepted()}") from None
         except (TypeError, ValueError):
-            raise DomainError(f"option {key}: expected {kind.__name__}, got {raw!r}") from None
+            raise DomainError(f"option {key}: expected {kind.__name__}, got {raw!r}: {key} "
+                              f"takes {self.accepted()}") from None
         if not math.isfinite(value):
-            raise DomainError(f"option {key}: expected a finite number, got {raw!r}")
-        if self.lo is not None and value < self.lo or self.hi is not None and value > self.hi:
-            raise DomainError(f"option {key}={value} is out of range "
-                              f"[{self.lo} .. {self.hi}]")
+            raise DomainError(f"option {key}: expected a finite number, got {raw!r}: {key} "
+                              f"takes {self.accepted()}")
+        if self.lo is not None and (value <= self.lo if self.above else value < self.lo) \
+                or self.hi is not None and value > self.hi:
+            raise DomainError(f"option {key}={_num(value)} is out of range: {key} takes "
+                              f"{self.accepted()}")
         return value
 
 
@@ -69,6 +110,9 @@ class Domain:
     name: ClassVar[str] = ""
     summary: ClassVar[str] = ""
     OPTIONS: ClassVar[dict[str, Option]] = {}
+    ORDERED: ClassVar[tuple[tuple[str, str], ...]] = ()
+    """Pairs of options ``(low, high)`` whose first must not exceed the second (the ends
+    of a range a value is drawn from; equal ends give one fixed value)."""
     world_module: ClassVar[str] = ""
     payoff_range: ClassVar[tuple[float, float]] = (0.0, 1.0)
     success_label: ClassVar[str] = "success"
@@ -110,6 +154,11 @@ class Domain:
                 raise DomainError(f"domain {cls.name} has no option {key!r}{hint} "
                                   f"(options: {known})")
             out[key] = cls.OPTIONS[key].parse(key, raw)
+        for lo, hi in cls.ORDERED:
+            if out[lo] > out[hi]:
+                raise DomainError(f"{cls.name}: {lo}={_num(out[lo])} must not exceed "
+                                  f"{hi}={_num(out[hi])} (they are the ends of a range; "
+                                  f"equal ends give one fixed value)")
         return out
 
     def setup(self) -> None:

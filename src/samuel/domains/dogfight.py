@@ -73,7 +73,9 @@ Episode end
 
 Arguments (``--set KEY=VALUE``)
     ``noise`` (float, 1.0, 0..10): scale of all sensor and effector noise.
-    ``min_range``, ``max_range`` (float, 1000, 2500 m): starting distance.
+    ``min_range``, ``max_range`` (float, 1000, 2500 m, above 0 up to 20000): starting
+              distance; min_range <= max_range (equal: a fixed distance). 0 would start
+              the planes on top of each other.
     (Python only: ``DogfightDomain(adversary=PATH)`` flies another adversary plan file,
     checked against the domain; ``cfg={...}`` overrides the chosen parameters.)
 
@@ -448,10 +450,11 @@ class DogfightDomain(Domain):
     OPTIONS = {
         "noise": Option(1.0, "scale of all sensor and effector noise (0 = exact)", 0.0, 10.0),
         "min_range": Option(1000.0, "least starting distance between the planes, m", 0.0,
-                            20000.0),
+                            20000.0, above=True),
         "max_range": Option(2500.0, "greatest starting distance between the planes, m", 0.0,
-                            20000.0),
+                            20000.0, above=True),
     }
+    ORDERED = (("min_range", "max_range"),)
 
     def __init__(self, cfg: dict[str, float] | None = None, adversary: str | None = None,
                  **options) -> None:
@@ -462,12 +465,6 @@ class DogfightDomain(Domain):
     def setup(self) -> None:
         from samuel.lang.parse import load_plan
 
-        o = self.options
-        if o["min_range"] > o["max_range"]:
-            from samuel.errors import DomainError
-
-            raise DomainError(f"dogfight: min_range={o['min_range']:g} must not exceed "
-                              f"max_range={o['max_range']:g}")
         self.steps = int(self.cfg["steps"])
         self.binnings = binnings(self.cfg)
         self.sensors = tuple(b.sensor for b in self.binnings)

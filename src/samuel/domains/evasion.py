@@ -76,8 +76,12 @@ Episode end
 
 Arguments (``--set KEY=VALUE``)
     ``noise`` (float, 1.0, 0..10): scale of all sensor and effector noise (0 = exact).
-    ``min_range``, ``max_range`` (float, 1000, 3000 m): detection range (SPEC: later SAMUEL).
-    ``min_speed``, ``max_speed`` (float, 500, 700 m/s): initial missile speed (SPEC).
+    ``min_range``, ``max_range`` (float, 1000, 3000 m, 100..20000): detection range (SPEC:
+              later SAMUEL).
+    ``min_speed``, ``max_speed`` (float, 500, 700 m/s, above 300 up to 3000): initial
+              missile speed (SPEC); a missile at or below ``drop_speed`` (300) would drop
+              in the first tick, every episode an escape.
+    Each pair: min <= max (equal: a fixed value, the paper's footnote 2).
 
 Parameters chosen (``CHOSEN``; ``EvasionDomain(cfg={...})`` overrides them for studies)
     ``plane_speed`` 333 m/s: SPEC (later SAMUEL).
@@ -386,21 +390,26 @@ class EvasionDomain(Domain):
         "min_range": Option(1000.0, "least detection range of the missile, m", 100.0, 20000.0),
         "max_range": Option(3000.0, "greatest detection range of the missile, m", 100.0,
                             20000.0),
-        "min_speed": Option(500.0, "least initial missile speed, m/s", 100.0, 3000.0),
-        "max_speed": Option(700.0, "greatest initial missile speed, m/s", 100.0, 3000.0),
+        "min_speed": Option(500.0, "least initial missile speed, m/s (one at or below the "
+                            "drop speed, 300, drops at once)", CHOSEN["drop_speed"],
+                            3000.0, above=True),
+        "max_speed": Option(700.0, "greatest initial missile speed, m/s",
+                            CHOSEN["drop_speed"], 3000.0, above=True),
     }
+    ORDERED = (("min_range", "max_range"), ("min_speed", "max_speed"))
 
     def __init__(self, cfg: dict[str, float] | None = None, **options) -> None:
         self.cfg = {**CHOSEN, **(cfg or {})}
         super().__init__(**options)
 
     def setup(self) -> None:
-        o = self.options
-        for lo, hi in (("min_range", "max_range"), ("min_speed", "max_speed")):
-            if o[lo] > o[hi]:
-                from samuel.errors import DomainError
+        drop = self.cfg["drop_speed"]
+        if self.options["min_speed"] <= drop:  # a cfg= study that raised the drop speed
+            from samuel.errors import DomainError
 
-                raise DomainError(f"evasion: {lo}={o[lo]:g} must not exceed {hi}={o[hi]:g}")
+            raise DomainError(f"evasion: min_speed={self.options['min_speed']:g} must be "
+                              f"above the drop speed, {drop:g} m/s (cfg): a slower missile "
+                              f"drops at once")
         self.steps = int(self.cfg["steps"])
         self.sensors = tuple(b.sensor for b in BINNINGS)
         self.controls = (Control("turn", TURN_SETTINGS),)

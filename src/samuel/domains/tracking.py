@@ -67,7 +67,9 @@ Episode end
 
 Arguments (``--set KEY=VALUE``)
     ``noise`` (float, 1.0, 0..10): scale of all sensor and effector noise.
-    ``min_range``, ``max_range`` (float, 200, 500 m): starting distance to the prey.
+    ``min_range``, ``max_range`` (float, 200, 500 m, above 0 up to 10000): starting
+              distance to the prey; min_range <= max_range (equal: a fixed distance). 0
+              would start the tracker on the prey.
 
 Parameters chosen (``CHOSEN``; ``TrackingDomain(cfg={...})`` overrides them)
     ``steps`` 100 decisions: long enough that the prey wanders off from a tracker that
@@ -398,21 +400,18 @@ class TrackingDomain(Domain):
     initial_plan = "tracking_initial.plan"
     OPTIONS = {
         "noise": Option(1.0, "scale of all sensor and effector noise (0 = exact)", 0.0, 10.0),
-        "min_range": Option(200.0, "least starting distance to the prey, m", 0.0, 10000.0),
-        "max_range": Option(500.0, "greatest starting distance to the prey, m", 0.0, 10000.0),
+        "min_range": Option(200.0, "least starting distance to the prey, m", 0.0, 10000.0,
+                            above=True),
+        "max_range": Option(500.0, "greatest starting distance to the prey, m", 0.0, 10000.0,
+                            above=True),
     }
+    ORDERED = (("min_range", "max_range"),)
 
     def __init__(self, cfg: dict[str, float] | None = None, **options) -> None:
         self.cfg = {**CHOSEN, **(cfg or {})}
         super().__init__(**options)
 
     def setup(self) -> None:
-        o = self.options
-        if o["min_range"] > o["max_range"]:
-            from samuel.errors import DomainError
-
-            raise DomainError(f"tracking: min_range={o['min_range']:g} must not exceed "
-                              f"max_range={o['max_range']:g}")
         self.steps = int(self.cfg["steps"])
         self.binnings = binnings(self.cfg)
         self.sensors = tuple(b.sensor for b in self.binnings)
