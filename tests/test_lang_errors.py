@@ -316,3 +316,34 @@ def test_a_sensor_named_in_an_action_is_called_a_sensor():
     assert error("IF THEN last-turn is [0]", auv).reason == (
         "'last-turn' is a sensor, not a control: actions name controls (did you mean "
         "'turn'?)")
+
+
+def test_a_plan_for_a_larger_grid_says_the_smaller_grids_range_and_options(capsys, tmp_path):
+    """reach's distance and time sensors follow size and steps: a plan written for size 9
+    read with size=5 names the rule's line, the sensor, the range there and the options,
+    in one line (then the rule with a caret, as every plan error), exit 2."""
+    path = tmp_path / "nine.plan"
+    path.write_text("IF distance is [0 .. 3]\nTHEN move is [east]\n\n"
+                    "IF distance is [5 .. 8]\nTHEN move is [north]\n")
+    assert main(["eval", "reach", str(path), "--set", "size=5"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == (f"samuel: error: {path}:4:17: 5 is out of range for distance: 0 .. 4 in "
+                      f"reach with size=5")
+    assert err[1:] == ["    IF distance is [5 .. 8]", "    " + " " * 16 + "^"]
+    with pytest.raises(RuleSyntaxError, match=r"(?m)42 is out of range for time: 0 \.\. 41 in "
+                                              r"reach with its default options$"):
+        parse_plan("IF time is [40 .. 42] THEN move is [east]", domains.make("reach"))
+    with pytest.raises(RuleSyntaxError, match=r"(?m)3 is out of range for time: 0 \.\. 1 in "
+                                              r"reach with steps=1$"):
+        parse_plan("IF time is [0 .. 3] THEN move is [east]", domains.make("reach", steps=1))
+
+
+def test_a_plan_that_runs_in_a_smaller_grid_than_it_was_read_for_says_the_options():
+    """Parsed for size 9, run with size=5 (the Python API): the same words."""
+    from samuel.policy import Policy
+
+    plan = parse_plan("IF distance is [5 .. 8] THEN move is [north]", "reach")
+    with pytest.raises(RuleSyntaxError, match=r"^plan: rule 1 does not fit domain reach with "
+                                              r"size=5: 5 is out of range for distance: 0 "
+                                              r"\.\. 4$"):
+        Policy(plan, domains.make("reach", size=5))

@@ -27,6 +27,7 @@ from samuel.lang.semantics import (
     check_rule,
     condition_mask,
     pattern_bits,
+    with_options,
 )
 from samuel.lang.sensors import Control, PatternSensor, Sensor
 
@@ -140,7 +141,8 @@ class _Columns:
             check_rule(self.sig, rule)  # may name what the domain lacks, which the
         except Problem as e:  # columns below would silently drop
             name = getattr(self.sig, "name", "")
-            raise RuleSyntaxError(f"rule {rule.id} does not fit domain {name}: "
+            given = with_options(self.sig) if e.ranged else ""
+            raise RuleSyntaxError(f"rule {rule.id} does not fit domain {name}{given}: "
                                   f"{e.message}", filename="plan") from None
         i = self.n
         if i == len(self.cond):

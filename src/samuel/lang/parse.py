@@ -490,7 +490,8 @@ class _Builder:
         try:
             return fn(*args)
         except semantics.Problem as p:
-            raise self.error(p.message, where.get(p.part, where[None])) from None
+            said = p.message + (semantics.in_domain(self.domain) if p.ranged else "")
+            raise self.error(said, where.get(p.part, where[None])) from None
 
     def plan(self, tree: Tree) -> Plan:
         rules: list[Rule] = []

@@ -42,10 +42,33 @@ class Problem(Exception):
     value, ``None`` for the whole item.
     """
 
-    def __init__(self, message: str, part: str | int | None = None) -> None:
+    def __init__(self, message: str, part: str | int | None = None, *,
+                 ranged: bool = False) -> None:
         super().__init__(message)
         self.message = message
         self.part = part
+        self.ranged = ranged  # a value outside a sensor's range, which the domain's
+        # options may set: where the plan is read, ``in_domain`` says them
+
+
+def with_options(sig: object) -> str:
+    """`` with size=5`` (`` with its default options``): what a domain was set up with,
+    for a value outside a sensor's range, which options may set; "" for a signature that
+    is not a domain."""
+    text = getattr(sig, "options_text", None)
+    if not callable(text):
+        return ""
+    given = str(text()).strip()
+    if given.startswith("(") and given.endswith(")"):
+        return f" with {given[1:-1]}"
+    return " with its default options" if getattr(sig, "OPTIONS", None) else ""
+
+
+def in_domain(sig: object) -> str:
+    """`` in reach with size=5``: the domain a sensor's range is read in ("" for a
+    signature without a name)."""
+    name = getattr(sig, "name", None)
+    return f" in {name}{with_options(sig)}" if isinstance(name, str) and name else ""
 
 
 def signature_of(domain: Signature | str | None) -> Signature | None:
@@ -119,8 +142,10 @@ def _index(sensor: LinearSensor | CyclicSensor | StructuredSensor, value: Value,
     if isinstance(sensor, LinearSensor):
         lo, hi = sensor.values[0], sensor.values[-1]
         if isinstance(value, (int, float)) and not lo <= value <= hi:
-            raise Problem(f"{value_text(value)} is out of range for {sensor.name} "
-                          f"({value_text(lo)} .. {value_text(hi)})", part)
+            span = f"only {value_text(lo)}" if lo == hi else \
+                f"{value_text(lo)} .. {value_text(hi)}"
+            raise Problem(f"{value_text(value)} is out of range for {sensor.name}: {span}",
+                          part, ranged=True)
     raise Problem(f"{value_text(value)} is not a legal value of {sensor.name} "
                   f"(legal: {_legal(sensor)})", part)
 
