@@ -188,3 +188,57 @@ def test_each_control_lists_its_candidates_own_strengths():
     assert dict(speed.bids)[10] == 0.7 and dict(speed.bids)[30] == 0.6
     assert "with their strength for speed: 1 (0.7000), 2 (0.6000)" in \
         format_explanation(ex)
+
+
+def test_a_range_of_one_value_reads_as_that_value():
+    """``turn is [-30]``, not ``[-30 .. -30]`` (the plan file keeps what it says); the
+    text still reads back as the same rule."""
+    auv = make("auv")
+    text = ("IF range is [300 .. 1000] AND bearing is [3 .. 3] AND asonar4 is [10 .. 100] "
+            "THEN turn is [-30 .. -30] AND speed is [5 .. 5]")
+    rule = parse_plan(text, auv).rules[0]
+    shown = rule_text(rule, auv)
+    assert shown == ("IF range is [300 .. 1000] AND bearing is [3] AND asonar4 is [10 .. 100] "
+                     "THEN turn is [-30] AND speed is [5]")
+    from samuel.lang.semantics import action_mask, condition_mask
+
+    again = parse_plan(shown, auv).rules[0]
+    for s in auv.sensors:
+        if s.name in rule.conditions:
+            assert (condition_mask(s, rule.conditions[s.name])
+                    == condition_mask(s, again.conditions[s.name])).all()
+    for c in auv.controls:
+        assert (action_mask(c, rule.actions[c.name]) == action_mask(c, again.actions[c.name])
+                ).all()
+    wraps = parse_plan("IF bearing is [11 .. 1] AND asonar1 is [200 .. INF] THEN turn is "
+                       "[-30 .. 30]", auv).rules[0]
+    assert rule_text(wraps, auv) == ("IF bearing is [11 .. 1] AND asonar1 is [200 .. INF] "
+                                     "THEN turn is [-30 .. 30]")
+
+
+def test_explain_trace_and_render_say_the_end_in_the_same_words(capsys, tmp_path, dom):
+    """reach's TIMEOUT is "out of time" in all three (trace said "timeout (out of
+    time)", explain "timeout"); the one-step episode list reads "decisions: 0"."""
+    path = tmp_path / "stay.plan"
+    path.write_text("IF\nTHEN move is [stay]\n")
+    ends = []
+    assert main(["explain", "reach", str(path)]) == 0
+    ends.append(capsys.readouterr().out.splitlines()[0])
+    assert main(["trace", "reach", str(path)]) == 0
+    ends.append(capsys.readouterr().out.splitlines()[0])
+    assert main(["render", "reach", str(path), "--out", str(tmp_path / "e.png")]) == 0
+    ends.append(capsys.readouterr().out.splitlines()[0])
+    for line in ends:
+        assert "out of time" in line and "timeout" not in line, line
+    ex = explain(dom, parse_plan("IF\nTHEN move is [stay]\n", dom))
+    assert (ex.status, ex.outcome) == ("timeout", "out of time")
+    short = make("reach", steps=1)
+    with pytest.raises(SamuelError, match=r"took 1 decisions \(out of time\); decisions: 0$"):
+        explain(short, parse_plan("IF\nTHEN move is [stay]\n", short), step=3)
+
+
+def test_a_span_of_one_value_is_that_value():
+    from samuel.errors import indices, span
+
+    assert (span(0, 0), span(0, 4), span(-30, -30)) == ("0", "0 .. 4", "-30")
+    assert (indices(1), indices(5), indices(0)) == ("index 0", "indices 0 .. 4", "no indices")

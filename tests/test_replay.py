@@ -72,16 +72,16 @@ def test_format_has_a_line_per_decision_and_says_random_settings():
 
 
 def test_the_header_says_the_end_in_the_domains_words_and_the_options():
-    """As the picture of the same episode does: ``failure (hit a mine)``, ``auv
-    (mines=50)``; the JSON keeps ``status`` and adds ``outcome``."""
+    """As the picture of the same episode and ``samuel render`` do: ``hit a mine``, ``auv
+    (mines=50)``, not the status name (``failure``); the JSON keeps ``status`` and adds
+    ``outcome``."""
     from samuel.cps.replay import replay_json
 
     auv = make("auv", mines=50)
     plan = parse_plan("IF THEN turn is [0] AND speed is [20]\n", auv)  # straight on
     r = replay(auv, plan, seed=0, episode=0)
     head = format_replay(r).splitlines()[0]
-    assert head.startswith("auv (mines=50): episode 0 of --seed 0: failure (hit a mine) "
-                           "after "), head
+    assert head.startswith("auv (mines=50): episode 0 of --seed 0: hit a mine after "), head
     assert replay_json(r)["status"] == "failure"
     assert replay_json(r)["outcome"] == "hit a mine"
 

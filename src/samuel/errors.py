@@ -7,6 +7,20 @@ class SamuelError(Exception):
     """Root of every error samuel raises on purpose (bad input, bad state)."""
 
 
+def span(lo: object, hi: object) -> str:
+    """``lo .. hi`` as a message writes a range: the one value alone when both ends are
+    the same (``0``, not ``0 .. 0``)."""
+    return str(lo) if lo == hi else f"{lo} .. {hi}"
+
+
+def indices(n: int) -> str:
+    """The value indices of something with ``n`` values: ``indices 0 .. 4``, ``index
+    0``, ``no indices``."""
+    if n <= 0:
+        return "no indices"
+    return "index 0" if n == 1 else f"indices 0 .. {n - 1}"
+
+
 def one_line(e: BaseException) -> str:
     """Another library's exception as ``Type: the first line of its message``, for a
     one-line error that names what failed."""

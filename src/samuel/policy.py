@@ -33,6 +33,7 @@ import numpy as np
 from samuel.cps.compile import compile_plans
 from samuel.cps.decide import decide
 from samuel.cps.rng import episode_states
+from samuel.errors import indices
 from samuel.lang.format import format_rule
 from samuel.lang.rule import Plan
 from samuel.lang.semantics import signature_of
@@ -155,7 +156,7 @@ class Policy:
         if len(bad):
             sensor, x = self.domain.sensors[bad[0]], int(r[bad[0]])
             raise ValueError(f"reading {x} of sensor {sensor.name} is not one of its "
-                             f"{sensor.n_values} value indices (0 .. {sensor.n_values - 1})")
+                             f"{sensor.n_values} values ({indices(sensor.n_values)})")
         return r
 
     def _decide(self, readings: np.ndarray, rng: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -13,13 +13,14 @@ the kernel's own (a tie between equal bids is broken at random in the kernel).
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 from samuel.cps.evaluate import CPSSettings, evaluate
 from samuel.cps.rng import episode_seeds
 from samuel.cps.trace import STATUS_NAMES
 from samuel.domains.base import Domain
-from samuel.errors import SamuelError
+from samuel.errors import SamuelError, span
 from samuel.lang.format import format_rule
 from samuel.lang.rule import Plan, Rule
 from samuel.lang.semantics import Signature, action_mask, matches
@@ -88,16 +89,26 @@ class Explanation:
     """Every rule, best score first."""
     match_set: tuple[RuleMatch, ...]
     decisions: tuple[ControlDecision, ...]
+    outcome: str = ""
+    """How the episode ended in the domain's words (``Domain.outcome``: ``out of time``);
+    ``status`` is the status name (``timeout``)."""
 
     def chosen(self) -> dict[str, Value]:
         return {d.control: d.chosen for d in self.decisions}
 
 
+_ONE_VALUE_RANGE = re.compile(r"\[([^\s\[\]\"]+) \.\. \1\]")
+
+
 def rule_text(rule: Rule, domain: Signature | None = None, width: int | None = None) -> str:
-    """A rule's conditions and actions on one line (no statistics), cut to ``width``."""
+    """A rule's conditions and actions on one line (no statistics), cut to ``width``.
+
+    A range of one value reads as that value (``turn is [-30]``, not ``[-30 .. -30]``,
+    which a plan file keeps: both mean the same)."""
     lines = format_rule(rule, domain).splitlines()[1:]
     body = " ".join(part.strip() for part in lines
                     if not part.startswith("STATS ") and part.strip() != "IF")
+    body = _ONE_VALUE_RANGE.sub(r"[\1]", body)
     if width is not None and len(body) > width:
         body = body[: max(width - 3, 1)] + "..."
     return body
@@ -141,11 +152,13 @@ def explain(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0, step
     plan = plan.copy()
     trace = evaluate(domain, [plan], seeds, settings=settings, learn=False, record=True)[0]
     n_steps = int(trace.steps[0])
-    status = STATUS_NAMES.get(int(trace.status[0]), str(int(trace.status[0])))
+    code = int(trace.status[0])
+    status = STATUS_NAMES.get(code, str(code))
+    outcome = domain.outcome(code)
     if step >= n_steps:
-        last = f"0 .. {n_steps - 1}" if n_steps else "none"
+        last = span(0, n_steps - 1) if n_steps else "none"
         raise SamuelError(f"decision {step} is beyond the end of episode {episode}: it took "
-                          f"{n_steps} decisions ({status}); decisions: {last}")
+                          f"{n_steps} decisions ({outcome}); decisions: {last}")
     assert trace.readings is not None and trace.actions is not None
     assert trace.winners is not None and trace.partial is not None
     raw = [int(x) for x in trace.readings[0, step]]
@@ -182,13 +195,15 @@ def explain(domain: Domain, plan: Plan, *, seed: int = 0, episode: int = 0, step
             None if winner is None else rules[winner].id,
             tuple(strength[i] for i in cands)))
     return Explanation(domain.name, episode, step, n_steps, status, float(trace.payoffs[0]),
-                       readings, best == n_s, best, n_s, ranked, match_set, tuple(decisions))
+                       readings, best == n_s, best, n_s, ranked, match_set, tuple(decisions),
+                       outcome)
 
 
 def format_explanation(ex: Explanation) -> str:
     """The explanation as text, for the command line."""
     out = [f"{ex.domain}: episode {ex.episode}, decision {ex.step} of {ex.steps} "
-           f"(episode ended: {ex.status}, payoff {ex.payoff:.4f})", "", "sensor readings:"]
+           f"(episode ended: {ex.outcome or ex.status}, payoff {ex.payoff:.4f})", "",
+           "sensor readings:"]
     w = max((len(r.sensor) for r in ex.readings), default=1)
     for r in ex.readings:
         out.append(f"  {r.sensor:<{w}}  {r.value}")

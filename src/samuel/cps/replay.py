@@ -97,7 +97,7 @@ def format_replay(r: EpisodeReplay) -> str:
         rows.append([step, *(x.value for x in d.readings), *acted])
     widths = [max([len("step"), *(len(row[0]) for row in rows)])]
     widths += [max([len(h), *(len(row[k + 1]) for row in rows)]) for k, h in enumerate(head)]
-    ended = r.status if r.outcome in ("", r.status) else f"{r.status} ({r.outcome})"
+    ended = r.outcome or r.status  # the domain's words, as samuel render says them
     lines = [f"{r.domain}{r.options}: episode {r.episode} of --seed {r.seed}: {ended} after "
              f"{len(r.decisions)} decisions, payoff {r.payoff:.4f} "
              f"(*: decided by a partial match)",

@@ -21,7 +21,7 @@ import numpy as np
 
 from samuel.cps.rng import episode_seeds, episode_states
 from samuel.cps.trace import FAILURE, RUNNING, SUCCESS, TIMEOUT
-from samuel.errors import DomainError, one_line
+from samuel.errors import DomainError, indices, one_line
 from samuel.lang.format import writable_name
 
 WORLD_FUNCTIONS = ("world_reset", "world_sense", "world_step", "world_payoff")
@@ -80,8 +80,8 @@ def check_world(domain: Any, episodes: int = CHECK_EPISODES, seed: int = 0) -> N
                     if not 0 <= x < size:
                         raise DomainError(
                             f"domain {name}: world_sense read {int(x)} for sensor "
-                            f"{sensor.name}, which has {size} values (indices 0 .. "
-                            f"{size - 1}; {where}, decision {t})")
+                            f"{sensor.name}, which has {size} value{'s' * (size != 1)} "
+                            f"({indices(size)}; {where}, decision {t})")
                 for k, n in enumerate(n_settings):
                     action[k] = draws.integers(n)
                 fn = "world_step"

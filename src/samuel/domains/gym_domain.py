@@ -137,6 +137,7 @@ from samuel.errors import (
     SamuelError,
     SpecWarning,
     did_you_mean,
+    span,
 )
 from samuel.lang.format import _name as _plan_name
 from samuel.lang.sensors import (
@@ -848,7 +849,7 @@ class GymDomain(Domain):
             dim = int(sp.get("index", i))
             if not 0 <= dim < n_dims:
                 raise DomainError(f"{at}: index {dim} is not an observation dimension of "
-                                  f"{self.name} (0 .. {n_dims - 1})")
+                                  f"{self.name} ({span(0, n_dims - 1)})")
             if dim in dims:
                 raise DomainError(f"{at}: dimension {dim} is sensed twice")
             name = str(sp.get("name", f"x{dim}"))

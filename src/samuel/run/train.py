@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from samuel.domains.base import Domain
-from samuel.errors import SamuelError
+from samuel.errors import SamuelError, span
 from samuel.lang.format import save_plan
 from samuel.lang.rule import Plan
 from samuel.learn.loop import Learner, initial_population
@@ -197,7 +197,8 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
         extended = generations is not None and generations != learner.settings.generations
         if extended:
             if generations < g:
-                raise SamuelError(f"the run in {out} has done generations 0 .. {g - 1} of "
+                raise SamuelError(f"the run in {out} has done generation{'s' * (g > 1)} "
+                                  f"{span(0, g - 1)} of "
                                   f"{learner.settings.generations}: --generations must be at "
                                   f"least {g} to continue it (or {learner.settings.generations}, "
                                   f"as it was set up)")
