@@ -242,3 +242,145 @@ def test_a_span_of_one_value_is_that_value():
 
     assert (span(0, 0), span(0, 4), span(-30, -30)) == ("0", "0 .. 4", "-30")
     assert (indices(1), indices(5), indices(0)) == ("index 0", "indices 0 .. 4", "no indices")
+
+
+AUV_PLAN = """\
+IF bearing is [11 .. 2] AND asonar4 is [180 .. INF]
+THEN turn is [0] AND speed is [20 .. 30]
+STATS turn strength 0.9
+
+IF bearing is [3 .. 6] AND range is [0 .. 1500]
+THEN turn is [-30, -15]
+STATS turn mean 0.8 var 0.01 strength 0.7 matched 3 active 2 fired 1
+
+IF asonar4 is [INF]
+THEN speed is [40]
+
+IF asonar3 is [0 .. 50] AND last-turn is [-60 .. 60] AND time is ANY
+THEN turn is [30] AND speed is [5]
+
+IF bearing is [7 .. 10]
+THEN turn is [30]
+IF
+THEN speed is ANY
+"""
+
+
+def test_candidates_that_do_not_match_say_which_conditions_fail(dom, plan):
+    """Every candidate short of a full match lists the conditions its readings fail:
+    as many as the sensors its score misses, each one failing indeed."""
+    from samuel.lang.semantics import condition_mask, pattern_bits, sensor_named
+
+    seen = 0
+    for seed, episode in [(0, 0), (0, 3), (2, 2)]:
+        for step in range(int(reference(dom, plan, seed, episode).steps[0])):
+            ex = explain(dom, plan, seed=seed, episode=episode, step=step)
+            raw = {r.sensor: r.index for r in ex.readings}
+            for d in ex.decisions:
+                if d.random:
+                    continue
+                assert len(d.unmet) == len(d.candidates)
+                for rid, failed in zip(d.candidates, d.unmet, strict=True):
+                    assert len(failed) == ex.n_sensors - d.score
+                    rule = next(r for r in plan.rules if r.id == rid)
+                    for u in failed:
+                        s = sensor_named(dom, u.sensor)
+                        cond = rule.conditions[u.sensor]
+                        if isinstance(s, PatternSensor):
+                            care, bits = pattern_bits(s, cond)
+                            assert raw[u.sensor] & care != bits
+                        else:
+                            assert not condition_mask(s, cond)[raw[u.sensor]]
+                        seen += 1
+    assert seen > 0
+
+
+def test_the_auv_walkthrough_names_the_failed_sonar():
+    """The walkthrough's decision: no rule naming turn matches fully; the strongest one
+    fails on asonar4 (150, it wants 180 or more), as the text and --json say."""
+    auv = make("auv")
+    ex = explain(auv, parse_plan(AUV_PLAN, auv), seed=1, step=7)
+    turn = ex.decisions[0]
+    assert not turn.from_match_set and turn.score == 11
+    first = dict(zip(turn.candidates, turn.unmet, strict=True))[1]
+    assert [u.text() for u in first] == ["asonar4 is 150, wants [180 .. INF]"]
+    text = format_explanation(ex)
+    assert "    rule 1 (score 11 of 12) fails: asonar4 is 150, wants [180 .. INF]" in text
+    lines = [line for line in text.splitlines() if "fails:" in line]
+    assert len(lines) == 3  # the three strongest of the four candidates
+    assert "    ... and 1 more with score 11 of 12" in text
+
+
+def test_a_tie_between_equal_bids_is_said_to_be_drawn_at_random():
+    auv = make("auv")
+    plan = parse_plan("IF THEN speed is ANY\nIF THEN turn is [0]\nSTATS turn strength 0.9\n"
+                      "IF THEN turn is [30]\nSTATS turn strength 0.4\n", auv)
+    ex = explain(auv, plan, step=0)
+    turn, speed = ex.decisions
+    assert (turn.selection, turn.tie, turn.probability) == ("best", 1, 1.0)
+    assert (speed.selection, speed.tie) == ("tie", 9)
+    assert speed.probability == pytest.approx(1 / 9)
+    text = format_explanation(ex)
+    assert "  chosen: 0 (winner rule 2; active: 2)" in text
+    assert (f"  chosen: {value_text(speed.chosen)} (a tie of 9 settings at 0.5000, drawn "
+            f"at random; winner rule 1; active: 1)") in text
+
+
+def test_a_finite_bid_bias_says_the_chosen_settings_chance():
+    from samuel.cps.evaluate import CPSSettings
+    from samuel.cps.explain import selection
+
+    auv = make("auv")
+    plan = parse_plan("IF THEN turn is [0]\nSTATS turn strength 0.9\n"
+                      "IF THEN turn is [30]\nSTATS turn strength 0.3\n", auv)
+    ex = explain(auv, plan, step=0, settings=CPSSettings(bid_bias=1.0))
+    turn = ex.decisions[0]
+    assert turn.selection == "weighted"
+    assert turn.probability == pytest.approx(0.75 if turn.chosen == 0 else 0.25)
+    assert f"drawn with probability {turn.probability:.2f}, weighted by bid" in \
+        format_explanation(ex)
+    bids = [b for _, b in turn.bids]
+    total = sum(selection(bids, k, 2.0)[2] for k, b in enumerate(bids) if b is not None)
+    assert total == pytest.approx(1.0)
+
+
+def test_the_match_set_shows_each_controls_strength():
+    """A two-control rule's strengths per control, not one mean that no bid uses; a
+    one-control domain keeps its one strength column."""
+    auv = make("auv")
+    plan = parse_plan("IF THEN turn is [0] AND speed is [20]\n"
+                      "STATS turn strength 0.9\nSTATS speed strength 0.5\n", auv)
+    ex = explain(auv, plan, step=0)
+    assert dict(ex.match_set[0].strengths) == {"turn": 0.9, "speed": 0.5}
+    lines = format_explanation(ex).splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("match set:"))
+    assert lines[at].endswith("with each rule's strength for each control")
+    assert lines[at + 1].split() == ["rule", "score", "turn", "speed", "text"]
+    assert lines[at + 2].split()[:4] == ["1", "12", "0.9000", "0.5000"]
+    reach = make("reach")
+    ex = explain(reach, parse_plan("IF THEN move is ANY\n", reach), step=0)
+    lines = format_explanation(ex).splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("match set:"))
+    assert lines[at + 1].split() == ["rule", "score", "strength", "text"]
+
+
+def test_cli_explain_json(capsys, tmp_path):
+    import json
+
+    from samuel.cps.explain import explain_json
+
+    path = tmp_path / "auv1.plan"
+    path.write_text(AUV_PLAN)
+    assert main(["explain", "auv", str(path), "--seed", "1", "--step", "7", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    auv = make("auv")
+    assert data == explain_json(explain(auv, parse_plan(AUV_PLAN, auv), seed=1, step=7))
+    assert {"domain", "seed", "episode", "step", "steps", "status", "outcome", "payoff",
+            "readings", "full_match", "best_score", "n_sensors", "match_set",
+            "decisions"} <= set(data)
+    turn, speed = data["decisions"]
+    assert turn["score"] == 11 and turn["candidates"][0] == 1
+    assert turn["unmet"][0] == [{"sensor": "asonar4", "reading": "150",
+                                 "wants": "[180 .. INF]"}]
+    assert speed["selection"] == "tie" and speed["tie"] == 9
+    assert data["match_set"][0]["strengths"] == {"speed": 0.5}

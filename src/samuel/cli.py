@@ -366,6 +366,7 @@ def build_parser() -> argparse.ArgumentParser:
     _one_episode(x)
     x.add_argument("--step", type=_nonneg, default=0, help="decision number (default 0)")
     _domain_options(x)
+    x.add_argument("--json", action="store_true", help="print one JSON object")
 
     tr = sub.add_parser("trace", help="one episode decision by decision: readings, "
                                       "settings and the rules that acted")
@@ -708,14 +709,15 @@ def _domain_to_read(name: str, options: dict[str, Any]) -> Domain:
 
 
 def cmd_explain(args: argparse.Namespace) -> int:
-    from samuel.cps.explain import explain, format_explanation
+    from samuel.cps.explain import explain, explain_json, format_explanation
     from samuel.lang.parse import load_plan
 
     domain, plan_file, _, cps = _domain_and_plan(args)
     plan = load_plan(plan_file, domain, initial_mean=domain.initial_mean())
     ex = explain(domain, plan, seed=args.seed, episode=args.episode, step=args.step,
                  settings=cps)
-    sys.stdout.write(format_explanation(ex))
+    sys.stdout.write(json.dumps(explain_json(ex)) + "\n" if args.json
+                     else format_explanation(ex))
     return 0
 
 
