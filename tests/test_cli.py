@@ -730,3 +730,108 @@ def test_a_run_folder_is_tested_with_the_runs_own_selection(capsys, tmp_path):
     saved.write_text(saved.read_text().replace("bid_bias = 1.0", "bid_bias = 3.0"))
     code, again, err = run(capsys, "eval", str(out), "--episodes", "60", "--json")
     assert code == 0 and again == text and "config.toml says bid_bias 3" in err
+
+
+@pytest.mark.parametrize("name", ["reach", "auv", "evasion", "dogfight", "tracking",
+                                  "gym:CartPole-v1"])
+def test_domains_says_what_each_sensor_and_control_means(capsys, name):
+    """``samuel domains NAME``: under each sensor and control, one line of what its
+    values mean; the listing of all domains stays one line each."""
+    d = make(name)
+    sensed, does = d.sensor_meanings(), d.control_meanings()
+    assert set(sensed) == {s.name for s in d.sensors}
+    assert set(does) == {c.name for c in d.controls}
+    code, out, err = run(capsys, "domains", name)
+    assert code == 0, err
+    lines = out.splitlines()
+    for kind, items, said in (("sensor", d.sensors, sensed), ("control", d.controls, does)):
+        for x in items:
+            at = next(i for i, t in enumerate(lines)
+                      if t.startswith(f"  {kind:<7} {x.name} "))
+            assert lines[at + 1] == " " * 10 + said[x.name], x.name
+    code, out, _ = run(capsys, "domains")
+    assert not any(m in out for m in sensed.values())
+
+
+def test_the_meanings_say_what_the_world_models_do():
+    """The conventions ``samuel domains`` states, checked in the world models: the AUV's
+    turn + = left, bearing 12 ahead and 9 left, asonar1 the leftmost cell; reach's walls
+    N E S W with N leftmost, bearing 3 = east; the aircraft's bearing + = right and turn
+    + = right (compass headings)."""
+    import math
+
+    import numpy as np
+
+    from samuel.cps.rng import episode_seeds, episode_states
+    from samuel.domains import auv as A
+    from samuel.domains import evasion as E
+    from samuel.domains import reach as R
+
+    def rng():
+        return episode_states(episode_seeds(1, 0, 0, 1))[0].copy()
+
+    auv = A.AUVDomain(cfg={"field_w": 5000.0}, mines=1, noise=0.0)
+    meaning = auv.sensor_meanings()
+    assert "12 dead ahead" in meaning["bearing"] and "9 left" in meaning["bearing"]
+    assert "-35 .. -25 degrees off the nose, - = left" in meaning["asonar1"]
+    assert "+ = left" in auv.control_meanings()["turn"]
+    st = np.zeros(auv.state_size)
+    st[A.S_HEADING], st[A.S_N_MINES] = 90.0, 1  # heading up the field (+y)
+    st[A.S_GX] = st[A.S_GEX] = -1000.0  # the goal to the west: on the AUV's left
+    a = math.radians(90.0 + 30.0)  # a mine 30 degrees to the left, 100 away
+    st[A.S_MINES], st[A.S_MINES + 1] = 100 * math.cos(a), 100 * math.sin(a)
+    out = np.zeros(len(auv.sensors), dtype=np.int64)
+    A.world_sense(auv.params(), st, rng(), out)
+    names = [s.name for s in auv.sensors]
+    assert auv.sensors[names.index("bearing")].value(out[names.index("bearing")]) == 9
+    assert auv.sensors[names.index("asonar1")].value(out[names.index("asonar1")]) == 100
+    assert auv.sensors[names.index("asonar7")].value(out[names.index("asonar7")]) == "INF"
+    st[A.S_GX] = st[A.S_GEX] = 0.0
+    st[A.S_GY] = st[A.S_GEY] = 1000.0  # dead ahead
+    A.world_sense(auv.params(), st, rng(), out)
+    assert auv.sensors[names.index("bearing")].value(out[names.index("bearing")]) == 12
+    turn = np.array([auv.controls[0].index(30), auv.controls[1].index(0)], dtype=np.int64)
+    A.world_step(auv.params(), st, turn, rng())
+    assert st[A.S_HEADING] == pytest.approx(150.0)  # counter-clockwise from +x: left
+
+    reach = make("reach")
+    assert '"1001" = walls north and west' in reach.sensor_meanings()["walls"]
+    st = np.array([0.0, 0.0, 4.0, 0.0, 0.0])  # agent in the north-west corner, goal east
+    out = np.zeros(5, dtype=np.int64)
+    R.world_sense(reach.params(), st, rng(), out)
+    assert reach.sensors[2].text(out[2]) == "1001"
+    assert reach.sensors[0].value(out[0]) == 3 and "3 east" in reach.sensor_meanings()[
+        "bearing"]
+
+    ev = make("evasion", noise=0.0)
+    said = ev.sensor_meanings()["bearing"]
+    assert "+ = right" in said and "ahead-right 22.5 .. 67.5" in said
+    st = np.zeros(E.STATE_SIZE)
+    st[E.S_MX], st[E.S_MY], st[E.S_MV] = 1000.0, 1000.0, 600.0  # north-east: 45 right
+    st[E.S_MH] = -135.0
+    out = np.zeros(6, dtype=np.int64)
+    E.world_sense(ev.params(), st, rng(), out)
+    assert ev.sensors[E.R_BEARING].nodes[out[E.R_BEARING]] == "ahead-right"
+    E.world_step(ev.params(), st, np.array([ev.controls[0].index(90)]), rng())
+    assert st[E.S_PH] == pytest.approx(90.0)  # turn +90 from north: east, to the right
+    assert "+ = right" in ev.control_meanings()["turn"]
+
+
+def test_bins_are_said_as_the_binning_reads_them():
+    from samuel.domains import aircraft as A
+
+    tr = make("tracking")
+    binning = {b.sensor.name: b for b in tr.binnings}
+    said = tr.sensor_meanings()
+    assert said["range"].endswith("close < 100, low 100 .. 200, medium 200 .. 350, "
+                                  "high >= 350")
+    assert [binning["range"].leaf(x) for x in (99.9, 100.0, 349.9, 350.0)] == \
+        ["close", "low", "medium", "high"]
+    assert "very-early 0 .. 9, early 10 .. 29," in said["time"]
+    assert [binning["time"].leaf(t) for t in (9, 10, 29, 30)] == \
+        ["very-early", "early", "early", "middle"]
+    assert "directly-behind beyond +-157.5, behind-left -157.5 .. -112.5" in said["bearing"]
+    assert binning["bearing"].angle_leaf(170.0) == "directly-behind"
+    assert binning["bearing"].angle_leaf(-120.0) == "behind-left"
+    assert "speed in m/s: low < 5.33, medium 5.33 .. 8.67, high >= 8.67" in said["speed"]
+    assert isinstance(A.binned_meanings(tr.binnings, "x", "y"), dict)

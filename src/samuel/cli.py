@@ -427,16 +427,24 @@ def _values_text(sensor) -> str:
 def _print_domain(d: Domain, detail: bool = False) -> None:
     """A domain's summary, sensors with their values, controls with their settings, and
     the options it was set up with (made without any: the defaults). ``detail`` (one
-    domain asked for): each option on a line with its bounds and meaning, and the
+    domain asked for): under each sensor and control, what its values mean
+    (``Domain.sensor_meanings``, ``control_meanings``); each option on a line with its
+    bounds and meaning, and the
     learning settings the domain sets apart from LearnSettings' defaults."""
     print(f"{d.name}: {d.summary}")
     width = max([10] + [len(x.name) for x in (*d.sensors, *d.controls)])  # one column
+    sensed = d.sensor_meanings() if detail else {}
+    does = d.control_meanings() if detail else {}
     for sensor in d.sensors:
         print(f"  sensor  {sensor.name:<{width}} {sensor.kind:<10} {sensor.n_values} values: "
               f"{_values_text(sensor)}")
+        if sensed.get(sensor.name):  # one domain asked for: what the readings mean
+            print(f"{'':10}{sensed[sensor.name]}")
     for control in d.controls:
         settings = " ".join(str(v) for v in control.settings)
         print(f"  control {control.name:<{width}} {settings}")
+        if does.get(control.name):
+            print(f"{'':10}{does[control.name]}")
     if not detail:
         opts = ", ".join(f"{k}={v}" for k, v in d.options.items())
         if opts:

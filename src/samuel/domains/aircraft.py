@@ -27,6 +27,7 @@ Every reading is a leaf of its hierarchy; inner nodes exist so conditions can ge
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -103,6 +104,12 @@ def scale_tree(root: str, leaves: Sequence[str], groups: dict[str, Sequence[str]
 # -- binning ---------------------------------------------------------------------------------
 
 
+def _g(x: float) -> str:
+    """A bin edge as ``samuel domains`` says it: ``300``, ``22.5``, ``5.33``."""
+    return f"{round(x, 2):g}"
+
+
+
 @dataclass(frozen=True)
 class Binning:
     """How a raw measurement becomes a leaf of a structured sensor.
@@ -144,6 +151,45 @@ class Binning:
 
     def angle_leaf(self, a: float) -> str:
         return self.leaf((a + 180.0) % 360.0 - 180.0)
+
+    def bins_text(self, whole: bool = False) -> str:
+        """Each leaf with the measurements it takes, as ``samuel domains`` says them:
+        ``close < 100, low 100 .. 200, high >= 350`` (``a .. b``: from a, below b); an
+        angle's (its rear leaf owns both ends) clockwise from the front leaf,
+        ``directly-ahead +-22.5, ..., directly-behind beyond +-157.5``. ``whole``: the
+        measurement is a whole number (time), so ``early 2 .. 4`` includes both ends."""
+        e = self.edges
+        n = self.n_bins
+
+        def span(lo: float | None, hi: float | None) -> str:
+            if whole:
+                top = None if hi is None else math.ceil(hi) - 1
+                if lo is None:
+                    return f"0 .. {top}" if top is not None and top > 0 else f"{top}"
+                start = math.ceil(lo)
+                if top is None:
+                    return f"{start}+"
+                return f"{start}" if top == start else f"{start} .. {top}"
+            if lo is None:
+                return f"< {_g(hi)}"
+            if hi is None:
+                return f">= {_g(lo)}"
+            if lo == -hi:
+                return f"+-{_g(hi)}"
+            return f"{_g(lo)} .. {_g(hi)}"
+
+        spans = [(leaf, None if k == 0 else e[k - 1], None if k == n - 1 else e[k])
+                 for k, leaf in enumerate(self.leaves)]
+        if n > 2 and self.leaves[0] == self.leaves[-1]:  # an angle: the rear owns both ends
+            front = spans[1:-1]
+            at = next((i for i, (_, lo, hi) in enumerate(front)
+                       if lo is not None and hi is not None and lo <= 0.0 < hi), 0)
+            rear = f"beyond +-{_g(e[-1])}" if e[0] == -e[-1] else \
+                f"< {_g(e[0])} or >= {_g(e[-1])}"
+            parts = [f"{leaf} {span(lo, hi)}" for leaf, lo, hi in front[at:]]
+            return ", ".join(parts[:1] + parts[1:] + [f"{self.leaves[0]} {rear}"]
+                             + [f"{leaf} {span(lo, hi)}" for leaf, lo, hi in front[:at]])
+        return ", ".join(f"{leaf} {span(lo, hi)}" for leaf, lo, hi in spans)
 
 
 def sector_binning(name: str, tree: dict[str, list[str]], sectors: Sequence[str],
@@ -196,6 +242,27 @@ def time_binning(edges: Sequence[float]) -> Binning:
     """``time`` leaves very-early .. very-late split at the four ``edges`` (steps)."""
     return Binning(StructuredSensor.of("time", TIME_TREE), tuple(float(e) for e in edges),
                    ("very-early", "early", "middle", "late", "very-late"))
+
+
+def binned_meanings(binnings: Sequence[Binning], own: str, other: str) -> dict[str, str]:
+    """``Domain.sensor_meanings`` of the six sensors, from the point of view of ``own``
+    (the plane, the tracker) sensing ``other`` (the missile, the other plane, the prey),
+    with the leaves' bins as the domain's ``binnings`` cut them."""
+    what = {
+        "last-turn": f"{own}'s executed turn over the last decision in degrees, + = right "
+                     f"(clockwise)",
+        "time": "decisions since the episode began",
+        "range": f"distance to the {other} in m",
+        "bearing": f"direction to the {other} in degrees clockwise from {own}'s nose, + = "
+                   f"right, - = left",
+        "heading": f"the {other}'s course minus {own}'s in degrees (same-way: the same "
+                   f"course; crossing-right: it flies towards {own}'s right; opposite-way: "
+                   f"against {own}'s course)",
+        "speed": f"the {other}'s speed in m/s",
+    }
+    return {b.sensor.name: f"{what[b.sensor.name]}: "
+                           f"{b.bins_text(whole=b.sensor.name == 'time')}"
+            for b in binnings}
 
 
 # -- running plans (calibration helpers) -------------------------------------------------------

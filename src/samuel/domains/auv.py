@@ -555,6 +555,26 @@ class AUVDomain(Domain):
         "drift": Option(0.0, "each mine's random-walk step per decision (paper: 7)", 0.0, 50.0),
         "noise": Option(1.0, "scale of every sensor noise level (0 = exact sensors)", 0.0, 5.0),
     }
+    SENSOR_MEANINGS = {
+        "last-turn": "heading change over the last decision, degrees (2 x the last turn "
+                     "setting): + = left (counter-clockwise), - = right; 0 at the start",
+        "time": "decisions taken so far (the fuel used)",
+        "range": "estimated distance to the rendezvous point, nearest 100, capped at 1500",
+        "bearing": "direction of the rendezvous point on a clock face: 12 dead ahead "
+                   "(within +-15 degrees), 3 right, 6 behind, 9 left",
+        "speed": "the AUV's speed: its last speed setting (20 at the start)",
+        **{f"asonar{k}": f"range to the nearest mine in sonar cell {k} of 7, "
+                         f"{-35 + 10 * (k - 1):+d} .. {-25 + 10 * (k - 1):+d} degrees off "
+                         f"the nose, - = left (asonar1 leftmost, asonar7 rightmost); INF: "
+                         f"nothing within 200"
+           for k in range(1, N_CELLS + 1)},
+    }
+    CONTROL_MEANINGS = {
+        "turn": "heading change per tick, degrees (a decision is 2 ticks): + = left "
+                "(counter-clockwise), - = right",
+        "speed": "units moved per decision, at once; 0 stops (the AUV then turns on the "
+                 "spot)",
+    }
 
     def __init__(self, cfg: dict[str, float] | None = None, **options) -> None:
         """``cfg`` overrides entries of ``CHOSEN`` (calibration experiments only)."""

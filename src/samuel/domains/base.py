@@ -125,6 +125,12 @@ class Domain:
     learn_defaults: ClassVar[dict[str, Any]] = {}
     """Learning settings this domain learns better with than ``LearnSettings``' defaults
     (``LearnSettings.for_domain``; given settings override them)."""
+    SENSOR_MEANINGS: ClassVar[dict[str, str]] = {}
+    """What each sensor's readings mean, one line each, by sensor name: the sign, unit and
+    bin conventions a plan writer needs (``samuel domains NAME`` prints them)."""
+    CONTROL_MEANINGS: ClassVar[dict[str, str]] = {}
+    """What each control's settings do, one line each, by control name (a control may
+    share a sensor's name: the AUV's ``speed``)."""
 
     source_digest: str = ""
     """A digest of the files besides its options the domain was set up from (a gym
@@ -183,6 +189,16 @@ class Domain:
         """Starting mean payoff of new and seeded rules: mid-range of the payoff (SPEC 3)."""
         lo, hi = self.payoff_range
         return lo + 0.5 * (hi - lo)
+
+    def sensor_meanings(self) -> dict[str, str]:
+        """One line per sensor saying what its readings mean (``SENSOR_MEANINGS``; a
+        domain whose bins its options set says them here; a sensor without one is
+        missing)."""
+        return dict(self.SENSOR_MEANINGS)
+
+    def control_meanings(self) -> dict[str, str]:
+        """One line per control saying what its settings do (``CONTROL_MEANINGS``)."""
+        return dict(self.CONTROL_MEANINGS)
 
     def sensor_index(self, name: str) -> int:
         return [s.name for s in self.sensors].index(name)

@@ -25,7 +25,7 @@ Sensors (in this order; all structured, a reading is always a leaf; node indices
     ==  =========  ===========================================================================
     #   name       leaves (bins) and hierarchy
     ==  =========  ===========================================================================
-    0   last-turn  own executed turn last second, as in evasion: hard-left (<= -112.5),
+    0   last-turn  own executed turn last second, as in evasion: hard-left (< -112.5),
                    soft-left, straight (|t| < 22.5), soft-right, hard-right; any-turn ->
                    turning-left, gentle, turning-right (soft turns have two parents).
     1   time       decisions so far: very-early 0-2, early 3-7, middle 8-14, late 15-22,
@@ -461,6 +461,17 @@ class DogfightDomain(Domain):
         self.cfg = {**CHOSEN, **(cfg or {})}
         self.adversary_path = Path(adversary) if adversary else adversary_plan_path()
         super().__init__(**options)
+
+    def sensor_meanings(self) -> dict[str, str]:
+        """The six sensors with their bins (``Domain.sensor_meanings``)."""
+        return A.binned_meanings(self.binnings, "the plane", "other plane")
+
+    def control_meanings(self) -> dict[str, str]:
+        """The turn's sign and what it costs in speed (``Domain.control_meanings``)."""
+        fast, slow = self.cfg["v_straight"], self.cfg["v_hard"]
+        return {"turn": f"heading change over the next second, degrees: + = right "
+                        f"(clockwise), - = left; the harder the slower: {fast:g} m/s "
+                        f"straight, {slow:g} at +-180"}
 
     def setup(self) -> None:
         from samuel.lang.parse import load_plan

@@ -18,7 +18,7 @@ Sensors (in this order; all structured, a reading is always a leaf; node indices
     #   name       leaves (bins) and hierarchy
     ==  =========  ===========================================================================
     0   last-turn  the plane's executed turn over the last second (noise included):
-                   hard-left (<= -112.5), soft-left, straight (|t| < 22.5), soft-right,
+                   hard-left (< -112.5), soft-left, straight (|t| < 22.5), soft-right,
                    hard-right (>= 112.5). any-turn -> turning-left {hard-left, soft-left},
                    gentle {soft-left, straight, soft-right}, turning-right {soft-right,
                    hard-right}.
@@ -397,10 +397,18 @@ class EvasionDomain(Domain):
                             CHOSEN["drop_speed"], 3000.0, above=True),
     }
     ORDERED = (("min_range", "max_range"), ("min_speed", "max_speed"))
+    CONTROL_MEANINGS = {
+        "turn": "the plane's heading change over the next second, degrees, flown at a "
+                "constant rate: + = right (clockwise), - = left",
+    }
 
     def __init__(self, cfg: dict[str, float] | None = None, **options) -> None:
         self.cfg = {**CHOSEN, **(cfg or {})}
         super().__init__(**options)
+
+    def sensor_meanings(self) -> dict[str, str]:
+        """The six sensors with their bins (``Domain.sensor_meanings``)."""
+        return A.binned_meanings(BINNINGS, "the plane", "missile")
 
     def setup(self) -> None:
         drop = self.cfg["drop_speed"]

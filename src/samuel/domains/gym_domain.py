@@ -146,6 +146,7 @@ from samuel.lang.sensors import (
     LinearSensor,
     PatternSensor,
     StructuredSensor,
+    value_text,
 )
 from samuel.textfile import read_text
 
@@ -1080,6 +1081,42 @@ class GymDomain(Domain):
             return Control(name, settings)
         except ValueError as e:  # settings not 1 to 64 or not distinct
             raise DomainError(f"{at}: {str(e).removeprefix(f'control {name}: ')}") from None
+
+    def sensor_meanings(self) -> dict[str, str]:
+        """Which observation dimension each sensor reads, and how (``Domain.sensor_meanings``;
+        what the dimension is, the environment's documentation says)."""
+        out = {}
+        for sensor, rd in zip(self.sensors, self._readers, strict=True):
+            if rd.kind == "pattern":
+                out[sensor.name] = (f"observation dimensions {span(rd.dims[0], rd.dims[-1])}, "
+                                    f"one bit each (1: above 0.5), the first leftmost")
+            elif rd.kind == "cyclic":
+                out[sensor.name] = (f"observation dimension {rd.dim}, its nearest value on a "
+                                    f"circle (beyond the last value it wraps to the first)")
+            elif rd.kind == "structured":
+                pairs = ", ".join(f"{leaf} {value_text(v)}" for leaf, v in zip(
+                    (sensor.nodes[int(k)] for k in rd.nodes), rd.values.tolist(), strict=True))
+                out[sensor.name] = (f"observation dimension {rd.dim}, the leaf of its nearest "
+                                    f"value: {pairs}")
+            else:
+                out[sensor.name] = (f"observation dimension {rd.dim}, its nearest value "
+                                    f"(beyond the ends, the end value)")
+        return out
+
+    def control_meanings(self) -> dict[str, str]:
+        """Which action dimension each control sets, and to what (``control_meanings``)."""
+        out = {}
+        for i, (control, table) in enumerate(zip(self.controls, self._action_tables,
+                                                 strict=True)):
+            if self._action_kind == "box":
+                out[control.name] = f"action dimension {i}: the setting's value, as it is"
+                continue
+            first = int(table[0])
+            where = "the action" if self._action_kind == "discrete" else \
+                f"action dimension {i}"
+            out[control.name] = (f"{where}: the k-th setting (from 0) sends {first} + k"
+                                 if first else f"{where}: the k-th setting (from 0) sends k")
+        return out
 
     def env_actions(self, choice: np.ndarray) -> np.ndarray:
         """The batched environment actions (M, ...) for setting indices ``choice`` (M, C)."""

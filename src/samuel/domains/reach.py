@@ -250,6 +250,22 @@ class ReachDomain(Domain):
         "steps": Option(0, "decision limit; 0 = auto, ceil(size**2 / 2)", 0, 2000),
         "noise": Option(0.0, "probability that a move goes in a random direction", 0.0, 1.0),
     }
+    SENSOR_MEANINGS = {
+        "bearing": "direction from the agent to the goal, 8 compass sectors of 45 degrees "
+                   "clockwise: 1 north (up), 2 north-east, 3 east, 4 "
+                   "south-east, 5 south, 6 south-west, 7 west, 8 north-west; 1 on the goal",
+        "distance": "Chebyshev distance to the goal, cells: the larger of the column and "
+                    "row differences",
+        "walls": 'a wall right next to the agent, 4 bits N E S W (leftmost N): "1001" = '
+                 'walls north and west, the north-west corner',
+        "zone": "where the agent stands, always a leaf: corner, side (on the border), "
+                "middle (inside), border-near, inside-near (within 1 of the goal)",
+        "time": "decisions taken so far",
+    }
+    CONTROL_MEANINGS = {
+        "move": "one cell north (up), east, south or west, or stay; into the border wall: "
+                "no move (with noise, a move may go in a random direction)",
+    }
 
     def setup(self) -> None:
         size = int(self.options["size"])

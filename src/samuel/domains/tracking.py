@@ -16,7 +16,7 @@ Sensors (in this order; all structured, a reading is always a leaf; node indices
     ==  =========  ===========================================================================
     #   name       leaves (bins) and hierarchy
     ==  =========  ===========================================================================
-    0   last-turn  the tracker's executed turn over the last decision: hard-left (<= -40),
+    0   last-turn  the tracker's executed turn over the last decision: hard-left (< -40),
                    soft-left, straight (|t| < 10), soft-right, hard-right (>= 40) - the
                    names of the turn settings; any-turn -> turning-left, gentle,
                    turning-right (soft turns have two parents).
@@ -410,6 +410,21 @@ class TrackingDomain(Domain):
     def __init__(self, cfg: dict[str, float] | None = None, **options) -> None:
         self.cfg = {**CHOSEN, **(cfg or {})}
         super().__init__(**options)
+
+    def sensor_meanings(self) -> dict[str, str]:
+        """The six sensors with their bins (``Domain.sensor_meanings``)."""
+        return A.binned_meanings(self.binnings, "the tracker", "prey")
+
+    def control_meanings(self) -> dict[str, str]:
+        """The turns' and speeds' values (``Domain.control_meanings``)."""
+        c = self.cfg
+        soft, hard = c["soft"], c["hard"]
+        return {"turn": f"heading change over the next decision, degrees: hard-left "
+                        f"{-hard:g}, soft-left {-soft:g}, straight 0, soft-right {soft:g}, "
+                        f"hard-right {hard:g} (+ = right)",
+                "speed": f"the tracker's speed, m/s: low {c['v_low']:g}, medium "
+                         f"{c['v_medium']:g}, high {c['v_high']:g}; within {c['detect']:g} m "
+                         f"the prey may capture it, the likelier the faster and closer"}
 
     def setup(self) -> None:
         self.steps = int(self.cfg["steps"])
