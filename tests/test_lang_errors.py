@@ -163,10 +163,55 @@ def test_missing_then():
     at(err, text, "turn", line=2)
 
 
+def test_a_forgotten_and_between_actions_is_not_a_missing_then():
+    text = "IF bearing is [1 .. 3]\nTHEN turn is [0]\n  speed is [low]"
+    err = error(text)
+    assert err.reason.endswith("found 'speed' (missing `AND`?)"), err.reason
+    assert "THEN`?" not in err.reason
+    at(err, text, "speed", line=3)
+
+
+@pytest.mark.parametrize("domain", [DOMAIN, None])
+def test_a_forgotten_and_between_conditions_is_not_a_missing_then(domain):
+    text = "IF bearing is [1 .. 3]\n  asonar4 is [INF]\nTHEN turn is [0]"
+    err = error(text, domain)
+    if domain is None:  # no domain, nor the file, says whether asonar4 is a sensor
+        assert err.reason.endswith("(missing `AND` or `THEN`?)"), err.reason
+    else:
+        assert err.reason == "expected `AND` or `THEN`, found 'asonar4' (missing `AND`?)"
+    at(err, text, "asonar4", line=2)
+
+
+def test_without_a_domain_the_file_tells_a_control_from_a_sensor():
+    text = "IF bearing is [1 .. 3] THEN turn is [0]\n\nIF bearing is [4 .. 5] turn is [0]"
+    assert error(text, None).reason.endswith("(missing `THEN`?)")
+    text = "IF walls is ANY THEN turn is [0]\n\nIF bearing is [4 .. 5] walls is ANY " \
+           "THEN turn is [0]"
+    assert error(text, None).reason.endswith("(missing `AND`?)")
+
+
+def test_a_rule_without_then_before_the_next_rule_names_its_line():
+    text = "IF bearing is [1 .. 3]\n\nIF THEN turn is [0]"
+    err = error(text)
+    assert err.reason == ("expected `AND` or `THEN`, found `IF`: the rule begun at line 1 "
+                          "has no `THEN`")
+    at(err, text, "IF", line=3)
+    text = "IF THEN turn is [0]\n\nRULE 7\nIF bearing is [1 .. 3]\nRULE 8 IF THEN turn is [0]"
+    assert error(text).reason.endswith(": the rule begun at line 3 has no `THEN`")
+
+
+def test_a_rule_without_actions_before_the_next_rule_names_its_line():
+    text = "IF bearing is [1 .. 3] THEN\n\nIF THEN turn is [0]"
+    err = error(text)
+    assert err.reason == ("expected a control name, found `IF`: the rule begun at line 1 "
+                          "has no action after its `THEN`")
+
+
 def test_rule_without_actions():
     text = "IF bearing is [2 .. 6] THEN\n"
     err = error(text)
-    assert err.reason == "expected a control name, found end of file"
+    assert err.reason == ("expected a control name, found end of file: the rule begun at "
+                          "line 1 has no action after its `THEN`")
     assert (err.line, err.column) == (1, len(text))
 
 

@@ -220,3 +220,40 @@ def test_plan_reader_falls_back_to_parse_plan_for_other_layouts_and_errors():
         with pytest.raises(RuleSyntaxError) as fast:
             read(text, filename="f")
         assert str(fast.value) == str(slow.value)
+
+
+def test_show_without_a_domain_invents_no_statistics(tmp_path, capsys):
+    """A STATS-less evasion plan shown without --domain keeps no STATS line, so loaded
+    with evasion it starts at evasion's strength (500), not the 0.5 of no domain."""
+    from samuel import domains
+    from samuel.cli import main
+    from samuel.lang.parse import load_plan
+
+    path = tmp_path / "hand.plan"
+    path.write_text("IF range is [very-close] THEN turn is [-45 .. 45]\n\n"
+                    "IF THEN turn is [0]\nSTATS turn strength 300\n")
+    assert main(["show", str(path)]) == 0
+    shown = capsys.readouterr().out
+    assert shown.count("STATS") == 1
+    assert "STATS turn mean 300.0 var 0.0 strength 300.0" in shown
+    saved = tmp_path / "shown.plan"
+    saved.write_text(shown)
+    assert main(["show", str(saved)]) == 0
+    assert capsys.readouterr().out == shown  # the shown text shows as itself
+    evasion = domains.make("evasion")
+    plan = load_plan(saved, evasion, initial_mean=evasion.initial_mean())
+    assert evasion.initial_mean() == 500.0
+    assert plan.rules[0].stats["turn"].strength == 500.0
+    assert plan.rules[1].stats["turn"].strength == 300.0
+    assert main(["show", str(saved), "--domain", "evasion"]) == 0  # with one: as before
+    assert "STATS turn mean 500.0 var 0.0 strength 500.0" in capsys.readouterr().out
+
+
+def test_format_plan_leaves_out_only_the_unstated():
+    text = "IF THEN a is [1] AND b is [2]\nSTATS b mean 0.25\n"
+    unstated: set = set()
+    plan = parse_plan(text, unstated=unstated)
+    assert unstated == {(0, "a")}
+    out = format_plan(plan, unstated=unstated)
+    assert "STATS a" not in out and "STATS b mean 0.25" in out
+    assert format_plan(parse_plan(out)) == format_plan(plan)  # the same plan when read

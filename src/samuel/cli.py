@@ -693,8 +693,12 @@ def cmd_show(args: argparse.Namespace) -> int:
     if args.options and not args.domain:
         raise SamuelError("--set and --sensors are domain options: give --domain D too")
     domain = _domain_to_read(args.domain, _options(args.options)) if args.domain else None
-    start = {"initial_mean": domain.initial_mean()} if domain is not None else {}
-    plan = load_plan(args.plan, domain, **start)  # rules without STATS: as train reads them
+    # rules without STATS: with a domain, its starting strength, as train reads them;
+    # without one, the starting strength is unknown, so they are printed without STATS
+    unstated: set[tuple[int, str]] = set()
+    start = {"initial_mean": domain.initial_mean()} if domain is not None else \
+        {"unstated": unstated}
+    plan = load_plan(args.plan, domain, **start)
     if domain is None:  # after the check, so that an error stays the only message
         print("samuel: note: checked the syntax only; --domain D also checks the sensors, "
               "values and starting strengths", file=sys.stderr)
@@ -705,7 +709,7 @@ def cmd_show(args: argparse.Namespace) -> int:
                                            max((len(r.actions) for r in plan.rules),
                                                default=1)))
         return 0
-    sys.stdout.write(format_plan(plan, domain))
+    sys.stdout.write(format_plan(plan, domain, unstated=unstated))
     return 0
 
 

@@ -126,7 +126,7 @@ def format_rule(rule: Rule, domain: semantics.Signature | str | None = None) -> 
     return _format(rule, _names(domain))
 
 
-def _format(rule: Rule, layout: tuple) -> str:
+def _format(rule: Rule, layout: tuple, unstated: frozenset[str] = frozenset()) -> str:
     if not rule.actions:
         raise ValueError(f"rule {rule.id} has no actions; a rule must name a control")
     header = f"RULE {_count(rule.id, 'rule id')}"
@@ -136,6 +136,8 @@ def _format(rule: Rule, layout: tuple) -> str:
     body, acts = _body_lines(rule, *layout)
     lines += body
     for name in acts:
+        if name in unstated:
+            continue
         s = rule.stats.get(name) or ControlStats()
         lines.append(f"STATS {name} mean {_float(s.mean, 'mean')} var {_float(s.var, 'var')} "
                      f"strength {_float(s.strength, 'strength')} "
@@ -144,13 +146,21 @@ def _format(rule: Rule, layout: tuple) -> str:
     return "\n".join(lines)
 
 
-def format_plan(plan: Plan, domain: semantics.Signature | str | None = None) -> str:
+def format_plan(plan: Plan, domain: semantics.Signature | str | None = None, *,
+                unstated: set[tuple[int, str]] | frozenset = frozenset()) -> str:
     """The whole plan, one blank line between rules; conditions and actions in the domain's
-    sensor and control order when a domain is given, else in each rule's own order."""
+    sensor and control order when a domain is given, else in each rule's own order.
+    ``unstated``: ``(i, control)`` pairs whose ``STATS`` line is left out (the controls a
+    file gave none for: ``parse_plan(..., unstated=...)``), so that they are read again
+    with the starting strength of the domain they are loaded with."""
     if not plan.rules:
         return ""
     layout = _names(domain)
-    return "\n\n".join(_format(r, layout) for r in plan.rules) + "\n"
+    left_out: dict[int, set[str]] = {}
+    for i, control in unstated:
+        left_out.setdefault(i, set()).add(control)
+    return "\n\n".join(_format(r, layout, frozenset(left_out.get(i, ())))
+                         for i, r in enumerate(plan.rules)) + "\n"
 
 
 def format_plans(plans: list[Plan], domain: semantics.Signature | str | None = None

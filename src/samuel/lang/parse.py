@@ -83,7 +83,8 @@ def _parser() -> Lark:
 
 def parse_plan(text: str, domain: semantics.Signature | str | None = None, *,
                filename: str = "<plan>", initial_mean: float | None = None,
-               strength_bias: float = 0.1, stat_bounds: bool = False) -> Plan:
+               strength_bias: float = 0.1, stat_bounds: bool = False,
+               unstated: set[tuple[int, str]] | None = None) -> Plan:
     """Parse plan text; with ``domain``, also check every condition and action against it.
 
     ``stat_bounds``: also reject a mean, var or strength beyond ``STAT_BOUNDS``, which
@@ -96,6 +97,9 @@ def parse_plan(text: str, domain: semantics.Signature | str | None = None, *,
     without a ``STATS`` line gets ``ControlStats.fresh(initial_mean, strength_bias)``,
     ``initial_mean`` by default the domain's starting mean (``Domain.initial_mean``, the
     middle of its payoff range, as ``samuel train`` reads plans; 0.5 without a domain).
+    ``unstated``: a set to add ``(i, control)`` to for each such control of the i-th rule
+    (0-based), so that ``format_plan(..., unstated=...)`` writes no statistics the file
+    did not give (``samuel show`` without a domain, whose starting mean is unknown).
     Raises ``RuleSyntaxError`` (file, line, column, caret) for anything wrong. A leading
     UTF-8 byte-order mark (saved by some Windows editors) is ignored. ``domain`` may be
     a domain's name, made with its default options.
@@ -106,9 +110,13 @@ def parse_plan(text: str, domain: semantics.Signature | str | None = None, *,
     try:
         tree = _parser().parse(text)
     except UnexpectedInput as e:
-        raise _syntax_error(e, text, filename) from None
-    return _Builder(text, filename, domain, starting_mean(domain, initial_mean),
-                    strength_bias, stat_bounds).plan(tree)
+        raise _syntax_error(e, text, filename, domain) from None
+    builder = _Builder(text, filename, domain, starting_mean(domain, initial_mean),
+                       strength_bias, stat_bounds)
+    plan = builder.plan(tree)
+    if unstated is not None:
+        unstated.update(builder.unstated)
+    return plan
 
 
 def starting_mean(domain: object, initial_mean: float | None) -> float:
@@ -422,13 +430,88 @@ def _found(tok: Token) -> str:
     return f"`{tok}`"
 
 
-def _syntax_error(e: UnexpectedInput, text: str, filename: str) -> RuleSyntaxError:
+def _open_rule(e: UnexpectedToken) -> tuple[int, bool] | None:
+    """The line the rule being read when the parser stopped begins on, and whether it has
+    its `THEN` yet; None if no rule was begun (the error is between rules)."""
+    try:
+        stack = list(e.interactive_parser.parser_state.value_stack)
+    except AttributeError:
+        return None
+    items = []
+    for item in reversed(stack):  # the current rule's parts, after the finished rules
+        if isinstance(item, Tree) and (item.data == "rule" or str(item.data).startswith("__")):
+            break
+        items.append(item)
+    items.reverse()
+    first = next((t for item in items for t in ([item] if isinstance(item, Token) else
+                                                 item.scan_values(lambda v: isinstance(
+                                                     v, Token)))), None)
+    if first is None:
+        return None
+    has_then = any(isinstance(item, Token) and item.type == "THEN" or
+                   isinstance(item, Tree) and item.data in ("body", "actions", "action")
+                   for item in items)
+    return first.line, has_then
+
+
+_NAMED = re.compile(r"\b(IF|THEN|STATS)\s+([A-Za-z_][A-Za-z0-9_\-]*)")
+
+
+def _role(word: str, text: str, domain: object) -> str | None:
+    """Whether ``word`` names a sensor or a control: by the domain's names, else by
+    where the file names it elsewhere (after `IF`: a sensor; after `THEN` or `STATS`: a
+    control); None if neither tells."""
+    if domain is not None:
+        if any(s.name == word for s in getattr(domain, "sensors", ())):
+            return "sensor"
+        if any(c.name == word for c in getattr(domain, "controls", ())):
+            return "control"
+    roles = {"sensor" if m[1] == "IF" else "control" for m in _NAMED.finditer(text)
+             if m[2] == word}
+    return roles.pop() if len(roles) == 1 else None
+
+
+_IS_NEXT = re.compile(r"[ \t]*is(?![A-Za-z0-9_\-])")
+
+
+def _missing(tok: Token, text: str, domain: object, open_rule: tuple[int, bool] | None
+             ) -> str:
+    """The hint for a name where `AND` (or `THEN`) was due: ' (missing `AND`?)'."""
+    has_then = open_rule is not None and open_rule[1]
+    if has_then:  # after a finished action: another action lacks its AND
+        return " (missing `AND`?)"
+    if _IS_NEXT.match(text, tok.end_pos or 0):  # `name is ...` after a finished condition
+        role = _role(str(tok), text, domain)
+        if role == "sensor":
+            return " (missing `AND`?)"
+        if role == "control":
+            return " (missing `THEN`?)"
+        return " (missing `AND` or `THEN`?)"
+    return " (missing `THEN`?)"
+
+
+def _incomplete(tok: Token, expected: set[str], open_rule: tuple[int, bool] | None) -> str:
+    """'; the rule begun at line 1 has no `THEN`' where the next rule (or the end of the
+    file) comes before a rule is finished."""
+    if open_rule is None or tok.type not in ("IF", "RULE", "STATS", "$END"):
+        return ""
+    begun, has_then = open_rule
+    if not has_then and "THEN" in expected:
+        return f": the rule begun at line {begun} has no `THEN`"
+    if has_then and "CONTROL" in expected:
+        return f": the rule begun at line {begun} has no action after its `THEN`"
+    return ""
+
+
+def _syntax_error(e: UnexpectedInput, text: str, filename: str,
+                  domain: object = None) -> RuleSyntaxError:
     line, column = e.line, e.column
     if isinstance(e, UnexpectedToken):
         tok = e.token
         if tok.type == "$END":
             line, column = tok.end_line, tok.end_column
         expected = _accepts(e)
+        open_rule = _open_rule(e)
         message = f"expected {_expected(expected)}, found {_found(tok)}"
         case = _keyword_case(str(tok), expected) if tok.type in _WORD_TYPES else ""
         if case:
@@ -437,9 +520,9 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str) -> RuleSyntaxErr
             if "MEAN" in expected:
                 message += did_you_mean(str(tok), _STAT_NAMES)
             elif "AND" in expected:
-                # after the conditions, a word on a line of its own mostly starts the
-                # actions
-                message += " (missing `THEN`?)" if "THEN" in expected else " (missing `AND`?)"
+                message += _missing(tok, text, domain, open_rule)
+        else:
+            message += _incomplete(tok, expected, open_rule)
     elif isinstance(e, UnexpectedCharacters):
         message = f"unexpected character {e.char!r}"
         allowed = _accepts_before(text, e.pos_in_stream) or e.allowed
@@ -480,6 +563,7 @@ class _Builder:
         self.initial_mean, self.strength_bias = initial_mean, strength_bias
         self.stat_bounds = stat_bounds
         self.learnable = Learnable.of(domain) if stat_bounds else None
+        self.unstated: set[tuple[int, str]] = set()  # (rule index, control): no STATS
 
     def error(self, message: str, tok: Token, shift: int = 0) -> RuleSyntaxError:
         return RuleSyntaxError(message, filename=self.filename, line=tok.line,
@@ -513,6 +597,7 @@ class _Builder:
             fresh = last_id + 1
             while fresh in given:
                 fresh += 1
+            self.index = len(rules)
             rule = self.rule(node, fresh)
             if rule.id in lines and header is not None:  # a headless rule gets a fresh id
                 tok = header.children[1]
@@ -543,6 +628,7 @@ class _Builder:
                         self.item(item, into, seen[kind], kind)
             else:
                 self.stats(part, actions, stats)
+        self.unstated.update((self.index, c) for c in actions if c not in stats)
         _fill_stats(actions, stats, self.initial_mean, self.strength_bias)
         return Rule(conditions, actions, stats, id=ident, parents=parents, born=born)
 
