@@ -96,14 +96,15 @@ def test_value_out_of_range_points_at_the_bound():
 def test_value_between_grid_points():
     text = "IF asonar4 is [185 .. INF] THEN turn is [0]"
     err = error(text)
-    assert "185 is not a legal value of asonar4" in err.reason
+    assert err.reason == ("185 is not a value of linear sensor 'asonar4'; values: 0, 10, 20, "
+                          "..., 200, INF")
     at(err, text, "185")
 
 
 def test_inf_needs_a_nothing_sensed_value():
     text = "IF time is [2 .. INF] THEN turn is [0]"
     err = error(text)
-    assert "INF" in err.reason and "time has none" in err.reason
+    assert "INF" in err.reason and "('time' has none)" in err.reason
     at(err, text, "INF")
 
 
@@ -117,7 +118,8 @@ def test_empty_linear_range():
 def test_unknown_node_suggests_the_closest():
     text = "IF zone is [edge, cornr] THEN turn is [0]"
     err = error(text)
-    assert "cornr is not a node of zone" in err.reason and "did you mean 'corner'?" in err.reason
+    assert "'cornr' is not a node of 'zone'" in err.reason
+    assert "did you mean 'corner'?" in err.reason
     at(err, text, "cornr")
 
 
@@ -138,7 +140,7 @@ def test_pattern_with_a_bad_character_points_at_it():
 def test_illegal_setting_of_a_named_control():
     text = "IF THEN speed is [low, fast]"
     err = error(text)
-    assert "fast is not a setting of speed" in err.reason
+    assert "'fast' is not a setting of 'speed'" in err.reason
     at(err, text, "fast")
 
 
@@ -312,11 +314,11 @@ def test_the_cli_shows_a_json_file_cut(tmp_path, capsys):
 
 @pytest.mark.parametrize(("text", "word", "hint"), [
     ("IF asonar4 is [180 .. inf] THEN turn is [0]", "inf",
-     "'inf' is not a value of linear sensor asonar4 (did you mean INF? keywords are upper "
-     "case)"),
+     "'inf' is not a value of linear sensor 'asonar4' (did you mean INF? keywords are upper "
+     "case); values: 0, 10, 20, ..., 200, INF"),
     ("IF asonar4 is [180 .. Inf] THEN turn is [0]", "Inf", "(did you mean INF?"),
     ("IF time is [2 .. inf] THEN turn is [0]", "inf",
-     "(INF, in capitals, stands for 'nothing sensed', a value time does not have)"),
+     "(INF, in capitals, stands for 'nothing sensed', a value 'time' does not have)"),
     ("IF asonar4 is any THEN turn is [0]", "any", "write `ANY`"),
     ("IF THEN turn is Any", "Any", "write `ANY`"),
     ("if asonar4 is [0 .. 10] THEN turn is [0]", "if", "write `IF`"),
@@ -372,13 +374,13 @@ def test_a_plan_for_a_larger_grid_says_the_smaller_grids_range_and_options(capsy
                     "IF distance is [5 .. 8]\nTHEN move is [north]\n")
     assert main(["eval", "reach", str(path), "--set", "size=5"]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert err[0] == (f"samuel: error: {path}:4:17: 5 is out of range for distance: 0 .. 4 in "
+    assert err[0] == (f"samuel: error: {path}:4:17: 5 is out of range for 'distance': 0 .. 4 in "
                       f"reach with size=5")
     assert err[1:] == ["    IF distance is [5 .. 8]", "    " + " " * 16 + "^"]
-    with pytest.raises(RuleSyntaxError, match=r"(?m)42 is out of range for time: 0 \.\. 41 in "
+    with pytest.raises(RuleSyntaxError, match=r"(?m)42 is out of range for 'time': 0 \.\. 41 in "
                                               r"reach with its default options$"):
         parse_plan("IF time is [40 .. 42] THEN move is [east]", domains.make("reach"))
-    with pytest.raises(RuleSyntaxError, match=r"(?m)3 is out of range for time: 0 \.\. 1 in "
+    with pytest.raises(RuleSyntaxError, match=r"(?m)3 is out of range for 'time': 0 \.\. 1 in "
                                               r"reach with steps=1$"):
         parse_plan("IF time is [0 .. 3] THEN move is [east]", domains.make("reach", steps=1))
 
@@ -389,6 +391,43 @@ def test_a_plan_that_runs_in_a_smaller_grid_than_it_was_read_for_says_the_option
 
     plan = parse_plan("IF distance is [5 .. 8] THEN move is [north]", "reach")
     with pytest.raises(RuleSyntaxError, match=r"^plan: rule 1 does not fit domain reach with "
-                                              r"size=5: 5 is out of range for distance: 0 "
+                                              r"size=5: 5 is out of range for 'distance': 0 "
                                               r"\.\. 4$"):
         Policy(plan, domains.make("reach", size=5))
+
+
+def test_a_huge_word_is_quoted_by_its_start(tmp_path, capsys):
+    path = tmp_path / "long.plan"
+    path.write_text("IF THEN turn is [0] " + "x" * 5_000_000 + "\n")
+    assert main(["show", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert len(err) < 1000
+    assert "found '" + "x" * 40 + "...' (missing `AND`?)" in err.splitlines()[0]
+    text = "IF THEN turn is [" + "y" * 100 + "]"
+    reason = error(text).reason
+    assert reason.startswith("'" + "y" * 40 + "...' is not a setting of 'turn'"), reason
+
+
+@pytest.mark.parametrize(("text", "reason"), [
+    ("IF bearing is [ahead] THEN turn is [0]",
+     "'ahead' is not a value of cyclic sensor 'bearing'; values: 1, 2, 3, ..., 11, 12"),
+    ("IF zone is [cornr] THEN turn is [0]",
+     "'cornr' is not a node of 'zone' (did you mean 'corner'?); nodes: anywhere, open, "
+     "border, edge, corner"),
+    ("IF THEN speed is [fsat]",
+     "'fsat' is not a setting of 'speed'; settings: low, medium, high"),
+    ("IF THEN speed is [hihg]",
+     "'hihg' is not a setting of 'speed' (did you mean 'high'?); settings: low, medium, high"),
+    ("IF time is [3 .. 1] THEN turn is [0]",
+     "empty range: 3 is above 1 (only cyclic sensors wrap around)"),
+])
+def test_value_messages_quote_names_and_list_the_values(text, reason):
+    assert error(text).reason == reason
+
+
+def test_every_node_is_listed_up_to_thirty():
+    nodes = [f"n{i}" for i in range(29)]
+    domain = SimpleNamespace(sensors=(StructuredSensor.of("s", {"root": nodes}),),
+                             controls=(Control("c", (0, 1)),))
+    reason = error("IF s is [n99] THEN c is [0]", domain).reason
+    assert reason.endswith("nodes: root, " + ", ".join(nodes)), reason

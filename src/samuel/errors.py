@@ -28,6 +28,19 @@ def one_line(e: BaseException) -> str:
     return f"{type(e).__name__}: {lines[0]}" if lines else type(e).__name__
 
 
+QUOTED_WIDTH = 40
+"""The most characters of a word a message quotes (a 5 MB word is quoted by its start)."""
+
+
+def quoted(word: object, limit: int = QUOTED_WIDTH) -> str:
+    """``'word'`` as a message quotes a name or a word found: escaped as ``repr`` does, a
+    longer one than ``limit`` cut to its start and ``...``."""
+    text = str(word)
+    if len(text) <= limit:
+        return repr(text)
+    return repr(text[:limit] + "...")
+
+
 class RuleSyntaxError(SamuelError, ValueError):
     """A plan file that does not parse, or names a sensor, control or value it may not.
 

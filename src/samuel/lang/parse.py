@@ -17,7 +17,7 @@ from os import PathLike
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from samuel.errors import RuleSyntaxError, did_you_mean
+from samuel.errors import RuleSyntaxError, did_you_mean, quoted
 from samuel.lang import semantics
 from samuel.lang.rule import ANY, ControlStats, Members, Pattern, Plan, Range, Rule
 from samuel.lang.sensors import INF
@@ -422,11 +422,11 @@ def _found(tok: Token) -> str:
     if tok.type == "$END":
         return "end of file"
     if tok.type in _WORD_TYPES:
-        return repr(str(tok))
+        return quoted(tok)
     if tok.type == "NUMBER":
-        return f"number {tok}"
+        return f"number {_shown(tok)}"
     if tok.type == "PATTERN":
-        return f"pattern {tok}"
+        return f"pattern {_shown(tok)}"
     return f"`{tok}`"
 
 
@@ -634,7 +634,7 @@ class _Builder:
 
     def count(self, tok: Token, what: str) -> int:
         if not _INT.match(tok) or tok.startswith("-") and tok.strip("-0"):
-            raise self.error(f"{what} must be a whole number >= 0, found {tok}", tok)
+            raise self.error(f"{what} must be a whole number >= 0, found {_shown(tok)}", tok)
         if not _count_ok(tok.lstrip("+-")):
             raise self.error(f"{what} must be at most {MAX_COUNT} (2**53), found "
                              f"{_shown(tok)}", tok)
@@ -657,7 +657,7 @@ class _Builder:
         name = str(name_tok)
         if name in into:
             first = seen[name].line
-            raise self.error(f"{kind} {name!r} appears twice in this rule (first on line "
+            raise self.error(f"{kind} {quoted(name)} appears twice in this rule (first on line "
                              f"{first})", name_tok)
         seen[name] = name_tok
         value, where = self.spec(spec)
@@ -681,7 +681,7 @@ class _Builder:
             text = str(tok)[1:-1]
             bad = [i for i, ch in enumerate(text) if ch not in "01#"]
             if bad or not text:
-                raise self.error(f"a pattern is a string of 0, 1 and # (got {tok})", tok,
+                raise self.error(f"a pattern is a string of 0, 1 and # (got {_shown(tok)})", tok,
                                  1 + (bad[0] if bad else 0))
             return Pattern(text), where
         if tree.data == "empty":
@@ -709,17 +709,18 @@ class _Builder:
         _, control_tok, *fields = tree.children
         control = str(control_tok)
         if control not in actions:
-            raise self.error(f"STATS for {control!r}, but the rule has no action for "
-                             f"{control!r}", control_tok)
+            raise self.error(f"STATS for {quoted(control)}, but the rule has no action for "
+                             f"{quoted(control)}", control_tok)
         if control in into:
-            raise self.error(f"second STATS line for {control!r} in this rule", control_tok)
+            raise self.error(f"second STATS line for {quoted(control)} in this rule",
+                             control_tok)
         got: dict[str, float | int] = {}
         toks: dict[str, Token] = {}
         for field in fields:
             key_tok, num_tok = field.children
             key = str(key_tok)
             if key in got:
-                raise self.error(f"{key} given twice for {control!r}", key_tok)
+                raise self.error(f"{key} given twice for {quoted(control)}", key_tok)
             toks[key] = num_tok
             if key in _FLOAT_STATS:
                 got[key] = float(num_tok)

@@ -13,7 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
-from samuel.errors import did_you_mean
+from samuel.errors import QUOTED_WIDTH, did_you_mean, quoted
 from samuel.lang.rule import Action, Any, Condition, Members, Pattern, Range, Rule
 from samuel.lang.sensors import (
     INF,
@@ -82,6 +82,15 @@ def signature_of(domain: Signature | str | None) -> Signature | None:
     return domain
 
 
+def _said(value: Value) -> str:
+    """A value as a message says it: a name quoted ('ahead'), a number as written (cut
+    if very long), INF as the keyword."""
+    if isinstance(value, str) and value != INF:
+        return quoted(value)
+    text = value_text(value)
+    return text if len(text) <= QUOTED_WIDTH else f"{text[:QUOTED_WIDTH]}..."
+
+
 def sensor_named(sig: Signature, name: str) -> Sensor:
     for s in sig.sensors:
         if s.name == name:
@@ -89,8 +98,9 @@ def sensor_named(sig: Signature, name: str) -> Sensor:
     names = [s.name for s in sig.sensors]
     hint = did_you_mean(name, names) or f" (the sensors: {', '.join(names)})"
     if any(c.name == name for c in sig.controls):
-        raise Problem(f"{name!r} is a control, not a sensor: conditions name sensors{hint}")
-    raise Problem(f"unknown sensor {name!r}{hint}")
+        raise Problem(f"{quoted(name)} is a control, not a sensor: conditions name "
+                      f"sensors{hint}")
+    raise Problem(f"unknown sensor {quoted(name)}{hint}")
 
 
 def control_named(sig: Signature, name: str) -> Control:
@@ -100,14 +110,21 @@ def control_named(sig: Signature, name: str) -> Control:
     names = [c.name for c in sig.controls]
     hint = did_you_mean(name, names) or f" (the controls: {', '.join(names)})"
     if any(s.name == name for s in sig.sensors):
-        raise Problem(f"{name!r} is a sensor, not a control: actions name controls{hint}")
-    raise Problem(f"unknown control {name!r}{hint}")
+        raise Problem(f"{quoted(name)} is a sensor, not a control: actions name "
+                      f"controls{hint}")
+    raise Problem(f"unknown control {quoted(name)}{hint}")
+
+
+_ALL_NAMES = 30
+"""Names (nodes, settings) a message lists all of, up to this many: a list cut would hide
+the one wanted. Numbers, in order, are cut to their ends (1, 2, 3, ..., 11, 12)."""
 
 
 def _legal(sensor: Sensor | Control) -> str:
     names = sensor.settings if isinstance(sensor, Control) else sensor.value_names()
     shown = [value_text(v) for v in names]
-    if len(shown) > 8:
+    named = any(isinstance(v, str) and v != INF for v in names)
+    if len(shown) > (_ALL_NAMES if named else 8):
         shown = shown[:3] + ["..."] + shown[-2:]
     return ", ".join(shown)
 
@@ -119,8 +136,8 @@ def _inf_hint(sensor: LinearSensor | CyclicSensor, value: str) -> str:
     try:
         sensor.index(INF)
     except (KeyError, ValueError):
-        return (f" (INF, in capitals, stands for 'nothing sensed', a value {sensor.name} "
-                f"does not have)")
+        return (f" (INF, in capitals, stands for 'nothing sensed', a value "
+                f"{quoted(sensor.name)} does not have)")
     return " (did you mean INF? keywords are upper case)"
 
 
@@ -130,24 +147,25 @@ def _index(sensor: LinearSensor | CyclicSensor | StructuredSensor, value: Value,
     except (KeyError, ValueError):
         pass
     if isinstance(value, str) and not isinstance(sensor, StructuredSensor) and value != INF:
-        raise Problem(f"{value!r} is not a value of {sensor.kind} sensor {sensor.name}"
-                      f"{_inf_hint(sensor, value)}", part)
+        raise Problem(f"{_said(value)} is not a value of {sensor.kind} sensor "
+                      f"{quoted(sensor.name)}{_inf_hint(sensor, value)}; values: "
+                      f"{_legal(sensor)}", part)
     if value == INF:
         raise Problem(f"INF is only an upper bound, on a sensor with a 'nothing sensed' value "
-                      f"({sensor.name} has none)", part)
+                      f"({quoted(sensor.name)} has none)", part)
     if isinstance(sensor, StructuredSensor):
         hint = did_you_mean(str(value), list(sensor.nodes))
-        raise Problem(f"{value_text(value)!s} is not a node of {sensor.name}{hint}; "
+        raise Problem(f"{_said(value)} is not a node of {quoted(sensor.name)}{hint}; "
                       f"nodes: {_legal(sensor)}", part)
     if isinstance(sensor, LinearSensor):
         lo, hi = sensor.values[0], sensor.values[-1]
         if isinstance(value, (int, float)) and not lo <= value <= hi:
             span = f"only {value_text(lo)}" if lo == hi else \
                 f"{value_text(lo)} .. {value_text(hi)}"
-            raise Problem(f"{value_text(value)} is out of range for {sensor.name}: {span}",
-                          part, ranged=True)
-    raise Problem(f"{value_text(value)} is not a legal value of {sensor.name} "
-                  f"(legal: {_legal(sensor)})", part)
+            raise Problem(f"{_said(value)} is out of range for {quoted(sensor.name)}: "
+                          f"{span}", part, ranged=True)
+    raise Problem(f"{_said(value)} is not a value of {sensor.kind} sensor "
+                  f"{quoted(sensor.name)}; values: {_legal(sensor)}", part)
 
 
 def _frozen(mask: np.ndarray) -> np.ndarray:
@@ -174,25 +192,25 @@ def _condition_mask(sensor: Sensor, cond: Condition) -> np.ndarray:
         return mask
     if isinstance(sensor, (LinearSensor, CyclicSensor)) and isinstance(cond, Members):
         if not cond.values:
-            raise Problem(f"empty list of values for {sensor.name}")
+            raise Problem(f"empty list of values for {quoted(sensor.name)}")
         for i, v in enumerate(cond.values):
             mask[_index(sensor, v, i)] = True
         return mask
     if isinstance(sensor, LinearSensor):
         if not isinstance(cond, Range):
-            raise Problem(f"linear sensor {sensor.name} takes a range [lo .. hi]")
+            raise Problem(f"linear sensor {quoted(sensor.name)} takes a range [lo .. hi]")
         lo = _index(sensor, cond.lo, "lo")
         hi = _index(sensor, cond.hi, "hi")
         if cond.lo == INF:
             raise Problem("INF is only an upper bound", "lo")
         if lo > hi:
-            raise Problem(f"empty range: {value_text(cond.lo)} is above {value_text(cond.hi)}",
-                          "lo")
+            raise Problem(f"empty range: {value_text(cond.lo)} is above {value_text(cond.hi)} "
+                          f"(only cyclic sensors wrap around)", "lo")
         mask[lo : hi + 1] = True
         return mask
     if isinstance(sensor, CyclicSensor):
         if not isinstance(cond, Range):
-            raise Problem(f"cyclic sensor {sensor.name} takes a range [lo .. hi]")
+            raise Problem(f"cyclic sensor {quoted(sensor.name)} takes a range [lo .. hi]")
         lo = _index(sensor, cond.lo, "lo")
         hi = _index(sensor, cond.hi, "hi")
         if lo <= hi:
@@ -203,9 +221,10 @@ def _condition_mask(sensor: Sensor, cond: Condition) -> np.ndarray:
         return mask
     # structured
     if not isinstance(cond, Members):
-        raise Problem(f"structured sensor {sensor.name} takes a list of nodes [a, b, ...]")
+        raise Problem(f"structured sensor {quoted(sensor.name)} takes a list of nodes "
+                      f"[a, b, ...]")
     if not cond.values:
-        raise Problem(f"empty list of nodes for {sensor.name}")
+        raise Problem(f"empty list of nodes for {quoted(sensor.name)}")
     for i, v in enumerate(cond.values):
         _index(sensor, v, i)
         for node in sensor.below(str(v)):
@@ -219,11 +238,12 @@ def pattern_bits(sensor: PatternSensor, cond: Condition) -> tuple[int, int]:
     if isinstance(cond, Any):
         return 0, 0
     if not isinstance(cond, Pattern):
-        raise Problem(f'pattern sensor {sensor.name} takes a string over 0, 1, # like "01#1"')
+        raise Problem(f'pattern sensor {quoted(sensor.name)} takes a string over 0, 1, # '
+                      f'like "01#1"')
     text = cond.text
     if len(text) != sensor.length or set(text) - set("01#"):
-        raise Problem(f"pattern for {sensor.name} must be {sensor.length} characters of 0, 1, #"
-                      f" (got {text!r})")
+        raise Problem(f"pattern for {quoted(sensor.name)} must be {sensor.length} characters "
+                      f"of 0, 1, # (got {quoted(text)})")
     care = bits = 0
     for ch in text:
         care = (care << 1) | (ch != "#")
@@ -246,24 +266,25 @@ def _action_mask(control: Control, action: Action) -> np.ndarray:
         lo, hi = action.lo, action.hi
         for k, name in (("lo", lo), ("hi", hi)):
             if name not in control.settings or isinstance(name, str):
-                raise Problem(f"{value_text(name)} is not a setting of {control.name} "
-                              f"(settings: {_legal(control)})", k)
+                raise Problem(f"{_said(name)} is not a setting of {quoted(control.name)}; "
+                              f"settings: {_legal(control)}", k)
         if lo > hi:
-            raise Problem(f"empty range: {value_text(lo)} is above {value_text(hi)}", "lo")
+            raise Problem(f"empty range: {value_text(lo)} is above {value_text(hi)} (a range "
+                          f"of settings does not wrap around)", "lo")
         for i, s in enumerate(control.settings):
             mask[i] = lo <= s <= hi
         return mask
     if not isinstance(action, Members):
-        raise Problem(f"control {control.name} takes a list of settings [a, b] or ANY")
+        raise Problem(f"control {quoted(control.name)} takes a list of settings [a, b] or ANY")
     if not action.values:
-        raise Problem(f"empty list of settings for {control.name}")
+        raise Problem(f"empty list of settings for {quoted(control.name)}")
     for i, v in enumerate(action.values):
         try:
             mask[control.index(v)] = True
         except KeyError:
             hint = did_you_mean(str(v), [str(s) for s in control.settings])
-            raise Problem(f"{value_text(v)} is not a setting of {control.name}{hint} "
-                          f"(settings: {_legal(control)})", i) from None
+            raise Problem(f"{_said(v)} is not a setting of {quoted(control.name)}{hint}; "
+                          f"settings: {_legal(control)}", i) from None
     return mask
 
 
