@@ -153,15 +153,34 @@ def test_an_endless_or_huge_plan_file_is_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(parse, "MAX_PLAN_BYTES", 1000)
     path = tmp_path / "huge.plan"
     path.write_text("# padding\n" * 101)
-    with pytest.raises(SamuelError, match=r"cannot read plan file .*huge\.plan: larger than "
-                                          r"1000 bytes"):
+    with pytest.raises(SamuelError, match=r"^plan file .*huge\.plan is 1,010 bytes: a plan "
+                                          r"file is at most 1000 bytes \(a learned plan of "
+                                          r"256 rules, .*\); is it the right file\?$"):
         load_plan(path)
     path.write_text("# padding\n" * 100)
     assert len(load_plan(path)) == 0
     if os.path.exists("/dev/zero"):
-        with pytest.raises(SamuelError, match="cannot read plan file /dev/zero: larger"):
+        with pytest.raises(SamuelError, match="plan file /dev/zero is larger than 1000 bytes"):
             load_plan("/dev/zero")
     assert parse.MAX_PLAN_BYTES == 1000 and parse._size(64 * 2**20) == "64 MB"
+
+
+def test_the_plan_size_limit_refuses_a_huge_plan_at_once_and_says_its_size(tmp_path, capsys):
+    """The CLI's every plan read goes through load_plan's limit: a 17 MB plan of short
+    rules (the walkthrough's took 145 s in show) is refused before it is parsed."""
+    assert 4 * 2**20 <= parse.MAX_PLAN_BYTES <= 16 * 2**20
+    path = tmp_path / "huge.plan"
+    rule = "IF bearing is [1 .. 3] THEN turn is [0] AND speed is [10]\n\n"
+    with open(path, "w") as f:
+        f.write(rule * (17_400_000 // len(rule) + 1))
+    for args in (["show", str(path)], ["eval", "auv", str(path)],
+                 ["train", "auv", "--init-rules", str(path), "--out", str(tmp_path / "r")],
+                 ["explain", "auv", str(path)], ["trace", "auv", str(path)]):
+        assert main(args) == 2, args
+        err = capsys.readouterr().err
+        assert err == (f"samuel: error: plan file {path} is 16.6 MB: a plan file is at most "
+                       f"8 MB (a learned plan of 256 rules, its statistics included, is under "
+                       f"0.3 MB); is it the right file?\n"), args
 
 
 @pytest.mark.parametrize("text", [f"RULE {BIG} born 0\nIF\nTHEN turn is [0]\n",

@@ -84,7 +84,8 @@ def test_a_byte_order_mark_and_a_size_cap(tmp_path):
     path.write_bytes(b'\xef\xbb\xbf[[sensor]]\nname = "angle"\nindex = 2\n')
     assert load_spec(path)["sensor"][0]["name"] == "angle"
     path.write_text("# padding\n" * 110_000)
-    with pytest.raises(DomainError, match=r"bom\.toml: larger than 1 MB"):
+    with pytest.raises(DomainError,
+                       match=r"bom\.toml is 1,100,000 bytes: a sensor spec is at most 1 MB"):
         load_spec(path)
 
 

@@ -8,6 +8,7 @@ Windows editors save, is dropped. Every failure is one ``error`` naming the file
 
 from __future__ import annotations
 
+import os
 from os import PathLike
 
 from samuel.errors import SamuelError
@@ -18,17 +19,30 @@ def size_text(n: int) -> str:
     return f"{n // 2**20} MB" if n % 2**20 == 0 else f"{n} bytes"
 
 
+def _file_size(n: int) -> str:
+    """A file's size as a message says it: ``17.4 MB``, or bytes below 10 MB, so that a
+    file just above a limit does not read as equal to it."""
+    return f"{n / 2**20:.1f} MB" if n >= 10 * 2**20 else f"{n:,} bytes"
+
+
 def read_text(path: str | PathLike[str], limit: int, what: str,
-              error: type[SamuelError] = SamuelError) -> str:
-    """The text of ``path``, a ``what`` ("plan file") of at most ``limit`` bytes."""
+              error: type[SamuelError] = SamuelError, about: str = "") -> str:
+    """The text of ``path``, a ``what`` ("plan file") of at most ``limit`` bytes; ``about``:
+    what a larger one is refused with (`` (a learned plan ... is under ...)``)."""
     try:
         with open(path, "rb") as f:
             data = f.read(limit + 1)
+            try:
+                size = os.fstat(f.fileno()).st_size
+            except OSError:
+                size = 0
     except OSError as e:
         raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
     if len(data) > limit:
-        raise error(f"cannot read {what} {path}: larger than {size_text(limit)}, too large "
-                    f"for a {what}")
+        said = f"is {_file_size(size)}" if size > limit else \
+            f"is larger than {size_text(limit)}"  # a device or a pipe: no size
+        raise error(f"{what} {path} {said}: a {what} is at most {size_text(limit)}{about}; "
+                    f"is it the right file?")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:

@@ -55,9 +55,14 @@ update, until the pull of ``a`` times the excess matches it. Each update adds at
 two units (4.4e-16 of the scale), and a run gets at most 1e11 updates to one rule (1e6
 generations of 1e5 episodes, the settings' limits): 4.4e-5, within the slack."""
 
-MAX_PLAN_BYTES = 64 * 2**20
-"""The largest plan file ``load_plan`` reads (an AUV population checkpoint of 100 plans
-is under 2 MB), so that ``/dev/zero`` or a wrong path to a huge file fails at once."""
+MAX_PLAN_BYTES = 8 * 2**20
+"""The largest plan file ``load_plan`` reads, so that ``/dev/zero`` or a wrong path to a
+huge file fails at once (a 17 MB file of 200,000 rules took 145 s and 2.7 GB to parse).
+A learned plan of ``max_rules`` 256 rules, every rule naming every value of every sensor
+and control with full statistics, is at most 290 KB in the shipped domains (tracking;
+a learned one of the usual rules is nearer 70 KB), and one of 4,096 rules (the most
+``max_rules`` allows) 4.6 MB: 8 MB leaves room, and parses in about a minute."""
+_PLAN_SIZES = " (a learned plan of 256 rules, its statistics included, is under 0.3 MB)"
 
 _BOM = "\ufeff"
 
@@ -133,7 +138,7 @@ def load_plan(path: str | PathLike[str], domain: semantics.Signature | str | Non
     domain, within what learning in it can give: ``Learnable``); an unreadable
     file, or one larger than ``MAX_PLAN_BYTES`` (only that much and one byte more is
     read), raises ``SamuelError``."""
-    text = read_text(path, MAX_PLAN_BYTES, "plan file")
+    text = read_text(path, MAX_PLAN_BYTES, "plan file", about=_PLAN_SIZES)
     kw.setdefault("filename", str(path))
     kw.setdefault("stat_bounds", True)
     return parse_plan(text, domain, **kw)
