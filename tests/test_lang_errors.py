@@ -431,3 +431,14 @@ def test_every_node_is_listed_up_to_thirty():
                              controls=(Control("c", (0, 1)),))
     reason = error("IF s is [n99] THEN c is [0]", domain).reason
     assert reason.endswith("nodes: root, " + ", ".join(nodes)), reason
+
+
+@pytest.mark.parametrize("text", ["", "# only a comment\n\n   \n# another\n"])
+@pytest.mark.parametrize("extra", [[], ["--domain", "auv"], ["--stats"]])
+def test_show_says_a_plan_without_rules_has_none(tmp_path, capsys, text, extra):
+    path = tmp_path / "empty.plan"
+    path.write_text(text)
+    assert main(["show", str(path), *extra]) == 0
+    out, err = capsys.readouterr()
+    assert err == f"samuel: note: {path} has no rules\n"
+    assert out == "" if "--stats" not in extra else out.count("\n") == 1  # the header

@@ -699,7 +699,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     start = {"initial_mean": domain.initial_mean()} if domain is not None else \
         {"unstated": unstated}
     plan = load_plan(args.plan, domain, **start)
-    if domain is None:  # after the check, so that an error stays the only message
+    if not plan.rules:  # an empty or comment-only file: no output would say nothing
+        print(f"samuel: note: {args.plan} has no rules", file=sys.stderr)
+    elif domain is None:  # after the check, so that an error stays the only message
         print("samuel: note: checked the syntax only; --domain D also checks the sensors, "
               "values and starting strengths", file=sys.stderr)
     if args.stats:
