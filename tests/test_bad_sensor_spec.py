@@ -76,7 +76,7 @@ def test_a_wrong_type_or_value_is_named_with_file_and_entry(tmp_path, text, mess
 
 def test_a_binary_spec_file_is_not_utf8(tmp_path):
     message = spec_error(tmp_path, b"[[sensor]]\nname = \"\xd0\x28\"\n")
-    assert message.startswith("cannot read sensor spec SPEC.toml: not UTF-8 text")
+    assert message == "SPEC.toml:2:9: sensor spec is not UTF-8 text (byte 0xd0): save it as UTF-8"
 
 
 def test_a_byte_order_mark_and_a_size_cap(tmp_path):

@@ -302,7 +302,8 @@ def test_unreadable_plan_files(capsys, tmp_path):
     latin = tmp_path / "latin.plan"
     latin.write_bytes(b"IF\nTHEN move is ANY\n# caf\xe9\n")
     code, _, err = run(capsys, "show", str(latin))
-    assert "byte 0xe9 at line 3, column 6" in assert_usage_error(code, err)
+    assert f"{latin}:3:6: plan file is not UTF-8 text (byte 0xe9)" in \
+        assert_usage_error(code, err)
 
 
 def test_eval_of_an_empty_plan_says_it_is_random(capsys, tmp_path):

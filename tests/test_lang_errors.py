@@ -442,3 +442,48 @@ def test_show_says_a_plan_without_rules_has_none(tmp_path, capsys, text, extra):
     out, err = capsys.readouterr()
     assert err == f"samuel: note: {path} has no rules\n"
     assert out == "" if "--stats" not in extra else out.count("\n") == 1  # the header
+
+
+def test_a_not_utf8_byte_is_placed_in_characters_as_an_editor_shows_it(tmp_path, capsys):
+    path = tmp_path / "latin.plan"
+    # the byte follows 12 characters in 17 bytes; a lone CR (an old Mac's) ends line 1
+    path.write_bytes("IF THEN turn is [0]\r# ünïcode ✓ ".encode() + b"\xe9\n")
+    assert main(["show", str(path)]) == 2
+    assert capsys.readouterr().err == (f"samuel: error: {path}:2:13: plan file is not UTF-8 "
+                                       f"text (byte 0xe9): save it as UTF-8\n")
+
+
+def test_cr_only_line_ends_read_as_line_ends():
+    text = "IF bearing is [1 .. 3] THEN turn is [0]\r# a comment\rIF bearin is [1 .. 3] " \
+           "THEN turn is [0]\r"
+    err = error(text)
+    assert (err.line, err.column) == (3, 4), str(err)
+    assert str(err).splitlines()[1] == "    IF bearin is [1 .. 3] THEN turn is [0]"
+    good = text.replace("bearin ", "bearing ")
+    assert len(parse_plan(good, DOMAIN).rules) == 2  # the comment ended at its CR
+    assert parse_plan(good, DOMAIN) == parse_plan(good.replace("\r", "\n"), DOMAIN)
+    assert parse_plan(good.replace("\r", "\r\n"), DOMAIN) == parse_plan(good, DOMAIN)
+
+
+def test_an_unterminated_pattern_says_so():
+    text = 'IF walls is "0101 THEN turn is [0]'
+    err = error(text)
+    assert err.reason == 'unterminated pattern: missing closing "'
+    at(err, text, '"')
+
+
+@pytest.mark.parametrize(("text", "char", "note"), [
+    ("IF last\u2013turn is [0 .. 10] THEN turn is [0]", "\u2013",
+     "'\u2013' (EN DASH): names are plain ASCII letters, digits, _ and -"),
+    ("IF b\u00e9aring is [1 .. 3] THEN turn is [0]", "\u00e9",
+     "'\u00e9' (LATIN SMALL LETTER E WITH ACUTE): names are plain ASCII letters, digits, _ "
+     "and -"),
+    ("IF THEN turn is [0]\u00a0AND speed is [low]", "\u00a0",
+     "'\\xa0' (NO-BREAK SPACE): words are separated by plain spaces"),
+    ("IF bearing is \u201c[4 .. 5]\u201d THEN turn is [0]", "\u201c",
+     "'\u201c' (LEFT DOUBLE QUOTATION MARK): a pattern is quoted with plain \""),
+])
+def test_a_non_ascii_look_alike_is_named(text, char, note):
+    err = error(text)
+    assert err.reason.startswith("unexpected character " + note), err.reason
+    assert err.column == text.index(char) + 1

@@ -75,7 +75,8 @@ def refused(tmp_path, stats: str, fragment: str, domain: str = "auv") -> RuleSyn
     ("STATS turn mean 1.5", "1.5", "mean 1.5 is outside the payoff range 0 .. 1"),
     (full(mean=-0.25, strength=-0.25), "-0.25", "mean -0.25 is outside the payoff range"),
     ("STATS turn var 2", "2", "var 2 is outside what payoffs in 0 .. 1 can give (at most 1,"),
-    (full(strength=0.75), "0.75", "strength 0.75 is above its mean 0.5"),
+    (full(strength=0.75), "0.75", "strength 0.75 is above its mean 0.5: write a strength "
+                                  "at most its mean (strength = mean - strength_bias x sd"),
     (full(var=0.0001, strength=-0.75), "-0.75",
      "strength -0.75 is below what its mean 0.5 and var 0.0001 can give (at least -0.5:"),
     ("STATS turn matched 5 active 10 fired 20", "10", "active 10 is above matched 5"),

@@ -1,9 +1,10 @@
 """Reading a small text file that people write (a plan file, a sensor spec).
 
 At most ``limit`` bytes and one more are read, so ``/dev/zero`` or a wrong path to a huge
-file fails at once; the text must be UTF-8 (a byte that is not names its line and column,
-as an editor's other encoding in a comment does); a leading byte-order mark, which some
-Windows editors save, is dropped. Every failure is one ``error`` naming the file.
+file fails at once; the text must be UTF-8 (a byte that is not is placed as
+``file:line:column``, the column in characters as an editor shows it, a lone CR ending a
+line as LF does); a leading byte-order mark, which some Windows editors save, is dropped.
+Every failure is one ``error`` naming the file.
 """
 
 from __future__ import annotations
@@ -46,8 +47,9 @@ def read_text(path: str | PathLike[str], limit: int, what: str,
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
-        line = data.count(b"\n", 0, e.start) + 1
-        column = e.start - (data.rfind(b"\n", 0, e.start) + 1) + 1
-        raise error(f"cannot read {what} {path}: not UTF-8 text (byte {data[e.start]:#04x} "
-                    f"at line {line}, column {column})") from None
+        before = data[:e.start].decode("utf-8").removeprefix("\ufeff")  # valid up to there
+        lines = before.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+        line, column = len(lines), len(lines[-1]) + 1  # in characters, as an editor counts
+        raise error(f"{path}:{line}:{column}: {what} is not UTF-8 text (byte "
+                    f"{data[e.start]:#04x}): save it as UTF-8") from None
     return text.removeprefix("\ufeff")

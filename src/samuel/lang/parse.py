@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import math
 import re
+import unicodedata
 from importlib.resources import files
 from os import PathLike
 
@@ -112,6 +113,9 @@ def parse_plan(text: str, domain: semantics.Signature | str | None = None, *,
     domain = semantics.signature_of(domain)
     if text.startswith(_BOM):
         text = text[1:]
+    if "\r" in text:  # Windows' CR LF and old Macs' lone CR end lines as LF does (the
+        # lexer counts lines at LF, and a comment runs to one)
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
     try:
         tree = _parser().parse(text)
     except UnexpectedInput as e:
@@ -226,9 +230,9 @@ class Learnable:
                                     f"{'least' if mean < lo else 'most'} "
                                     f"{_g(lo if mean < lo else hi)})")
             if strength > mean + tol:
-                return "strength", (f"strength {s} is above its mean {m}: learning makes "
-                                    f"a strength its mean less strength_bias standard "
-                                    f"deviations, never more")
+                return "strength", (f"strength {s} is above its mean {m}: write a "
+                                    f"strength at most its mean (strength = mean - "
+                                    f"strength_bias x sd, which learning keeps)")
             least = mean - MAX_STRENGTH_BIAS * math.sqrt(var)
             if strength < least - tol:
                 return "strength", (f"strength {s} is below what its mean {m} and var {v} "
@@ -508,6 +512,21 @@ def _incomplete(tok: Token, expected: set[str], open_rule: tuple[int, bool] | No
     return ""
 
 
+def _non_ascii(char: str) -> str:
+    """' (EN DASH): names are plain ASCII ...' for a character outside ASCII: a look-alike
+    of a letter, dash, quote or space that an editor or a copy from a document put in."""
+    if char.isascii():
+        return ""
+    name = unicodedata.name(char, f"U+{ord(char):04X}")
+    category = unicodedata.category(char)
+    if category.startswith("Z"):
+        return f" ({name}): words are separated by plain spaces"
+    if category in ("Pi", "Pf") or "QUOTATION" in name:
+        return f' ({name}): a pattern is quoted with plain " ("01#1"), a list of values ' \
+               f'is in [ ]'
+    return f" ({name}): names are plain ASCII letters, digits, _ and -"
+
+
 def _syntax_error(e: UnexpectedInput, text: str, filename: str,
                   domain: object = None) -> RuleSyntaxError:
     line, column = e.line, e.column
@@ -529,10 +548,15 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str,
         else:
             message += _incomplete(tok, expected, open_rule)
     elif isinstance(e, UnexpectedCharacters):
-        message = f"unexpected character {e.char!r}"
-        allowed = _accepts_before(text, e.pos_in_stream) or e.allowed
-        if allowed:
-            message += f"; expected {_expected(allowed)}"
+        char = e.char
+        rest = text[e.pos_in_stream:].split("\n", 1)[0]
+        if char == '"' and '"' not in rest[1:]:
+            message = 'unterminated pattern: missing closing "'
+        else:
+            message = f"unexpected character {char!r}" + _non_ascii(char)
+            allowed = _accepts_before(text, e.pos_in_stream) or e.allowed
+            if allowed:
+                message += f"; expected {_expected(allowed)}"
     else:  # UnexpectedEOF
         assert isinstance(e, UnexpectedEOF)
         lines = text.splitlines() or [""]
