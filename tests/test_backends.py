@@ -347,7 +347,7 @@ def test_what_the_dask_cluster_raises_is_one_line() -> None:
     from distributed import KilledWorker
     from distributed.comm.core import CommClosedError
 
-    from samuel.errors import DomainError, SamuelError
+    from samuel.errors import DomainError, DomainImportError, SamuelError
     from samuel.run.backends import _DaskResults
 
     def said(err: BaseException) -> BaseException:
@@ -368,13 +368,16 @@ def test_what_the_dask_cluster_raises_is_one_line() -> None:
         assert isinstance(got, EvaluationError), gone
         assert str(got).startswith("the Dask scheduler at tcp://10.0.0.1:8786 went away")
         assert str(got).endswith("--resume continues") and "\n" not in str(got)
-    got = said(DomainError("gym:m:E-v0: cannot import module 'm' (ModuleNotFoundError: "
-                           "No module named 'm')"))
-    assert type(got) is DomainError and str(got).startswith("a Dask worker: gym:m:E-v0: ")
+    got = said(DomainImportError("gym:m:E-v0: cannot import module 'm' "
+                                 "(ModuleNotFoundError: No module named 'm')"))
+    assert type(got) is DomainImportError
+    assert str(got).startswith("a Dask worker: gym:m:E-v0: ")
     assert str(got).endswith("(the workers need the module too: install it where they "
                              "run, or start them with it on PYTHONPATH)")
     own = DomainError("reach: payoff nan is outside")
     assert said(own) is own  # a task's own error goes through as it is
+    worded = DomainError("plugin: cannot import module 'x' (its own words)")
+    assert said(worded) is worded  # known by its class, not its words
     assert type(said(ZeroDivisionError("x"))) is ZeroDivisionError
     assert type(said(KeyboardInterrupt())) is KeyboardInterrupt
 

@@ -3,6 +3,7 @@ structured leaves, NaN observations, a failing ``gymnasium.make``."""
 
 from __future__ import annotations
 
+import pickle
 import sys
 import textwrap
 
@@ -70,9 +71,15 @@ def test_a_module_qualified_id_imports_its_module(walk_module) -> None:
 
 
 def test_a_module_that_does_not_import_is_one_line() -> None:
-    with pytest.raises(DomainError, match="cannot import module 'no_such_module_s30' "
-                                          r"\(ModuleNotFoundError"):
+    from samuel.errors import DomainImportError
+
+    with pytest.raises(DomainImportError, match="cannot import module 'no_such_module_s30' "
+                                                r"\(ModuleNotFoundError") as info:
         domains.make("gym:no_such_module_s30:x/Y-v0")
+    # its own class (a DomainError still), which a Dask worker's reaches this process as
+    back = pickle.loads(pickle.dumps(info.value))
+    assert type(back) is DomainImportError and str(back) == str(info.value)
+    assert isinstance(back, DomainError)
     with pytest.raises(DomainError, match="expected gym:MODULE:ENV_ID"):
         domains.make("gym::Y-v0")
 

@@ -122,6 +122,11 @@ class DomainError(SamuelError, ValueError):
     """An unknown domain, or a domain option that is unknown or out of range."""
 
 
+class DomainImportError(DomainError):
+    """A domain's module that cannot be imported (a ``gym:MODULE:ENV_ID``'s ``MODULE``):
+    raised in a Dask worker, it says the workers lack what this process has."""
+
+
 class ConfigError(SamuelError, ValueError):
     """A learning setting that is unknown, of the wrong type, or out of range."""
 

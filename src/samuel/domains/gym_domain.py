@@ -133,6 +133,7 @@ from samuel.cps.trace import FAILURE, SUCCESS, TIMEOUT
 from samuel.domains.base import Domain, Option
 from samuel.errors import (
     DomainError,
+    DomainImportError,
     EvaluationError,
     SamuelError,
     SpecWarning,
@@ -252,7 +253,7 @@ def _import_env_module(env_id: str) -> str:
                 os.path.exists(f"{top}.py") or os.path.isdir(top)):
             hint = (f"; {top} is in this folder, which the samuel command does not import "
                     f"from: run python -m samuel ..., or set PYTHONPATH=.")
-        raise DomainError(f"gym:{env_id}: cannot import module {module!r} "
+        raise DomainImportError(f"gym:{env_id}: cannot import module {module!r} "
                           f"({one_line(e)}){hint}") from None
     return plain
 

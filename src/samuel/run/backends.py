@@ -41,7 +41,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from samuel.cps.turns import gates_closed, python_turn, release_turn, try_turn
-from samuel.errors import DomainError, EvaluationError, SamuelError, one_line
+from samuel.errors import DomainImportError, EvaluationError, SamuelError, one_line
 from samuel.learn.allocation import raise_threshold
 
 MAX_RESTARTS = 5
@@ -572,12 +572,10 @@ class _DaskResults(_Submitted):
         finished generations are in the checkpoint, and ``--resume`` goes on from it."""
         try:
             return future.result()
-        except DomainError as e:
-            if "cannot import module" in str(e):  # this process imports it: a worker not
-                raise type(e)(f"a Dask worker: {e} (the workers need the module too: "
-                              f"install it where they run, or start them with it on "
-                              f"PYTHONPATH)") from None
-            raise
+        except DomainImportError as e:  # this process imports it: a worker not
+            raise type(e)(f"a Dask worker: {e} (the workers need the module too: install "
+                          f"it where they run, or start them with it on PYTHONPATH)"
+                          ) from None
         except ModuleNotFoundError as e:  # the task unpickled on a worker without it
             raise SamuelError(f"a Dask worker cannot import module {e.name!r}: the workers "
                               f"need the domain's (or environment's) module too: install "
