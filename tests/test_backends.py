@@ -311,12 +311,26 @@ def test_dask_reruns_the_tasks_of_a_killed_worker(serial_result, dask_cluster) -
         backend.close()
 
 
+def _distributed_level() -> int:
+    import logging
+
+    return logging.getLogger("distributed").getEffectiveLevel()
+
+
 def test_local_cluster_backend(serial_result) -> None:
+    import logging
+
+    before = _distributed_level()
     backend = DaskBackend("local", workers=2)
     try:
         assert _run(backend) == serial_result
+        # its workers' lines below errors (a task cancelled by Ctrl-C) stay off stderr
+        levels = backend.client.run(_distributed_level)
+        assert list(levels.values()) == [logging.ERROR] * 2, levels
+        assert _distributed_level() == logging.ERROR
     finally:
         backend.close()
+    assert _distributed_level() == before
 
 
 def test_an_unreachable_scheduler_is_one_clear_error() -> None:
@@ -324,6 +338,179 @@ def test_an_unreachable_scheduler_is_one_clear_error() -> None:
 
     with pytest.raises(SamuelError, match="cannot reach the Dask scheduler"):
         DaskBackend(f"tcp://127.0.0.1:{_free_port()}", timeout="1s")
+
+
+@pytest.fixture
+def listener():
+    """A server on 127.0.0.1 that takes every connection and says ``greeting`` (the
+    ``said`` list) or nothing: its address."""
+    said: list[bytes] = []
+    server = socket.create_server(("127.0.0.1", 0))
+    held: list[socket.socket] = []
+
+    def serve() -> None:
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:  # closed: the test is over
+                return
+            held.append(conn)
+            if said:
+                conn.sendall(said[0])
+
+    threading.Thread(target=serve, daemon=True).start()
+    yield f"tcp://127.0.0.1:{server.getsockname()[1]}", said
+    server.close()
+    for conn in held:
+        conn.close()
+
+
+def test_a_silent_listener_is_no_scheduler_within_the_timeout(listener) -> None:
+    """Something that takes the connection and says nothing held Dask's Client for ever
+    (its timeout bounds the connection, not the handshake after it)."""
+    from samuel.errors import SamuelError
+
+    address, _ = listener
+    with pytest.raises(SamuelError) as info:
+        DaskBackend(address, timeout=1)
+    assert str(info.value).startswith(f"no Dask scheduler answered at {address} within "
+                                      f"1 s (something there took the connection")
+
+
+def test_a_listener_of_another_protocol_is_no_scheduler(listener) -> None:
+    from samuel.errors import SamuelError
+
+    address, said = listener
+    said.append(b"SSH-2.0-OpenSSH_9.6\r\n")  # read as a frame length: 2**61 bytes
+    with pytest.raises(SamuelError) as info:
+        DaskBackend(address, timeout=1)
+    assert str(info.value) == (f"what answered at {address} is no Dask scheduler: it "
+                               f"speaks another protocol")
+
+
+def test_the_cli_says_a_silent_listener_is_no_scheduler(listener, monkeypatch, tmp_path,
+                                                         capsys) -> None:
+    from samuel.cli import main
+    from samuel.run import backends
+
+    monkeypatch.setattr(backends, "CONNECT_TIMEOUT", 1.0)
+    address, _ = listener
+    code = main(["train", "reach", "--generations", "1", "--scheduler", address,
+                 "--out", str(tmp_path / "run"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith(f"samuel: error: no Dask scheduler answered at "
+                                        f"{address} within 1 s") and len(err.splitlines()) == 1
+    assert not (tmp_path / "run" / "log.csv").exists()
+
+
+@pytest.mark.parametrize("address", ["local", "tcp://10.0.0.1:8786", "10.0.0.1:8786",
+                                     "ws://sched.example:8786", "tcp://[::1]:8786",
+                                     "[fe80::1]:1"])
+def test_scheduler_addresses_taken(address) -> None:
+    from samuel.run.backends import check_scheduler
+
+    check_scheduler(address)
+
+
+@pytest.mark.parametrize("address, why", [
+    ("ucx://10.0.0.1:8786", "ucx:// is not a protocol samuel connects to Dask with"),
+    ("inproc://10.0.0.1/1/2", "inproc:// reaches only a scheduler inside this process"),
+    ("://10.0.0.1:8786", "it has no protocol before ://"),
+    ("tcp://", "it has no :PORT"),
+    ("localhost", "it has no :PORT"),
+    ("tcp://:8786", "it has no host"),
+    ("10.0.0.1:notaport", "port 'notaport' is not a number in 1 .. 65535"),
+    ("tcp://10.0.0.1:0", "port '0' is not"),
+    ("tcp://10.0.0.1:65536", "port '65536' is not"),
+    ("tcp://10.0.0.1:8786/", "port '8786/' is not"),
+    ("::1:8786", "an IPv6 host goes in brackets"),
+    ("tcp://[::1:8786", "an IPv6 host's ']' is missing"),
+])
+def test_scheduler_addresses_refused(capsys, address, why) -> None:
+    """One line naming the address, why, and what is taken (Dask's tracebacks before);
+    from the command line, exit 2 before anything starts."""
+    from samuel.cli import main
+    from samuel.errors import SamuelError
+    from samuel.run.backends import SCHEDULER_FORMS
+
+    with pytest.raises(SamuelError) as info:
+        DaskBackend(address)
+    assert str(info.value).startswith(f"Dask scheduler address {address!r}: {why}")
+    assert str(info.value).endswith(f"; samuel takes {SCHEDULER_FORMS}")
+    with pytest.raises(SystemExit) as exit_:
+        main(["train", "reach", "--scheduler", address])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and err.startswith(
+        f"samuel: error: argument --scheduler: Dask scheduler address {address!r}: {why}")
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+def test_tls_needs_certificates_from_dasks_configuration(tmp_path) -> None:
+    """tls:// and wss:// were a TypeError from Dask without certificates; samuel passes
+    none of its own, so Dask's configuration must have them."""
+    import shutil
+
+    import dask
+
+    from samuel.errors import SamuelError
+    from samuel.run.backends import check_scheduler
+
+    for scheme in ("tls", "wss"):
+        with pytest.raises(SamuelError, match=f"'{scheme}://10.0.0.1:8786': {scheme}:// "
+                                              f"needs certificates, which samuel takes "
+                                              f"from Dask's configuration, and it has none"):
+            check_scheduler(f"{scheme}://10.0.0.1:8786")
+    gone = str(tmp_path / "gone.pem")
+    with dask.config.set({"distributed.comm.tls.ca-file": gone,
+                          "distributed.comm.tls.client.cert": gone}):
+        with pytest.raises(SamuelError, match="tls:// takes Dask's TLS settings, which do "
+                                              "not load"):
+            check_scheduler("tls://10.0.0.1:8786")
+    if shutil.which("openssl") is None:
+        pytest.skip("no openssl to make a certificate with")
+    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
+    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days",
+                    "1", "-subj", "/CN=samuel-test", "-keyout", str(key), "-out",
+                    str(cert)], check=True, capture_output=True)
+    with dask.config.set({"distributed.comm.tls.ca-file": str(cert),
+                          "distributed.comm.tls.client.cert": str(cert),
+                          "distributed.comm.tls.client.key": str(key)}):
+        check_scheduler("tls://10.0.0.1:8786")  # taken: Dask has what it needs
+        with pytest.raises(SamuelError, match="no :PORT"):
+            check_scheduler("tls://10.0.0.1")
+
+
+def test_dask_log_lines_stay_off_stderr_while_a_backend_is_open(dask_cluster, caplog) -> None:
+    """Distributed's warnings (a cancelled task, keys gathered again) went to stderr
+    between samuel's lines; its errors still show, and the levels come back on close.
+    (Under pytest distributed's records go to the root logger's capture, not stderr.)"""
+    import logging
+
+    client_log = logging.getLogger("distributed.client")
+    before = (_distributed_level(), client_log.level)
+    backend = DaskBackend(dask_cluster)
+    try:
+        client_log.warning("Couldn't gather 1 keys, rescheduling (samuel test)")
+        logging.getLogger("distributed.worker").info("a note (samuel test)")
+        logging.getLogger("distributed.core").error("an error (samuel test)")
+    finally:
+        backend.close()
+    said = [r.getMessage() for r in caplog.records if "(samuel test)" in r.getMessage()]
+    assert said == ["an error (samuel test)"]
+    assert (_distributed_level(), client_log.level) == before
+
+
+def test_dask_logging_set_by_the_user_is_left_alone(dask_cluster) -> None:
+    import logging
+
+    import dask
+
+    with dask.config.set({"logging": {"distributed": "info"}}):
+        backend = DaskBackend(dask_cluster)
+        try:
+            assert _distributed_level() < logging.ERROR
+        finally:
+            backend.close()
 
 
 class _Failing:

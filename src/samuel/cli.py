@@ -110,6 +110,18 @@ def _given(text: str) -> str:
     return text
 
 
+def _scheduler(text: str) -> str:
+    """An argparse type: a Dask scheduler address the Dask backend takes (its form only:
+    whether a scheduler answers there is known when the run starts)."""
+    from samuel.run.backends import check_scheduler
+
+    try:
+        check_scheduler(_given(text))
+    except SamuelError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return text
+
+
 _RUN_DIR_HELP = ("a domain name, or a run folder that 'samuel train' wrote (its domain and "
                  "options; --set overrides them)")
 
@@ -290,9 +302,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run folder (default runs/DOMAIN-sSEED)")
     t.add_argument("--workers", type=_workers, default=None,
                    help="evaluation processes (default: every core; 1 = serial)")
-    t.add_argument("--scheduler", metavar="ADDRESS", type=_given,
-                   help="evaluate on Dask: tcp://HOST:PORT of a running scheduler, or "
-                        "'local' for a LocalCluster of --workers processes")
+    t.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler,
+                   help="evaluate on Dask: tcp://HOST:PORT (or HOST:PORT, ws://HOST:PORT) "
+                        "of a running scheduler, or 'local' for a LocalCluster of "
+                        "--workers processes")
     t.add_argument("--backend", choices=BACKENDS, default=None,
                    help="with more than one worker: a 'pool' of processes (the default) or "
                         "'threads' of this process, faster for one run of a compiled "

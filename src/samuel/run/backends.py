@@ -28,6 +28,7 @@ seeds, and the episodes of one plan stay together in one task.
 from __future__ import annotations
 
 import contextlib
+import logging
 import multiprocessing
 import os
 import pickle
@@ -502,37 +503,231 @@ class _Pipeline:
                 self._cond.notify_all()
 
 
+CONNECT_TIMEOUT = 10.0
+"""Seconds a Dask scheduler has to answer ``DaskBackend``: to take the connection and
+then to say it is a scheduler (Dask's ``Client`` bounds only the first)."""
+
+SCHEDULER_FORMS = "tcp://HOST:PORT, HOST:PORT, ws://HOST:PORT or 'local' (a LocalCluster)"
+"""The Dask scheduler addresses ``DaskBackend`` takes, for messages (and tls://, wss://
+with certificates in Dask's configuration)."""
+
+
+def check_scheduler(address: str) -> None:
+    """Raise ``SamuelError`` naming ``address`` and what is accepted unless ``DaskBackend``
+    can connect to it: 'local', or a scheme Dask connects with here (tcp, ws; tls and wss
+    only with certificates in Dask's configuration) and HOST:PORT. Other schemes
+    (inproc, ucx) and a missing host or port were tracebacks from Dask."""
+    if address == "local":
+        return
+    scheme, sep, place = address.partition("://")
+    if not sep:
+        scheme, place = "tcp", address
+    if scheme in ("tls", "wss"):
+        why = _tls_problem(scheme)
+        if why is not None:
+            raise SamuelError(f"Dask scheduler address {address!r}: {why}")
+    elif scheme == "inproc":
+        why = "inproc:// reaches only a scheduler inside this process"
+    elif not scheme:
+        why = "it has no protocol before ://"
+    elif scheme not in ("tcp", "ws"):
+        why = f"{scheme}:// is not a protocol samuel connects to Dask with"
+    else:
+        why = None
+    why = why or _host_port_problem(place)
+    if why is not None:
+        raise SamuelError(f"Dask scheduler address {address!r}: {why}; samuel takes "
+                          f"{SCHEDULER_FORMS}")
+
+
+def _host_port_problem(place: str) -> str | None:
+    """What is wrong with the ``HOST:PORT`` of an address (``[IPV6]:PORT``), or None."""
+    if place.startswith("["):
+        host, bracket, port = place[1:].partition("]")
+        if not bracket:
+            return "an IPv6 host's ']' is missing"
+        colon, port = port[:1], port[1:]
+    else:
+        host, colon, port = place.rpartition(":")
+        if ":" in host:
+            return "an IPv6 host goes in brackets, as tcp://[::1]:8786"
+    if not colon:
+        return "it has no :PORT"
+    if not host:
+        return "it has no host (127.0.0.1 for this machine)"
+    if not (port.isascii() and port.isdigit() and 1 <= int(port) <= 65535):
+        return f"port {port!r} is not a number in 1 .. 65535"
+    return None
+
+
+def _tls_problem(scheme: str) -> str | None:
+    """Why a tls:// or wss:// address cannot work here (None: it can): samuel passes no
+    certificates of its own, Dask's configuration must give them."""
+    try:
+        from distributed.security import Security
+
+        context = Security().get_connection_args("client").get("ssl_context")
+    except (OSError, ValueError) as e:  # a file named there that is missing or bad
+        return f"{scheme}:// takes Dask's TLS settings, which do not load ({one_line(e)})"
+    if context is None:
+        return (f"{scheme}:// needs certificates, which samuel takes from Dask's "
+                f"configuration, and it has none (set distributed.comm.tls.ca-file and "
+                f".client.cert, e.g. DASK_DISTRIBUTED__COMM__TLS__CA_FILE=FILE), or use tcp://")
+    return None
+
+
+def _handshake(address: str, seconds: float) -> None:
+    """Connect to ``address`` as a Dask client does, and hang up; ``SamuelError`` unless a
+    scheduler answered within about ``seconds``. Dask's own connect bounds the connection
+    by its timeout, not the handshake after it: something else listening there that said
+    nothing held ``Client`` for ever. In a thread of its own (this one may be running an
+    event loop already, as a notebook's)."""
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.security import Security
+
+    try:
+        args = Security().get_connection_args("client")  # as Client's, from Dask's config
+    except (OSError, ValueError) as e:
+        raise SamuelError(f"Dask's TLS settings do not load ({one_line(e)})") from None
+
+    async def probe() -> None:
+        # a little after Dask's connect gives up on its own (nothing listening: its
+        # error), so that this timeout is the handshake's
+        comm = await asyncio.wait_for(connect(address, timeout=seconds, **args),
+                                      seconds + 0.5)
+        await comm.close()
+
+    outcome: list[BaseException | None] = []
+
+    def run() -> None:
+        try:
+            asyncio.run(probe())
+        except BaseException as e:  # noqa: BLE001 - reported by the caller's thread
+            outcome.append(e)
+        else:
+            outcome.append(None)
+
+    thread = threading.Thread(target=run, daemon=True, name="samuel-dask-handshake")
+    thread.start()
+    thread.join()
+    err = outcome[0] if outcome else None
+    if err is None:
+        return
+    if isinstance(err, TimeoutError):  # (an OSError: first)
+        raise SamuelError(f"no Dask scheduler answered at {address} within {seconds:g} s "
+                          f"(something there took the connection and said nothing: is "
+                          f"that a Dask scheduler's port?)") from None
+    if isinstance(err, OSError):  # CommClosedError too: taken, and closed at once
+        raise SamuelError(f"cannot reach the Dask scheduler at {address}: "
+                          f"{one_line(err)}") from None
+    if isinstance(err, Exception):  # another protocol's bytes read as a Dask message:
+        # an SSH banner is a MemoryError, a frame of 2**61 bytes
+        detail = "" if isinstance(err, MemoryError) else f" ({one_line(err)})"
+        raise SamuelError(f"what answered at {address} is no Dask scheduler: it speaks "
+                          f"another protocol{detail}") from None
+    raise err
+
+
+_QUIET_LOGGERS = ("distributed", "distributed.client")
+_quiet_lock = threading.Lock()
+_quiet_users = 0
+_quiet_saved: dict[str, int] = {}
+
+
+def _dask_logging_configured() -> bool:
+    """The user set Dask's logging (``logging``, ``distributed.logging`` or a logging
+    file in Dask's configuration): samuel leaves it as it is."""
+    import dask
+
+    return any(dask.config.get(key, None) is not None for key in
+               ("logging", "distributed.logging", "distributed.logging-file-config"))
+
+
+def _quiet_dask(on: bool) -> None:
+    """Distributed's loggers of this process at ERROR while a Dask backend is open (on),
+    as they were once none is (off). Its warnings and notes (a task cancelled by Ctrl-C,
+    keys gathered again after a worker died) went to stderr between samuel's own lines;
+    what goes wrong is samuel's one line, its errors still show."""
+    global _quiet_users
+    with _quiet_lock:
+        if on:
+            _quiet_users += 1
+            if _quiet_users == 1:
+                for name in _QUIET_LOGGERS:
+                    log = logging.getLogger(name)
+                    _quiet_saved[name] = log.level
+                    if log.getEffectiveLevel() < logging.ERROR:
+                        log.setLevel(logging.ERROR)
+        elif _quiet_users:
+            _quiet_users -= 1
+            if _quiet_users == 0:
+                for name, level in _quiet_saved.items():
+                    logging.getLogger(name).setLevel(level)
+                _quiet_saved.clear()
+
+
+QUIET_WORKERS = "DASK_LOGGING__DISTRIBUTED"
+"""The environment variable that gives a ``LocalCluster``'s worker processes their
+distributed log level (``error`` unless it is set already)."""
+
+
 class DaskBackend:
     """Tasks on a Dask distributed cluster, in chunks, results gathered in order.
 
     ``scheduler``: ``"local"`` starts a ``LocalCluster`` of ``workers`` single-threaded
-    worker processes on this machine; otherwise the address of a running scheduler.
+    worker processes on this machine; otherwise the address of a running scheduler
+    (``check_scheduler``), whose own workers do the tasks (``workers`` then only sizes
+    the chunks while it has none). ``timeout``: how long it has to answer (seconds, or
+    Dask's "10s"; default ``CONNECT_TIMEOUT``). Unless Dask's logging is configured,
+    distributed's log lines below errors are kept off stderr while the backend is open
+    (``_quiet_dask``), and off a ``LocalCluster``'s workers'.
     """
 
     name = "dask"
     pickles_tasks = True
 
     def __init__(self, scheduler: str, workers: int | None = None,
-                 timeout: str = "10s") -> None:
+                 timeout: float | str | None = None) -> None:
         try:
+            import dask
             from dask.distributed import Client, LocalCluster
+            from dask.utils import parse_timedelta
         except ImportError:  # pragma: no cover - dask is a core dependency
             raise SamuelError("the Dask backend needs 'dask[distributed]' installed") from None
+        check_scheduler(scheduler)
+        seconds = CONNECT_TIMEOUT if timeout is None else parse_timedelta(timeout, "s")
         self._cluster = None
         self.scheduler = scheduler
-        if scheduler == "local":
-            n = workers or os.cpu_count() or 1
-            one_blas_thread()
-            with children_without_sigint():
-                self._cluster = LocalCluster(n_workers=n, threads_per_worker=1,
-                                             processes=True, dashboard_address=None)
-            self.client = Client(self._cluster)
-        else:
-            try:
-                self.client = Client(scheduler, timeout=timeout)
-            except (OSError, TimeoutError, ValueError) as err:
-                raise SamuelError(f"cannot reach the Dask scheduler at {scheduler}: "
-                                  f"{err}") from None
+        self._quiet = not _dask_logging_configured()
+        if self._quiet:
+            _quiet_dask(True)
+        try:
+            if scheduler == "local":
+                n = workers or os.cpu_count() or 1
+                one_blas_thread()
+                quiet_workers = {f"distributed.nanny.pre-spawn-environ.{QUIET_WORKERS}":
+                                 "error"} if self._quiet else {}
+                with children_without_sigint(), dask.config.set(quiet_workers):
+                    self._cluster = LocalCluster(
+                        n_workers=n, threads_per_worker=1, processes=True,
+                        dashboard_address=None,
+                        silence_logs=logging.ERROR if self._quiet else logging.WARNING)
+                self.client = Client(self._cluster)
+            else:
+                _handshake(scheduler, seconds)
+                try:
+                    self.client = Client(scheduler, timeout=seconds)
+                except (OSError, TimeoutError, ValueError) as err:
+                    raise SamuelError(f"cannot reach the Dask scheduler at {scheduler}: "
+                                      f"{one_line(err)}") from None
+        except BaseException:
+            if self._cluster is not None:
+                self._cluster.close()
+            if self._quiet:
+                _quiet_dask(False)
+            raise
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})) or
                            (workers or 1))
 
@@ -554,9 +749,14 @@ class DaskBackend:
         return _DaskResults(self.client, futures, self.scheduler)
 
     def close(self) -> None:
-        self.client.close()
-        if self._cluster is not None:
-            self._cluster.close()
+        try:
+            self.client.close()
+            if self._cluster is not None:
+                self._cluster.close()
+        finally:
+            if self._quiet:
+                self._quiet = False
+                _quiet_dask(False)
 
 
 class _DaskResults(_Submitted):

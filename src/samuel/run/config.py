@@ -100,6 +100,13 @@ def _check_run_key(where: str, key: str, value: Any) -> None:
                               f"(1 to {MAX_WORKERS})")
     if want is str and not value.strip():
         raise ConfigError(f"{where}: {key} must not be empty")
+    if key == "scheduler":
+        from samuel.run.backends import check_scheduler
+
+        try:
+            check_scheduler(value)
+        except SamuelError as e:
+            raise ConfigError(f"{where}: scheduler: {e}") from None
     if key == "backend":
         from samuel.run.backends import BACKENDS
 
