@@ -513,6 +513,39 @@ def test_dask_logging_set_by_the_user_is_left_alone(dask_cluster) -> None:
             backend.close()
 
 
+def test_workers_with_a_running_scheduler_are_said_to_be_ignored(dask_cluster, tmp_path,
+                                                                 capsys) -> None:
+    """--workers N sizes a LocalCluster; a running scheduler's own workers do the work,
+    so N is ignored, and said (not refused: scripts pass --workers whatever the backend)."""
+    from samuel.cli import main
+
+    small = ["--generations", "1", "--population", "6", "--episodes", "2", "--quiet"]
+    assert main(["train", "reach", *small, "--workers", "3", "--scheduler", dask_cluster,
+                 "--out", str(tmp_path / "run")]) == 0
+    assert capsys.readouterr().err == (f"samuel: note: --workers 3 is ignored: the workers "
+                                       f"of the Dask scheduler at {dask_cluster} do the "
+                                       f"evaluations\n")
+    assert main(["train", "--resume", str(tmp_path / "run"), "--generations", "2",
+                 "--quiet"]) == 0  # the run's own workers = 3: said when it began
+    assert capsys.readouterr().err == ""
+
+
+def test_workers_from_a_config_file_are_said_as_such(capsys) -> None:
+    from samuel.cli import _note_workers
+
+    class Running:
+        name, scheduler = "dask", "tcp://10.0.0.1:8786"
+
+    _note_workers(Running(), 4, "workers = 4 in run.toml")
+    assert capsys.readouterr().err == ("samuel: note: workers = 4 in run.toml is ignored: "
+                                       "the workers of the Dask scheduler at "
+                                       "tcp://10.0.0.1:8786 do the evaluations\n")
+    Running.scheduler = "local"  # a LocalCluster of that many workers
+    _note_workers(Running(), 4)
+    _note_workers(SerialBackend(), 4)
+    assert capsys.readouterr().err == ""
+
+
 class _Failing:
     """A Dask future whose result raises ``err``."""
 

@@ -304,8 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluation processes (default: every core; 1 = serial)")
     t.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler,
                    help="evaluate on Dask: tcp://HOST:PORT (or HOST:PORT, ws://HOST:PORT) "
-                        "of a running scheduler, or 'local' for a LocalCluster of "
-                        "--workers processes")
+                        "of a running scheduler, whose workers do the work, or 'local' "
+                        "for a LocalCluster of --workers processes")
     t.add_argument("--backend", choices=BACKENDS, default=None,
                    help="with more than one worker: a 'pool' of processes (the default) or "
                         "'threads' of this process, faster for one run of a compiled "
@@ -566,6 +566,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     with hold_run(out):  # before any file is written: one run per folder
         backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)  # a bad one
         _note_idle(backend)
+        _note_workers(backend, cfg.workers, None if args.workers is not None else
+                      f"workers = {cfg.workers} in {args.config}")
         # (an unreachable scheduler, --backend threads with one) leaves a finished run's
         # files as they were, and is the only message
         if (out / "checkpoint.json").exists():  # said even with --quiet: work is lost
@@ -613,6 +615,17 @@ def _note_idle(backend: Any) -> None:
               f"the run waits until one joins", file=sys.stderr)
 
 
+def _note_workers(backend: Any, workers: int | None, given: str | None = None) -> None:
+    """Say so when ``workers`` (``given``: where it was said; --workers N) goes unused: a
+    running Dask scheduler's own workers do the evaluations. A note, not a refusal:
+    scripts pass --workers whatever the backend."""
+    if workers is not None and getattr(backend, "name", "") == "dask" and \
+            backend.scheduler != "local":
+        print(f"samuel: note: {given or f'--workers {workers}'} is ignored: the workers "
+              f"of the Dask scheduler at {backend.scheduler} do the evaluations",
+              file=sys.stderr)
+
+
 def _resume_in(out: Path, args: argparse.Namespace) -> int:
     from samuel.run.backends import make_backend
     from samuel.run.config import read_config
@@ -634,6 +647,7 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
             kind = run.get("backend")  # a --scheduler given moves a threads run to Dask
     backend = make_backend(workers, scheduler, kind)
     _note_idle(backend)
+    _note_workers(backend, args.workers)  # not the run's own: said when it began
     ran = _Generations()
     try:
         with make_progress(args.quiet) as progress:
