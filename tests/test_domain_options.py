@@ -125,6 +125,19 @@ def test_python_digit_separators_are_refused(raw):
     assert f"option {key}: {raw!r} is not a number (write it without _)" in text
 
 
+@pytest.mark.parametrize("raw, size", [("9", 9), ("9.0", 9), (" 11 ", 11), ("1e1", 10),
+                                       (9.0, 9)])
+def test_a_whole_number_is_read_however_it_is_written(raw, size):
+    """The command line's "9.0" is 9, as a config file's TOML 9.0 is."""
+    assert make("reach", size=raw).options["size"] == size
+
+
+@pytest.mark.parametrize("raw", ["9.5", "nan", "inf", "nine", 9.5])
+def test_a_whole_number_option_refuses_a_fraction(raw):
+    text = refused("reach", size=raw)
+    assert "option size: expected a whole number, got" in text or "finite" in text, text
+
+
 def test_digit_separators_on_the_command_line_exit_2(capsys):
     assert main(["domains", "reach", "--set", "size=1_0"]) == 2
     err = capsys.readouterr().err.strip()

@@ -79,20 +79,31 @@ class Option:
             raise DomainError(f"option {key}: {raw!r} is not a number (write it without _): "
                               f"{key} takes {self.accepted()}")
         try:
-            if isinstance(raw, str):
-                value = kind(float(raw)) if kind is int and raw.strip().lstrip("-").isdigit() \
-                    else kind(raw)
+            if isinstance(raw, str) and kind is int:
+                digits = raw.strip().lstrip("-")
+                if digits.isdigit():
+                    if len(digits) > 18:  # far out of any option's range
+                        raise OverflowError
+                    value = int(raw)
+                else:  # "9.0" is 9, as TOML's 9.0 is
+                    number = float(raw)
+                    if not number.is_integer():  # 9.5, inf, nan
+                        raise TypeError
+                    value = int(number)
+            elif isinstance(raw, str):
+                value = kind(raw)
             elif isinstance(raw, bool):
                 raise TypeError
             else:
                 value = kind(raw)
                 if kind is int and value != raw:
                     raise TypeError
-        except OverflowError:  # 400 digits make an infinite float
+        except OverflowError:  # 400 digits
             raise DomainError(f"option {key}={str(raw)[:24]}... is out of range: {key} takes "
                               f"{self.accepted()}") from None
         except (TypeError, ValueError):
-            raise DomainError(f"option {key}: expected {kind.__name__}, got {raw!r}: {key} "
+            what = "a whole number" if kind is int else "a number"
+            raise DomainError(f"option {key}: expected {what}, got {raw!r}: {key} "
                               f"takes {self.accepted()}") from None
         if not math.isfinite(value):
             raise DomainError(f"option {key}: expected a finite number, got {raw!r}: {key} "
