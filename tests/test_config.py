@@ -128,10 +128,10 @@ def test_a_domains_learn_defaults_apply_unless_given():
     ('domain = "reach"\nsize = 9', ["'size'", "[options]"]),
     ("[learn]\npsp_rat = 0.1", ["'psp_rat'", "did you mean 'psp_rate'"]),
     ("[learn]\npsp_rate = 2.0", ["psp_rate", "range"]),
-    ("[learn]\npopulation = 10.5", ["population", "int"]),
-    ("[learn]\nclustering = 1", ["clustering", "bool"]),
+    ("[learn]\npopulation = 10.5", ["population", "a whole number"]),
+    ("[learn]\nclustering = 1", ["clustering", "true or false"]),
     ("seed = -1", ["seed", "range"]),
-    ('seed = "3"', ["seed", "int"]),
+    ('seed = "3"', ["seed", "a whole number"]),
     ("seed = 3\n[learn]\nseed = 4", ["seed", "twice"]),
     ("workers = 0", ["workers", "range"]),
     ("workers = 5000", ["workers", "1 to 1024"]),
@@ -260,3 +260,16 @@ def test_a_number_of_5000_digits_is_one_message(tmp_path):
     cfg.write_text('domain = "reach"\n[learn]\nseed = ' + "9" * 5000 + "\n")
     with pytest.raises(ConfigError, match="not a valid TOML file"):
         read_config(cfg)
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("psp_rate", -1.0, "setting psp_rate=-1 is out of range: psp_rate takes a number in 0 .. 1"),
+    ("bid_bias", -2.0, "setting bid_bias=-2 is out of range: bid_bias takes a number at least 0"),
+    ("min_age", -1, "min_age takes a whole number in 0 .. 1000000"),
+    ("min_age", 1.5, "setting min_age: expected a whole number, got 1.5"),
+    ("clustering", 1, "setting clustering: expected true or false, got 1"),
+])
+def test_a_learning_setting_out_of_range_says_what_it_takes(key, value, words):
+    with pytest.raises(ConfigError) as err:
+        LearnSettings(**{key: value})
+    assert words in str(err.value)

@@ -7,6 +7,13 @@ class SamuelError(Exception):
     """Root of every error samuel raises on purpose (bad input, bad state)."""
 
 
+def number_text(x: float) -> str:
+    """A number as a message quotes it: ``25``, ``0.5``, ``20000`` (not ``20000.0``)."""
+    if isinstance(x, float) and x.is_integer() and abs(x) < 1e16:
+        return str(int(x))
+    return str(x)
+
+
 def span(lo: object, hi: object) -> str:
     """``lo .. hi`` as a message writes a range: the one value alone when both ends are
     the same (``0``, not ``0 .. 0``)."""

@@ -25,15 +25,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from samuel.errors import DomainError, did_you_mean
+from samuel.errors import DomainError, did_you_mean, number_text
 from samuel.lang.sensors import Control, Sensor
 
-
-def _num(x: float) -> str:
-    """A number as a message quotes it: ``25``, ``0.5``, ``20000`` (not ``20000.0``)."""
-    if isinstance(x, float) and x.is_integer() and abs(x) < 1e16:
-        return str(int(x))
-    return str(x)
+_num = number_text
 
 
 @dataclass(frozen=True)

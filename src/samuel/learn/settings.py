@@ -11,7 +11,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from samuel.errors import ConfigError, did_you_mean
+from samuel.errors import ConfigError, did_you_mean, number_text
 
 MAX_GENERATIONS = 1_000_000
 """Most generations a run takes (``generations``)."""
@@ -50,6 +50,15 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "blame_decay": (0.0, 1.0),
     "seed": (0, 2**63 - 1),
 }
+
+
+def _accepted(want: type, lo: float, hi: float) -> str:
+    """A setting's bounds as its message says them: ``a number in 0 .. 1``, ``a whole
+    number at least 0`` (no upper bound: infinity, or a cap no one meets)."""
+    kind = "a whole number" if want is int else "a number"
+    if hi == math.inf:
+        return f"{kind} at least {number_text(lo)}"
+    return f"{kind} in {number_text(lo)} .. {number_text(hi)}"
 
 
 @dataclass(frozen=True)
@@ -140,11 +149,13 @@ class LearnSettings:
                 object.__setattr__(self, f.name, float(value))
                 value = float(value)
             if not isinstance(value, want) or (want is not bool and isinstance(value, bool)):
-                raise ConfigError(f"setting {f.name}: expected {want.__name__}, got {value!r}")
+                kind = {bool: "true or false", int: "a whole number"}.get(want, "a number")
+                raise ConfigError(f"setting {f.name}: expected {kind}, got {value!r}")
             if f.name in _BOUNDS:
                 lo, hi = _BOUNDS[f.name]
                 if not lo <= value <= hi:
-                    raise ConfigError(f"setting {f.name}={value} is out of range [{lo} .. {hi}]")
+                    raise ConfigError(f"setting {f.name}={number_text(value)} is out of range: "
+                                      f"{f.name} takes {_accepted(want, lo, hi)}")
         if self.delete_trigger > self.max_rules:
             raise ConfigError("setting delete_trigger must not exceed max_rules")
 
