@@ -162,7 +162,25 @@ def _stop_a_long_run(tmp_path: Path, how) -> tuple[subprocess.Popen, str, list[s
 def test_sigterm_stops_a_run_and_its_workers(tmp_path: Path) -> None:
     proc, err, alive = _stop_a_long_run(tmp_path, lambda p: p.send_signal(signal.SIGTERM))
     assert proc.returncode == 128 + signal.SIGTERM
-    assert err.strip().splitlines()[-1] == "samuel: terminated" and "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("samuel: terminated") and "Traceback" not in err
+    assert "samuel train --resume" in last or "nothing to keep yet" in last, last
+    assert not alive
+
+
+def test_ctrl_c_pressed_three_times_stops_a_pool_run_in_one_line(tmp_path: Path) -> None:
+    """The second and third Ctrl-C come while the pool shuts down: held off there (they
+    left it half closed, and its exit handler printed a KeyboardInterrupt traceback)."""
+    def three_times(proc: subprocess.Popen) -> None:
+        for _ in range(3):
+            proc.send_signal(signal.SIGINT)
+            time.sleep(0.15)
+
+    proc, err, alive = _stop_a_long_run(tmp_path, three_times)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("samuel: interrupted: the run in ") and \
+        f"samuel train --resume {tmp_path / 'run'} continues it" in last, last
     assert not alive
 
 

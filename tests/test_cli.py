@@ -628,11 +628,18 @@ def test_train_notes_an_empty_seed_file_and_a_replaced_run_even_when_quiet(capsy
     code, _, err = run(capsys, *argv)
     assert code == 0 and "has no rules: the population starts from the maximally general" \
         in err and "replacing" not in err
-    code, _, err = run(capsys, *argv)
+    before = (tmp_path / "run" / "log.csv").read_bytes()
+    code, _, err = run(capsys, *argv)  # a run's work is not discarded unasked
+    assert "holds a run (finished: generations 0 .. 2): samuel train --resume " \
+        f"{tmp_path / 'run'} --generations N extends it; --replace starts a new run" \
+        in assert_usage_error(code, err)
+    assert (tmp_path / "run" / "log.csv").read_bytes() == before
+    code, _, err = run(capsys, *argv, "--replace")
     assert code == 0 and "samuel: note: replacing the run in" in err
     before = (tmp_path / "run" / "log.csv").read_bytes()
     code, _, err = run(capsys, "train", "reach", *TRAIN, "--workers", "2", "--scheduler",
-                       "local", "--backend", "threads", "--out", str(tmp_path / "run"))
+                       "local", "--backend", "threads", "--out", str(tmp_path / "run"),
+                       "--replace")
     # refused: nothing is replaced, and nothing says so
     assert "takes no --scheduler" in assert_usage_error(code, err) and "replacing" not in err
     assert (tmp_path / "run" / "log.csv").read_bytes() == before

@@ -126,19 +126,50 @@ def test_a_file_system_that_cannot_lock_runs_unlocked(tmp_path, monkeypatch):
         assert (tmp_path / LOCK_NAME).exists()
 
 
-def test_training_into_a_finished_run_says_it_replaces_it(tmp_path, capsys):
+def test_training_into_a_run_folder_needs_replace_and_says_what_it_replaces(tmp_path,
+                                                                            capsys):
     out = tmp_path / "run"
     flags = [f for f in TRAIN if f != "--quiet"]
     assert main(["train", "reach", "--out", str(out), *flags]) == 0
     assert "replacing" not in capsys.readouterr().err
-    assert main(["train", "reach", "--out", str(out), *flags]) == 0
+    assert main(["train", "reach", "--out", str(out), *flags]) == 2
+    assert f"{out} holds a run (finished: generations 0 .. 1)" in capsys.readouterr().err
+    assert main(["train", "reach", "--out", str(out), "--replace", *flags]) == 0
     err = capsys.readouterr().err
-    assert f"replacing the run in {out}" in err and "stay, of the old run" not in err
+    assert f"replacing the run in {out} (--replace)" in err and "stay, of the old" not in err
     (out / "learning_curve.png").write_bytes(b"png")  # what plot and prune left there
     (out / "best_pruned.plan").write_text("")
-    assert main(["train", "reach", "--out", str(out), *flags]) == 0
-    assert "(--resume " + str(out) + " continues it instead); best_pruned.plan, " \
-           "learning_curve.png stay, of the old run" in capsys.readouterr().err
+    assert main(["train", "reach", "--out", str(out), "--replace", *flags]) == 0
+    assert "(--replace); best_pruned.plan, learning_curve.png stay, of the old run" in \
+        capsys.readouterr().err
+
+
+def test_an_unfinished_run_is_refused_naming_how_far_it_got(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "reach", "--out", str(out), *TRAIN]) == 0
+    lines = (out / "log.csv").read_text().splitlines()
+    (out / "log.csv").write_text("\n".join(lines[:2]) + "\n")  # as if stopped after gen 0
+    assert main(["train", "reach", "--out", str(out), *TRAIN]) == 2
+    assert f"{out} holds a run (generation 0 done, of 0 .. 1): samuel train --resume " \
+        f"{out} continues it" in capsys.readouterr().err
+
+
+def test_a_replacing_run_stopped_at_once_leaves_none_of_the_old_runs_files(tmp_path,
+                                                                            monkeypatch):
+    """The old run's files go before the new run writes: a stop in the new run's
+    generation 0 leaves no mix of two runs (the old checkpoint with the new config)."""
+    from samuel.run import train as train_module
+
+    out = tmp_path / "run"
+    assert main(["train", "reach", "--out", str(out), *TRAIN]) == 0
+
+    def stopped(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_module, "train", stopped)
+    assert main(["train", "evasion", "--out", str(out), "--replace", *TRAIN]) == 130
+    assert not any((out / name).exists() for name in
+                   ("checkpoint.json", "log.csv", "best.plan", "config.toml", "settings.json"))
 
 
 def test_the_lock_holder_removes_what_a_killed_writer_left(tmp_path, capsys):

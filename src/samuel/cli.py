@@ -15,6 +15,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -300,6 +301,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start from the maximally general rule even if the domain ships rules")
     t.add_argument("--out", metavar="DIR", type=_given,
                    help="run folder (default runs/DOMAIN-sSEED)")
+    t.add_argument("--replace", action="store_true",
+                   help="start anew in a run folder that holds a run, discarding it "
+                        "(without it, such a folder is refused: --resume DIR continues it)")
     t.add_argument("--workers", type=_workers, default=None,
                    help="evaluation processes (default: every core; 1 = serial)")
     t.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler,
@@ -537,6 +541,54 @@ def _summary(out: Path, learner, seeded: bool) -> None:
     print(f"best plan: {out / 'best.plan'} (test success {success:.0%}, payoff {payoff:.3f})")
 
 
+RUN_FILES = ("checkpoint.json", "log.csv", "best.plan", "config.toml", "settings.json",
+             "init_rules.plan")
+"""The files ``samuel train`` writes into a run folder (``samuel.run.train``; named here,
+as the command line does not import numpy before it must)."""
+
+
+def _run_extent(out: Path) -> str:
+    """How far the run in ``out`` got, from its log and settings: "generations 0 .. 19
+    of 40 done" (cheap: the checkpoint may be megabytes)."""
+    try:
+        with open(out / "log.csv", encoding="utf-8") as f:
+            done = max(sum(1 for line in f if line.strip()) - 1, 0)
+        total = json.loads((out / "settings.json").read_text())["learn"]["generations"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "its checkpoint.json"
+    last = "generation 0" if done == 1 else f"generations 0 .. {done - 1}"
+    if done == 0:
+        return "no generation done yet"
+    return f"{last} done, of 0 .. {total}" if done <= total else f"finished: {last}"
+
+
+def _holds_run(out: Path, replace: bool) -> bool:
+    """Whether ``out`` holds a run; refused (a SamuelError saying how to go on) unless
+    ``replace``: a run's finished generations are not discarded unasked."""
+    if not (out / "checkpoint.json").exists():
+        return False
+    if not replace:
+        extent = _run_extent(out)
+        go_on = "--generations N extends it" if extent.startswith("finished") else \
+            "continues it"
+        raise SamuelError(f"{out} holds a run ({extent}): samuel train --resume {out} "
+                          f"{go_on}; --replace starts a new run there, discarding it; or "
+                          f"give another --out")
+    return True
+
+
+def _discard_run(out: Path) -> list[str]:
+    """Remove the old run's own files from ``out`` before a new run writes there (a new
+    run stopped in its generation 0 leaves no mix of two runs); the other files left
+    there (a plot, a pruned plan), by name."""
+    from samuel.run.lock import LOCK_NAME
+
+    for name in RUN_FILES:
+        (out / name).unlink(missing_ok=True)
+    return sorted(p.name for p in out.iterdir() if p.is_file()
+                  and p.name != LOCK_NAME and not p.name.startswith("."))
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
@@ -552,40 +604,37 @@ def cmd_train(args: argparse.Namespace) -> int:
     if cfg.init_rules:  # absolute in the run's config.toml, so it reads from any folder
         cfg = replace(cfg, init_rules=os.path.abspath(cfg.init_rules))
     domain = domains.make(cfg.domain, **cfg.options)
-    seed_plan = None
+    folder = domain.name.replace(":", "-").replace("/", "-")
+    out = Path(cfg.out) if cfg.out else Path("runs") / f"{folder}-s{cfg.learn.seed}"
+    seed_plan = None  # read before the run folder is made: a bad file leaves none
     if cfg.init_rules:
         seed_plan = load_plan(cfg.init_rules, domain, initial_mean=domain.initial_mean())
-        if not seed_plan.rules:
-            print(f"samuel: note: {cfg.init_rules} has no rules: the population starts "
-                  f"from the maximally general rule alone", file=sys.stderr)
     elif not cfg.adaptive and domain.initial_plan_path() is not None:
         seed_plan = load_plan(domain.initial_plan_path(), domain,
                               initial_mean=domain.initial_mean())
-    folder = domain.name.replace(":", "-").replace("/", "-")
-    out = Path(cfg.out) if cfg.out else Path("runs") / f"{folder}-s{cfg.learn.seed}"
     with hold_run(out):  # before any file is written: one run per folder
+        held = _holds_run(out, args.replace)  # first: the one message
+        _RUNNING[:] = [out]  # what a stop says is kept
+        if cfg.init_rules and not seed_plan.rules:
+            print(f"samuel: note: {cfg.init_rules} has no rules: the population starts "
+                  f"from the maximally general rule alone", file=sys.stderr)
         backend = make_backend(cfg.workers, cfg.scheduler, cfg.backend)  # a bad one
         _note_idle(backend)
         _note_workers(backend, cfg.workers, None if args.workers is not None else
                       f"workers = {cfg.workers} in {args.config}")
         # (an unreachable scheduler, --backend threads with one) leaves a finished run's
         # files as they were, and is the only message
-        if (out / "checkpoint.json").exists():  # said even with --quiet: work is lost
-            from samuel.run.lock import LOCK_NAME
-
-            own = {"checkpoint.json", "log.csv", "best.plan", "config.toml",
-                   "settings.json", LOCK_NAME}
-            left = sorted(p.name for p in out.iterdir() if p.is_file()
-                          and p.name not in own and not p.name.startswith("."))
+        if held:  # said even with --quiet: work is discarded
+            left = _discard_run(out)
             stale = f"; {', '.join(left)} stay, of the old run" if left else ""
-            print(f"samuel: note: replacing the run in {out} (--resume {out} continues "
-                  f"it instead){stale}", file=sys.stderr)
+            print(f"samuel: note: replacing the run in {out} (--replace){stale}",
+                  file=sys.stderr)
         try:
             with make_progress(cfg.quiet) as progress:
                 learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,),
-                                config=replace(cfg, out=str(out)))
+                                config=replace(cfg, out=os.path.abspath(out)))
         finally:
-            backend.close()
+            _close(backend)
     _summary(out, learner, bool(cfg.init_rules))
     return 0
 
@@ -596,7 +645,7 @@ def _resume(args: argparse.Namespace) -> int:
         ("DOMAIN", args.domain), ("--config", args.config), ("--seed", args.seed),
         ("--population", args.population), ("--episodes", args.episodes),
         ("--init-rules", args.init_rules), ("--adaptive", args.adaptive),
-        ("--out", args.out), ("--sensors", args.sensors),
+        ("--out", args.out), ("--replace", args.replace), ("--sensors", args.sensors),
         ("--set", [o for o in args.options if not args.sensors  # main adds sensors=FILE
                    or o != f"sensors={args.sensors}"])) if value]
     if given:
@@ -649,13 +698,14 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
     _note_idle(backend)
     _note_workers(backend, args.workers)  # not the run's own: said when it began
     ran = _Generations()
+    _RUNNING[:] = [out]  # what a stop says is kept
     try:
         with make_progress(args.quiet) as progress:
             learner = resume(out, args.generations, backend, (progress, ran),
                              note=lambda text: print(f"samuel: note: {text}",
                                                      file=sys.stderr))
     finally:
-        backend.close()
+        _close(backend)
     if not ran.count and not args.quiet:
         print(f"samuel: note: the run in {out} had finished its "
               f"{learner.settings.generations} generations; --generations N, a new total "
@@ -907,6 +957,36 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+_RUNNING: list[Path] = []
+"""The run folder the command trains in, if any: a stop says what it keeps."""
+
+
+def _stopped(how: str) -> str:
+    """``samuel: interrupted`` (or terminated), and for a run what its folder keeps and
+    how to go on: its finished generations are in its checkpoint."""
+    if not _RUNNING:
+        return f"samuel: {how}"
+    out = _RUNNING[0]
+    if not (out / "checkpoint.json").exists():
+        return f"samuel: {how} in generation 0 of the run in {out}: nothing to keep yet"
+    return (f"samuel: {how}: the run in {out} keeps its checkpoint "
+            f"({_run_extent(out)}); samuel train --resume {out} continues it")
+
+
+def _close(backend: Any) -> None:
+    """Shut the backend's workers down, a pool's with Ctrl-C held off: a second Ctrl-C
+    during its shutdown left it half closed, and its exit handler then printed a
+    traceback. (A pool's shutdown is bounded; a Dask cluster's keeps Ctrl-C.)"""
+    main_thread = threading.current_thread() is threading.main_thread() and \
+        getattr(backend, "name", "") == "pool"
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+    try:
+        backend.close()
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, old)
+
+
 class _Terminated(BaseException):
     """SIGTERM, raised where this process is, so that ``finally`` blocks shut the workers
     down (killed without it, a run left its pool's workers running, orphaned)."""
@@ -948,7 +1028,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except _Terminated:
-        print("samuel: terminated", file=sys.stderr)
+        print(_stopped("terminated"), file=sys.stderr)
         return 128 + signal.SIGTERM
     except BrokenPipeError:  # the reader went away (samuel domains | head): no message
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -973,9 +1053,10 @@ def main(argv: list[str] | None = None) -> int:
               "workers need less)", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("samuel: interrupted", file=sys.stderr)
+        print(_stopped("interrupted"), file=sys.stderr)
         return 130
     finally:
+        _RUNNING.clear()
         signal.signal(signal.SIGTERM, old_term)
         warnings.showwarning = shown
 
