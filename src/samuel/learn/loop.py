@@ -74,6 +74,11 @@ class Observer(Protocol):
 
     def on_generation(self, learner: Learner, record: dict[str, Any]) -> None: ...
 
+    def on_phase(self, learner: Learner, phase: str) -> None:
+        """Optional: a step of generation ``learner.generation`` begins: "evaluating" (the
+        population), then on a test generation "extracting", "testing" and, with
+        ``validate_episodes``, "validating" (for progress displays; told, never asked)."""
+
 
 def initial_population(domain: Domain, settings: LearnSettings,
                        seed_plan: Plan | None = None) -> list[Plan]:
@@ -370,8 +375,16 @@ class Learner:
         with few_collections():
             return self._step(prefetch)
 
+    def _phase(self, phase: str) -> None:
+        """Tell the observers that have ``on_phase`` which step begins (``Observer``)."""
+        for obs in self.observers:
+            hook = getattr(obs, "on_phase", None)
+            if hook:
+                hook(self, phase)
+
     def _step(self, prefetch: bool = False) -> dict[str, Any]:
         s = self.settings
+        self._phase("evaluating")
         results = self.evaluate_population()
         payoffs = np.array([e.payoff for e in results])
         self.baseline = update_baseline(self.baseline, payoffs, s.baseline_rate, s.baseline_sd)
@@ -386,13 +399,17 @@ class Learner:
         }
         last = self.generation >= s.generations
         if s.test_episodes > 0 and (self.generation % s.test_interval == 0 or last):
+            self._phase("extracting")
             champion = self.extract(payoffs)
+            self._phase("testing")
             test = self.test_plan(champion, s.test_episodes)
             record["test_success"] = test.success_rate()
             record["test_payoff"] = test.fitness()
             if test.mean_return() is not None:  # a Gymnasium environment's own return
                 record["test_return"] = test.mean_return()
             score = (record["test_success"], record["test_payoff"])
+            if s.validate_episodes > 0:
+                self._phase("validating")
             pooled = self._validated(champion, score)
             if pooled > self.best_score:
                 self.best_score, self.best_test, self.best_plan = pooled, score, champion
