@@ -125,7 +125,8 @@ def test_resume_from_cli_and_resume_finished_run(capsys, tmp_path, uninterrupted
     code, stdout, err = run(capsys, "train", "--resume", str(out), "--workers", "1")
     assert code == 0, err
     lines = stdout.splitlines()
-    assert [line.split()[1] for line in lines[:-1]] == ["3", "4", "5", "6"]
+    assert lines[0] == f"resuming {out} at generation 3 of 6"
+    assert [line.split()[1] for line in lines[1:-1]] == ["3", "4", "5", "6"]
     assert lines[-1].startswith("best plan: ")
     assert outputs(out) == uninterrupted
     assert "had finished" not in err

@@ -534,11 +534,9 @@ def _summary(out: Path, learner, seeded: bool) -> None:
               f"clustered (paper 2.3.2.1: adaptive initialization needs some successes); "
               f"seed the population with {seed}, train longer, or lower the success level "
               f"(gym: --set train_success=R)", file=sys.stderr)
-    success, payoff = learner.best_test
-    if success < 0:  # test_episodes 0: kept for its training payoff, never tested
-        print(f"best plan: {out / 'best.plan'} (not tested: test_episodes is 0)")
-        return
-    print(f"best plan: {out / 'best.plan'} (test success {success:.0%}, payoff {payoff:.3f})")
+    from samuel.run.progress import summary
+
+    print(summary(out / "best.plan", learner))
 
 
 RUN_FILES = ("checkpoint.json", "log.csv", "best.plan", "config.toml", "settings.json",
@@ -700,7 +698,7 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
     ran = _Generations()
     _RUNNING[:] = [out]  # what a stop says is kept
     try:
-        with make_progress(args.quiet) as progress:
+        with make_progress(args.quiet, resuming=str(out)) as progress:
             learner = resume(out, args.generations, backend, (progress, ran),
                              note=lambda text: print(f"samuel: note: {text}",
                                                      file=sys.stderr))
