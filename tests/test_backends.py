@@ -811,6 +811,22 @@ def test_closing_imap_cancels_the_tasks_not_started() -> None:
         backend.close()
 
 
+def test_terminate_kills_the_running_tasks_and_the_backend_starts_again() -> None:
+    """``terminate`` (reproduce's stop) does not wait for the tasks running or queued to
+    the workers, as ``close`` does: the workers are gone when it returns."""
+    backend = PoolBackend(2)
+    try:
+        it = backend.imap(time.sleep, [600] * 6)  # hours, were they waited for
+        pids = backend.worker_pids()
+        assert len(pids) == 2
+        backend.terminate()
+        assert not [p for p in pids if _running(str(p))]
+        it.close()
+        assert backend.map(_square_or_die, [(3, None)]) == [9]  # a new pool
+    finally:
+        backend.close()
+
+
 def test_a_backend_with_only_map_gives_the_same_run(serial_result) -> None:
     class MapOnly:
         workers = 2

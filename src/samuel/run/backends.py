@@ -274,6 +274,23 @@ class PoolBackend:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
 
+    def terminate(self) -> None:
+        """Stop now: kill the workers, their running tasks lost, and drop the pool (a new
+        one starts if the backend is used again). For a stop with tasks minutes long
+        (``samuel reproduce``'s runs, each kept as it ends): ``close`` waits for the running
+        tasks and those queued to the workers, which the pool runs whatever is cancelled."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        workers = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in workers:
+            with contextlib.suppress(OSError, ValueError):
+                p.kill()
+        for p in workers:
+            with contextlib.suppress(OSError, ValueError, AssertionError):
+                p.join(5)
+
 
 class _Submitted:
     """Results of tasks already submitted, as an iterator over ``self._gen``; ``close``
