@@ -171,3 +171,242 @@ def test_sample_sd_divides_by_n_minus_one_and_gives_one_run_no_spread() -> None:
     runs = [[0.1, 0.5], [0.3, 0.5]]
     assert list(sample_sd(runs, axis=0)) == pytest.approx([2 ** 0.5 / 10, 0.0])
     assert list(sample_sd([[0.1, 0.5]], axis=0)) == [0.0, 0.0]
+
+
+# ------------------------------------------------------------------ stopped and continued
+
+def _timeless_json(path, drop=("wall_seconds", "reused_runs")) -> dict:
+    """A table's JSON without the measured times (and the count of runs kept)."""
+    data = json.loads(path.read_text())
+    for key in drop:
+        data.pop(key, None)
+    for run in data.get("runs", []):
+        run.pop("train_seconds")
+    return data
+
+
+def _run_files(folder) -> dict:
+    """Every file of every run folder: bytes, and result.json without its seconds."""
+    files = {}
+    for path in sorted((folder / "runs").rglob("*")):
+        if path.is_file():
+            key = str(path.relative_to(folder))
+            if path.name == "result.json":
+                data = json.loads(path.read_text())
+                data["result"].pop("train_seconds", None)
+                data["result"].pop("seconds", None)
+                files[key] = data
+            else:
+                files[key] = path.read_bytes()
+    return files
+
+
+def _without_wall_line(path) -> list[str]:
+    return [t for t in path.read_text().splitlines() if not t.startswith("Wall time:")]
+
+
+def _as_if_stopped(folder, table: str, outputs) -> None:
+    """What a stop leaves: no table files yet."""
+    for name in outputs:
+        (folder / name).unlink()
+
+
+def test_a_stopped_table1_continues_to_the_table_of_an_uninterrupted_one(tmp_path,
+                                                                          monkeypatch):
+    """Each run's result.json is written as the run ends; a rerun of the same protocol
+    into the folder runs only the runs without one, and its table, best plan and run
+    files are those of a reproduce never stopped (apart from the measured times)."""
+    import shutil
+
+    whole, resumed = tmp_path / "whole", tmp_path / "resumed"
+    table1.reproduce(TINY1, whole, verbose=False)
+    shutil.copytree(whole, resumed)
+    _as_if_stopped(resumed, "table1", table1.OUTPUTS)
+    (resumed / "runs" / "run-01" / "result.json").unlink()  # run 1 had not ended
+    ran: list[int] = []
+    real = table1.run_one
+
+    def counted(task):
+        ran.append(task[1])
+        return real(task)
+
+    monkeypatch.setattr(table1, "run_one", counted)
+    notes: list[str] = []
+    summary = table1.reproduce(TINY1, resumed, verbose=False, note=notes.append)
+    assert ran == [1]
+    assert notes == [f"reusing 1 finished runs from {resumed}; running 1"]
+    assert summary["reused_runs"] == 1
+    assert json.loads((whole / "table1.json").read_text())["reused_runs"] == 0
+    assert _timeless_json(resumed / "table1.json") == _timeless_json(whole / "table1.json")
+    assert _without_wall_line(resumed / "table1.md") == _without_wall_line(whole / "table1.md")
+    assert "1 of its runs were kept" in (resumed / "table1.md").read_text()
+    assert (resumed / "best.plan").read_bytes() == (whole / "best.plan").read_bytes()
+    assert _run_files(resumed) == _run_files(whole)
+    ran.clear()  # every run kept: the table is made from them alone
+    again = table1.reproduce(TINY1, resumed, verbose=False)
+    assert ran == [] and again["reused_runs"] == 2
+    assert _timeless_json(resumed / "table1.json") == _timeless_json(whole / "table1.json")
+
+
+def test_a_stopped_table2_continues_and_a_damaged_result_is_run_again(tmp_path,
+                                                                      monkeypatch):
+    import shutil
+
+    whole, resumed = tmp_path / "whole", tmp_path / "resumed"
+    table2.reproduce(TINY2, whole, verbose=False)
+    shutil.copytree(whole, resumed)
+    _as_if_stopped(resumed, "table2", table2.OUTPUTS)
+    shutil.rmtree(resumed / "runs" / "tracking-run-00")  # not started
+    (resumed / "runs" / "evasion-run-00" / "result.json").write_text('{"format": "sam')
+    ran: list[tuple[str, int]] = []
+    real = table2.run_one
+    monkeypatch.setattr(table2, "run_one", lambda t: ran.append((t[1], t[3])) or real(t))
+    summary = table2.reproduce(TINY2, resumed, verbose=False)
+    assert sorted(ran) == [("evasion", 0), ("tracking", 0)] and summary["reused_runs"] == 2
+    assert _timeless_json(resumed / "table2.json") == _timeless_json(whole / "table2.json")
+    assert _without_wall_line(resumed / "table2.md") == _without_wall_line(whole / "table2.md")
+    assert _run_files(resumed) == _run_files(whole)
+
+
+def test_a_folder_of_another_protocol_or_table_is_refused_not_mixed(tmp_path) -> None:
+    from dataclasses import replace
+
+    from samuel.errors import SamuelError
+
+    table1.reproduce(TINY1, tmp_path, verbose=False)
+    before = (tmp_path / "table1.json").read_text()
+    with pytest.raises(SamuelError, match=r"another protocol \(table1.json: drift 7.0 "
+                                          r"there, 3.5 here\): give another --out"):
+        table1.reproduce(replace(TINY1, drift=3.5), tmp_path, verbose=False)
+    (tmp_path / "table1.json").unlink()  # the runs' own records say it too
+    with pytest.raises(SamuelError, match=r"runs/run-00/result.json: seed 3 there, 4 here"):
+        table1.reproduce(replace(TINY1, seed=4), tmp_path, verbose=False)
+    with pytest.raises(SamuelError, match=r"holds table1's results \(runs/run-00/result.json"
+                                          r"\), not table2's"):
+        table2.reproduce(TINY2, tmp_path, verbose=False)
+    assert not any((tmp_path / "runs").glob("evasion-*"))
+    assert before  # nothing run, nothing written over
+
+
+def test_the_cli_keeps_the_runs_of_an_interrupted_reproduce_and_continues(
+        tmp_path, monkeypatch, capsys) -> None:
+    """Ctrl-C says how many runs are kept; the same command runs the rest, says it reuses
+    the others, and lists only the files it wrote."""
+    from dataclasses import replace
+
+    monkeypatch.setattr(table1, "QUICK", replace(TINY1, seed=0))
+    real = table1.run_one
+
+    def stopped_at_run_1(task):
+        if task[1] == 1:
+            raise KeyboardInterrupt
+        return real(task)
+
+    monkeypatch.setattr(table1, "run_one", stopped_at_run_1)
+    out = tmp_path / "t1"
+    argv = ["reproduce", "table1", "--quick", "--workers", "1", "--quiet", "--out", str(out)]
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert err == (f"samuel: interrupted: 1 of 2 runs are kept in {out}; the same command "
+                   "runs the rest\n")
+    assert (out / "runs" / "run-00" / "result.json").is_file()
+    assert not (out / "runs" / "run-01").exists() and not (out / "table1.json").exists()
+    ran: list[int] = []
+    monkeypatch.setattr(table1, "run_one", lambda t: ran.append(t[1]) or real(t))
+    assert main(argv) == 0
+    got = capsys.readouterr()
+    assert ran == [1]
+    assert got.err == f"samuel: note: reusing 1 finished runs from {out}; running 1\n"
+    wrote = got.out.strip().splitlines()[-1]
+    assert wrote == ("wrote " + ", ".join(str(out / n) for n in sorted(table1.OUTPUTS))
+                     + f" and the folders of the 1 runs made now in {out / 'runs'} "
+                     "(best.plan, config.toml, result.json)")
+    assert ".samuel.lock" not in wrote
+    assert json.loads((out / "table1.json").read_text())["reused_runs"] == 1
+
+
+def test_the_cli_refuses_a_train_run_folder_and_a_folder_in_use(tmp_path, capsys):
+    import threading
+
+    from samuel.run.lock import hold_run
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "checkpoint.json").write_text("{}")
+    (run / "best.plan").write_text("# the run's own\n")
+    assert main(["reproduce", "table1", "--quick", "--out", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"samuel: error: --out {run} is a samuel train run's folder (it has "
+                   "checkpoint.json): a reproduce writes a table's folder, with a best.plan "
+                   "of its own; give another --out\n")
+    assert (run / "best.plan").read_text() == "# the run's own\n"
+    busy = tmp_path / "busy"
+    held, done = threading.Event(), threading.Event()
+
+    def holder() -> None:
+        with hold_run(busy):
+            held.set()
+            done.wait()
+
+    t = threading.Thread(target=holder)
+    t.start()
+    try:
+        held.wait()
+        assert main(["reproduce", "table1", "--quick", "--out", str(busy)]) == 2
+    finally:
+        done.set()
+        t.join()
+    err = capsys.readouterr().err
+    assert err.startswith(f"samuel: error: {busy} is in use by another samuel run"), err
+    assert sorted(p.name for p in busy.iterdir()) == [".samuel.lock"]
+
+
+def test_the_cli_refuses_another_protocol_in_a_folder_of_results(tmp_path, capsys):
+    table1.reproduce(TINY1, tmp_path, verbose=False)
+    assert main(["reproduce", "table1", "--quick", "--seed", "3", "--out",
+                 str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith(f"samuel: error: --out {tmp_path} holds results of table1 with "
+                          "another protocol (table1.json: generations 2 there, 20 here; "
+                          "population 4 there, 40 here; episodes 2 there, 10 here; "
+                          "test_interval 1 there, 5 here; test_episodes 10 there, 100 here"
+                          "): give another --out"), err
+
+
+def test_ctrl_c_of_a_pooled_reproduce_keeps_the_ended_runs_and_stops_its_workers(tmp_path):
+    """A real SIGINT to ``samuel reproduce`` on a pool of 2: the runs that ended are kept
+    (their result.json), the running ones are dropped at once, the workers end."""
+    import re
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    out = tmp_path / "t2"
+    proc = subprocess.Popen([sys.executable, "-m", "samuel.cli", "reproduce", "table2",
+                             "--quick", "--generations", "40", "--workers", "2", "--quiet",
+                             "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 300
+        while len(list(out.glob("runs/*/result.json"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        workers = [w for w in subprocess.run(["pgrep", "-P", str(proc.pid)],
+                                             capture_output=True, text=True).stdout.split()
+                   if "spawn_main" in Path(f"/proc/{w}/cmdline").read_text()]
+        assert len(workers) == 2
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    kept = len(list(out.glob("runs/*/result.json")))
+    assert 2 <= kept < 8
+    assert re.fullmatch(rf"samuel: interrupted: {kept} of 8 runs are kept in {re.escape(str(out))}"
+                        r"; the same command runs the rest\n", err), err
+    for w in workers:  # reaped by this process's join: gone, not zombies
+        assert not Path(f"/proc/{w}").exists() or "zombie" in \
+            Path(f"/proc/{w}/status").read_text().lower()

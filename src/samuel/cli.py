@@ -9,6 +9,7 @@ reported in one message naming what is wrong, with exit status 2 and no tracebac
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import json
 import math
@@ -17,6 +18,7 @@ import signal
 import sys
 import threading
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -810,10 +812,33 @@ def cmd_explain(args: argparse.Namespace) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _no_second_interrupt(on: bool) -> Iterator[None]:
+    """SIGINT ignored in the block (if ``on``, in the main thread): a stop that takes a
+    moment says what it kept though a second SIGINT follows the first (``timeout -s INT``
+    sends one to the command and one to its process group)."""
+    if not on or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+RUN_FOLDER_FILES = {"checkpoint.json": "a samuel train run's folder",
+                    "log.csv": "a samuel train run's folder",
+                    "config.toml": "a run's folder",
+                    "result.json": "the folder of one run of a reproduce"}
+"""Files that make a folder one run's, not a table's."""
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from dataclasses import replace
     from importlib import import_module
 
+    from samuel.experiments.kept import finished
     from samuel.run.backends import make_backend
 
     experiment = import_module(f"samuel.experiments.{args.table}")
@@ -826,21 +851,55 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         changes["drift"] = args.drift
     protocol = replace(protocol, seed=args.seed, **changes)
     out = Path(args.out) if args.out else Path("runs") / args.table
-    out.mkdir(parents=True, exist_ok=True)  # a file there, or no right to write: said
-    if not os.access(out, os.W_OK | os.X_OK):  # now, not after the whole experiment
-        raise SamuelError(f"--out {out}: this folder is not writable")
-    n_tasks = protocol.runs * (len(experiment.ROWS) if hasattr(experiment, "ROWS") else 1)
-    workers = min(args.workers or default_workers(), n_tasks)
-    backend = make_backend(workers, backend=args.backend)
-    try:
-        summary = experiment.reproduce(protocol, out, backend, verbose=not args.quiet)
-    finally:
-        backend.close()
+    for name, what in RUN_FOLDER_FILES.items():  # its best.plan would be overwritten
+        if (out / name).is_file():
+            raise SamuelError(f"--out {out} is {what} (it has {name}): a reproduce writes "
+                              f"a table's folder, with a best.plan of its own; give another "
+                              f"--out")
+    names = experiment.run_names(protocol)
+
+    def said(note: str) -> None:  # even with --quiet: the runs are not made again
+        print(f"samuel: note: {note}", file=sys.stderr)
+
+    def stopped(how: str) -> str:
+        kept = len(finished(out, args.table, protocol, names))
+        if kept == 0:
+            return f"samuel: {how} before any of the {len(names)} runs had ended"
+        if kept == len(names):
+            return (f"samuel: {how}: all {kept} runs are kept in {out}; the same command "
+                    f"makes the table from them")
+        return (f"samuel: {how}: {kept} of {len(names)} runs are kept in {out}; the same "
+                f"command runs the rest")
+
+    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):  # said now, not after
+        raise SamuelError(f"--out {out}: this folder is not writable")  # the experiment
+    with hold_run(out):  # one writer per folder (a file there: said now too)
+        left = len(names) - len(finished(out, args.table, protocol, names))
+        workers = min(args.workers or default_workers(), max(left, 1))
+        backend = make_backend(workers, backend=args.backend)
+        try:
+            summary = experiment.reproduce(protocol, out, backend, verbose=not args.quiet,
+                                           note=said)
+        except (KeyboardInterrupt, _Terminated) as stop:
+            with _no_second_interrupt(hasattr(backend, "terminate")
+                                      or backend.name == "serial"):
+                if hasattr(backend, "terminate"):  # the running runs lost, the rest kept
+                    backend.terminate()
+                backend.close()
+                if isinstance(stop, KeyboardInterrupt):
+                    print(stopped("interrupted"), file=sys.stderr)
+                    return 130
+                print(stopped("terminated"), file=sys.stderr)
+                return 128 + signal.SIGTERM
+        finally:
+            backend.close()
     print(experiment.markdown(summary))
-    written = sorted(str(p) for p in out.iterdir() if p.is_file())
-    if (out / "runs").is_dir():
-        written.append(f"and each run's folder in {out / 'runs'}")
-    print("wrote " + ", ".join(written))
+    made = len(names) - summary["reused_runs"]
+    files = "(best.plan, config.toml, result.json)"
+    runs = (f" (every run's folder in {out / 'runs'} was there, kept)" if made == 0 else
+            f" and each run's folder in {out / 'runs'} {files}" if made == len(names) else
+            f" and the folders of the {made} runs made now in {out / 'runs'} {files}")
+    print("wrote " + ", ".join(str(out / name) for name in sorted(experiment.OUTPUTS)) + runs)
     return 0
 
 

@@ -9,13 +9,17 @@ and spread over runs; the best plan of the whole experiment is tested on fresh e
 and saved too (``champion``).
 
 Runs are independent and run in parallel over the backend's workers; every run's seed is
-derived from (seed, run), so the results do not depend on the number of workers.
+derived from (seed, run), so the results do not depend on the number of workers. Each run's
+folder ``runs/run-NN`` gets its files as the run ends (``best.plan``, ``config.toml`` and
+``result.json``): a reproduce stopped and run again with the same protocol into the same
+folder runs only the runs that had not ended (``samuel.experiments.kept``).
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -25,11 +29,14 @@ import numpy as np
 from samuel import domains
 from samuel.cps.evaluate import evaluate
 from samuel.cps.rng import episode_seeds
+from samuel.experiments.kept import check_folder, clear_temporaries, finished, keep_run, wall_line
 from samuel.lang.format import format_plan, save_plan
 from samuel.lang.parse import load_plan, parse_plan
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
-from samuel.run.config import RunConfig, write_config
+from samuel.run.checkpoint import write_atomic
+from samuel.run.config import RunConfig, dump_config
+from samuel.run.lock import hold_run
 from samuel.spread import sample_sd
 
 PAPER_DRIFT = 7.0
@@ -213,40 +220,80 @@ def markdown(summary: dict[str, Any]) -> str:
             f"{paper if beside == 'learned' else ''} | "
             f"{row['best_plan_of_experiment']:.0%}"
             f"{paper if beside == 'best_plan_of_experiment' else ''} |")
-    lines += ["", f"Wall time: {summary['wall_seconds']:.0f} s.", ""]
+    lines += ["", wall_line(summary), ""]
     return "\n".join(lines)
 
 
-def reproduce(protocol: Protocol, out: Path, backend: Any = None,
-              verbose: bool = True) -> dict[str, Any]:
-    """Run the experiment; write table1.md, table1.json, learning_curve.png, best.plan."""
+def run_name(run: int) -> str:
+    """Run ``run``'s folder under ``OUT/runs``."""
+    return f"run-{run:02d}"
+
+
+def run_names(protocol: Protocol) -> list[str]:
+    """The run folders of the protocol, in order."""
+    return [run_name(r) for r in range(protocol.runs)]
+
+
+def run_files(protocol: Protocol, run: int, result: dict[str, Any]) -> dict[str, str]:
+    """A finished run's files besides ``result.json``: its best plan and a ``config.toml``
+    from which ``samuel train --config`` makes the same run."""
+    cfg = RunConfig("auv", domains.make("auv", mines=25).options, run_settings(protocol, run))
+    return {"best.plan": result["best_plan"], "config.toml": dump_config(cfg)}
+
+
+def run_kept(task: tuple[Protocol, int, bool, str]) -> dict[str, Any]:
+    """``run_one``, its files then written in ``OUT/runs/run-NN`` as soon as it ends
+    (``samuel.experiments.kept``): a stopped reproduce keeps every finished run."""
+    protocol, run, verbose, out = task
+    result = run_one((protocol, run, verbose))
+    return keep_run(Path(out) / "runs" / run_name(run), "table1", protocol, result,
+                    run_files(protocol, run, result))
+
+
+OUTPUTS = ("best.plan", "learning_curve.png", "table1.json", "table1.md")
+"""The files ``reproduce`` writes in OUT, besides each run's folder."""
+
+
+def reproduce(protocol: Protocol, out: Path, backend: Any = None, verbose: bool = True,
+              note: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Run the experiment; write table1.md, table1.json, learning_curve.png, best.plan and
+    each run's folder (``runs/run-NN``: best.plan, config.toml, result.json), each run's as
+    soon as it ends. The finished runs of an earlier reproduce of this protocol into
+    ``out`` are taken as they are (``note`` is told how many); ``out`` holding another
+    protocol's is refused (``SamuelError``). The backend's workers write the run
+    folders: they share this file system (a process pool, threads, a local Dask
+    cluster)."""
     from samuel.viz.curves import plot_learning_curve
 
     start = time.perf_counter()
-    tasks = [(protocol, r, verbose) for r in range(protocol.runs)]
-    results = backend.map(run_one, tasks) if backend is not None else \
-        [run_one(t) for t in tasks]
-    best = champion(results)
-    best_tests = {name: success_in(best["best_plan"], options, protocol.test_episodes,
-                                   run_seed(protocol.seed, 10_000), k)
-                  for k, (name, options) in enumerate(environments(protocol.drift))}
-    summary = summarize(protocol, results, time.perf_counter() - start, best_tests)
-    out.mkdir(parents=True, exist_ok=True)
-    domain = domains.make("auv")
-    save_plan(parse_plan(best["best_plan"], domain), out / "best.plan", domain)
-    for r in results:
-        run_dir = out / "runs" / f"run-{r['run']:02d}"
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "best.plan").write_text(r["best_plan"])
-        write_config(run_dir, RunConfig("auv", domains.make("auv", mines=25).options,
-                                        run_settings(protocol, r["run"])))
-    # the initial rules' level (the extracted plan at generation 0 already has the
-    # strengths of one evaluation, best of the population: ``Learner.extract``)
-    initial = summary["table"]["25 mines"]["initial"]["mean"]
-    plot_learning_curve(summary["curve"]["generations"], summary["curve"]["runs"],
-                        out / "learning_curve.png", initial=initial,
-                        title="AUV navigation, 25 mines (Table 1 protocol)",
-                        paper=(100, PAPER["25 mines"][1] / 100))
-    (out / "table1.json").write_text(json.dumps(summary, indent=2) + "\n")
-    (out / "table1.md").write_text(markdown(summary))
+    out = Path(out)
+    names = run_names(protocol)
+    with hold_run(out):
+        check_folder(out, "table1", protocol)
+        clear_temporaries(out, names)
+        kept = finished(out, "table1", protocol, names)
+        if kept and note is not None:
+            note(f"reusing {len(kept)} finished runs from {out}; running "
+                 f"{protocol.runs - len(kept)}")
+        tasks = [(protocol, r, verbose, str(out)) for r in range(protocol.runs)
+                 if run_name(r) not in kept]
+        results = list(kept.values()) + (backend.map(run_kept, tasks) if backend is not None
+                                         else [run_kept(t) for t in tasks])
+        best = champion(results)
+        best_tests = {name: success_in(best["best_plan"], options, protocol.test_episodes,
+                                       run_seed(protocol.seed, 10_000), k)
+                      for k, (name, options) in enumerate(environments(protocol.drift))}
+        summary = summarize(protocol, results, time.perf_counter() - start, best_tests)
+        summary["reused_runs"] = len(kept)
+        domain = domains.make("auv")
+        save_plan(parse_plan(best["best_plan"], domain), out / "best.plan", domain)
+        # the initial rules' level (the extracted plan at generation 0 already has the
+        # strengths of one evaluation, best of the population: ``Learner.extract``)
+        initial = summary["table"]["25 mines"]["initial"]["mean"]
+        plot_learning_curve(summary["curve"]["generations"], summary["curve"]["runs"],
+                            out / "learning_curve.png", initial=initial,
+                            title="AUV navigation, 25 mines (Table 1 protocol)",
+                            paper=(100, PAPER["25 mines"][1] / 100))
+        write_atomic(out / "table1.json", json.dumps(summary, indent=2) + "\n")
+        write_atomic(out / "table1.md", markdown(summary))
     return summary

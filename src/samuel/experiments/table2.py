@@ -11,14 +11,18 @@ extracted plan at generation 0 is the best of the first evaluation, whose streng
 moved: it is the learning curve's first point, not the initial performance.)
 
 Each run keeps a folder ``runs/DOMAIN-run-NN`` with its best tested plan (``best.plan``,
-as ``samuel train`` keeps it: the best of its tests, not necessarily the last) and a
-``config.toml`` from which ``samuel train --config`` makes the same run.
+as ``samuel train`` keeps it: the best of its tests, not necessarily the last), a
+``config.toml`` from which ``samuel train --config`` makes the same run and its
+``result.json``, all written as the run ends: a reproduce stopped and run again with the
+same protocol into the same folder runs only the runs that had not ended
+(``samuel.experiments.kept``).
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -26,12 +30,15 @@ from typing import Any
 import numpy as np
 
 from samuel import domains
+from samuel.experiments.kept import check_folder, clear_temporaries, finished, keep_run, wall_line
 from samuel.experiments.table1 import run_seed
 from samuel.lang.format import format_plan
 from samuel.lang.parse import load_plan
 from samuel.learn.loop import Learner, initial_population
 from samuel.learn.settings import LearnSettings
-from samuel.run.config import RunConfig, write_config
+from samuel.run.checkpoint import write_atomic
+from samuel.run.config import RunConfig, dump_config
+from samuel.run.lock import hold_run
 from samuel.spread import sample_sd
 
 ROWS: tuple[tuple[str, str, bool], ...] = (
@@ -150,36 +157,76 @@ def markdown(summary: dict[str, Any]) -> str:
             f"| {row} | {sensors} | {r['controls']} | {i['mean']:.0%} ± {i['sd']:.0%} "
             f"[{r['paper_initial']:.0%}] | {f['mean']:.0%} ± {f['sd']:.0%} "
             f"[{r['paper_final']:.0%}] | {'Y' if r['initialized_with_rules'] else 'N'} |")
-    lines += ["", f"Wall time: {summary['wall_seconds']:.0f} s.", ""]
+    lines += ["", wall_line(summary), ""]
     return "\n".join(lines)
 
 
-def reproduce(protocol: Protocol, out: Path, backend: Any = None,
-              verbose: bool = True) -> dict[str, Any]:
+def run_name(name: str, run: int) -> str:
+    """Run ``run`` of domain ``name``: its folder under ``OUT/runs``."""
+    return f"{name}-run-{run:02d}"
+
+
+def run_names(protocol: Protocol) -> list[str]:
+    """The run folders of the protocol, in order: the rows' domains, then the runs."""
+    return [run_name(name, r) for _, name, _ in ROWS for r in range(protocol.runs)]
+
+
+def run_files(protocol: Protocol, name: str, run: int,
+              result: dict[str, Any]) -> dict[str, str]:
+    """A finished run's files besides ``result.json``: its best tested plan and a
+    ``config.toml`` from which ``samuel train --config`` makes the same run."""
+    seeded = {domain: rules for _, domain, rules in ROWS}[name]
+    cfg = RunConfig(name, domains.make(name).options, run_settings(protocol, name, run),
+                    adaptive=not seeded)
+    return {"best.plan": result["best_plan"], "config.toml": dump_config(cfg)}
+
+
+def run_kept(task: tuple[Protocol, str, bool, int, bool, str]) -> dict[str, Any]:
+    """``run_one``, its files then written in ``OUT/runs/DOMAIN-run-NN`` as soon as it
+    ends (``samuel.experiments.kept``): a stopped reproduce keeps every finished run."""
+    protocol, name, seeded, run, verbose, out = task
+    result = run_one((protocol, name, seeded, run, verbose))
+    return keep_run(Path(out) / "runs" / run_name(name, run), "table2", protocol, result,
+                    run_files(protocol, name, run, result))
+
+
+OUTPUTS = ("table2.json", "table2.md", *(f"learning_curve_{name}.png" for _, name, _ in ROWS))
+"""The files ``reproduce`` writes in OUT, besides each run's folder."""
+
+
+def reproduce(protocol: Protocol, out: Path, backend: Any = None, verbose: bool = True,
+              note: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run every row; write table2.md, table2.json, one learning curve PNG per domain and
-    each run's folder (``runs/DOMAIN-run-NN``: best.plan, config.toml)."""
+    each run's folder (``runs/DOMAIN-run-NN``: best.plan, config.toml, result.json), each
+    run's as soon as it ends. The finished runs of an earlier reproduce of this protocol
+    into ``out`` are taken as they are (``note`` is told how many); ``out`` holding
+    another protocol's is refused (``SamuelError``). The backend's workers write the
+    run folders: they share this file system (a process pool, threads, a local Dask
+    cluster)."""
     from samuel.viz.curves import plot_learning_curve
 
     start = time.perf_counter()
-    tasks = [(protocol, name, seeded, r, verbose) for _, name, seeded in ROWS
-             for r in range(protocol.runs)]
-    results = backend.map(run_one, tasks) if backend is not None else \
-        [run_one(t) for t in tasks]
-    summary = summarize(protocol, results, time.perf_counter() - start)
-    out.mkdir(parents=True, exist_ok=True)
-    for row, r in summary["table"].items():
-        plot_learning_curve(r["curve"]["generations"], r["curve"]["runs"],
-                            out / f"learning_curve_{r['domain']}.png",
-                            initial=r["initial"]["mean"], title=f"{row} (Table 2 protocol)",
-                            paper=(50, PAPER[row][1] / 100))
-    seeded = {name: rules for _, name, rules in ROWS}
-    for r in results:
-        run_dir = out / "runs" / f"{r['domain']}-run-{r['run']:02d}"
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "best.plan").write_text(r["best_plan"])
-        write_config(run_dir, RunConfig(r["domain"], domains.make(r["domain"]).options,
-                                        run_settings(protocol, r["domain"], r["run"]),
-                                        adaptive=not seeded[r["domain"]]))
-    (out / "table2.json").write_text(json.dumps(summary, indent=2) + "\n")
-    (out / "table2.md").write_text(markdown(summary))
+    out = Path(out)
+    planned = [(name, seeded, r) for _, name, seeded in ROWS for r in range(protocol.runs)]
+    names = run_names(protocol)
+    with hold_run(out):
+        check_folder(out, "table2", protocol)
+        clear_temporaries(out, names)
+        kept = finished(out, "table2", protocol, names)
+        if kept and note is not None:
+            note(f"reusing {len(kept)} finished runs from {out}; running "
+                 f"{len(names) - len(kept)}")
+        tasks = [(protocol, name, seeded, r, verbose, str(out)) for name, seeded, r in planned
+                 if run_name(name, r) not in kept]
+        results = list(kept.values()) + (backend.map(run_kept, tasks) if backend is not None
+                                         else [run_kept(t) for t in tasks])
+        summary = summarize(protocol, results, time.perf_counter() - start)
+        summary["reused_runs"] = len(kept)
+        for row, r in summary["table"].items():
+            plot_learning_curve(r["curve"]["generations"], r["curve"]["runs"],
+                                out / f"learning_curve_{r['domain']}.png",
+                                initial=r["initial"]["mean"], title=f"{row} (Table 2 protocol)",
+                                paper=(50, PAPER[row][1] / 100))
+        write_atomic(out / "table2.json", json.dumps(summary, indent=2) + "\n")
+        write_atomic(out / "table2.md", markdown(summary))
     return summary

@@ -92,9 +92,10 @@ def write_atomic(path: str | PathLike[str], text: str) -> None:
             os.close(dir_fd)
 
 
-_TEMPORARY = re.compile(r"\.(checkpoint\.json|log\.csv|config\.toml)\.[A-Za-z0-9_]{8}\.tmp")
-"""The names of the temporary files ``write_atomic`` makes for a run's files
-(``tempfile.mkstemp``: 8 characters)."""
+_TEMPORARY = re.compile(r"\.(checkpoint\.json|log\.csv|config\.toml|best\.plan|result\.json"
+                        r"|table[12]\.(?:json|md))\.[A-Za-z0-9_]{8}\.tmp")
+"""The names of the temporary files ``write_atomic`` (and ``save_plan``) make for a run's
+files and a reproduce's (``tempfile.mkstemp``: 8 characters)."""
 
 
 def remove_temporaries(folder: str | PathLike[str]) -> list[Path]:
