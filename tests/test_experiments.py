@@ -410,3 +410,19 @@ def test_ctrl_c_of_a_pooled_reproduce_keeps_the_ended_runs_and_stops_its_workers
     for w in workers:  # reaped by this process's join: gone, not zombies
         assert not Path(f"/proc/{w}").exists() or "zombie" in \
             Path(f"/proc/{w}/status").read_text().lower()
+
+
+def test_quick_tables_go_to_a_folder_of_their_own(tmp_path, monkeypatch, capsys) -> None:
+    """runs/table1-quick, so a full table after a quick look is not refused as another
+    protocol in runs/table1."""
+    from samuel.errors import SamuelError
+
+    def where(protocol, out, *args, **kwargs):
+        raise SamuelError(f"would write {out}")
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(table1, "reproduce", where)
+    assert main(["reproduce", "table1", "--quick", "--workers", "1"]) == 2
+    assert "would write runs/table1-quick" in capsys.readouterr().err
+    assert main(["reproduce", "table1", "--workers", "1"]) == 2
+    assert "would write runs/table1\n" in capsys.readouterr().err

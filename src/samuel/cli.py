@@ -342,7 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="episodes per plan evaluation (default 20)")
     r.add_argument("--seed", type=_seed, default=0, help="the experiment's seed (default 0)")
     r.add_argument("--out", metavar="DIR", type=_given,
-                   help="output folder (default runs/TABLE)")
+                   help="output folder (default runs/TABLE, with --quick runs/TABLE-quick)")
     r.add_argument("--quick", action="store_true",
                    help="a small budget, seconds rather than minutes: the files and their "
                         "shape, not the paper's figures")
@@ -633,8 +633,10 @@ def cmd_train(args: argparse.Namespace) -> int:
             with make_progress(cfg.quiet) as progress:
                 learner = train(domain, cfg.learn, seed_plan, out, backend, (progress,),
                                 config=replace(cfg, out=os.path.abspath(out)))
-        finally:
-            _close(backend)
+        except BaseException:
+            _close(backend, stopping=True)
+            raise
+        _close(backend)
     _summary(out, learner, bool(cfg.init_rules))
     return 0
 
@@ -704,8 +706,10 @@ def _resume_in(out: Path, args: argparse.Namespace) -> int:
             learner = resume(out, args.generations, backend, (progress, ran),
                              note=lambda text: print(f"samuel: note: {text}",
                                                      file=sys.stderr))
-    finally:
-        _close(backend)
+    except BaseException:
+        _close(backend, stopping=True)
+        raise
+    _close(backend)
     if not ran.count and not args.quiet:
         print(f"samuel: note: the run in {out} had finished its "
               f"{learner.settings.generations} generations; --generations N, a new total "
@@ -850,7 +854,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             raise SamuelError("--drift is an option of table1 only")
         changes["drift"] = args.drift
     protocol = replace(protocol, seed=args.seed, **changes)
-    out = Path(args.out) if args.out else Path("runs") / args.table
+    default = f"{args.table}-quick" if args.quick else args.table  # apart: a full table
+    out = Path(args.out) if args.out else Path("runs") / default  # after it is no mix
     for name, what in RUN_FOLDER_FILES.items():  # its best.plan would be overwritten
         if (out / name).is_file():
             raise SamuelError(f"--out {out} is {what} (it has {name}): a reproduce writes "
@@ -881,11 +886,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             summary = experiment.reproduce(protocol, out, backend, verbose=not args.quiet,
                                            note=said)
         except (KeyboardInterrupt, _Terminated) as stop:
-            with _no_second_interrupt(hasattr(backend, "terminate")
-                                      or backend.name == "serial"):
-                if hasattr(backend, "terminate"):  # the running runs lost, the rest kept
-                    backend.terminate()
-                backend.close()
+            _close(backend, stopping=True)  # the running runs lost, the rest kept
+            with _no_second_interrupt(backend.name in ("pool", "serial")):
                 if isinstance(stop, KeyboardInterrupt):
                     print(stopped("interrupted"), file=sys.stderr)
                     return 130
@@ -1030,18 +1032,16 @@ def _stopped(how: str) -> str:
             f"({_run_extent(out)}); samuel train --resume {out} continues it")
 
 
-def _close(backend: Any) -> None:
-    """Shut the backend's workers down, a pool's with Ctrl-C held off: a second Ctrl-C
-    during its shutdown left it half closed, and its exit handler then printed a
-    traceback. (A pool's shutdown is bounded; a Dask cluster's keeps Ctrl-C.)"""
-    main_thread = threading.current_thread() is threading.main_thread() and \
-        getattr(backend, "name", "") == "pool"
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
-    try:
+def _close(backend: Any, stopping: bool = False) -> None:
+    """Shut the backend's workers down; ``stopping`` (Ctrl-C, SIGTERM, an error), a
+    pool's at once (``terminate``: the running tasks are lost, which the checkpoint or
+    the kept runs do not need; ``close`` waits for every queued task). A pool's with
+    Ctrl-C held off: a second Ctrl-C during its shutdown left it half closed, and its
+    exit handler then printed a traceback. (A Dask cluster's shutdown keeps Ctrl-C.)"""
+    with _no_second_interrupt(getattr(backend, "name", "") in ("pool", "serial")):
+        if stopping and hasattr(backend, "terminate"):
+            backend.terminate()
         backend.close()
-    finally:
-        if main_thread:
-            signal.signal(signal.SIGINT, old)
 
 
 class _Terminated(BaseException):
@@ -1071,6 +1071,15 @@ def _warning_printer(shown: Any) -> Any:
     return show
 
 
+def _ending(argv: list[str] | None) -> None:
+    """The program (``main()`` of the command line, ``argv`` None) ends after a stop:
+    further Ctrl-Cs (a key held, ``timeout -s INT``'s second to the process group) are
+    ignored, or one arriving during the interpreter's exit killed it (status -2, not
+    130). ``main([...])`` from Python leaves the handlers as they were."""
+    if argv is None and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def main(argv: list[str] | None = None) -> int:
     one_blas_thread()  # before numpy loads: see samuel.run.backends
     parser = build_parser()
@@ -1085,6 +1094,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except _Terminated:
+        _ending(argv)
         print(_stopped("terminated"), file=sys.stderr)
         return 128 + signal.SIGTERM
     except BrokenPipeError:  # the reader went away (samuel domains | head): no message
@@ -1110,6 +1120,7 @@ def main(argv: list[str] | None = None) -> int:
               "workers need less)", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
+        _ending(argv)
         print(_stopped("interrupted"), file=sys.stderr)
         return 130
     finally:
