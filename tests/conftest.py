@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import signal
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -10,6 +11,15 @@ from types import ModuleType
 import pytest
 
 from samuel.learn.settings import LearnSettings
+
+
+def pytest_configure(config) -> None:
+    """Ctrl-C as a terminal gives it: a shell starts a background job (``.ci/run &``) with
+    SIGINT ignored, which its children inherit, and then the tests that press Ctrl-C on a
+    ``samuel`` subprocess would find it ignoring them. A Python handler here is reset to
+    the default in each child, which then takes Ctrl-C as KeyboardInterrupt."""
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture

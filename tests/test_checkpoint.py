@@ -292,6 +292,13 @@ def test_missing_checkpoint(capsys, tmp_path):
     code, _, err = run(capsys, "train", "--resume", str(tmp_path / "none"), "--workers", "1")
     line = assert_usage_error(code, err)
     assert "no checkpoint" in line and "config" not in line
+    assert line.endswith(f"there is no folder {tmp_path / 'none'}"), line
+    (tmp_path / "empty").mkdir()
+    code, _, err = run(capsys, "train", "--resume", str(tmp_path / "empty"))
+    assert assert_usage_error(code, err).endswith("is an empty folder, not a run's")
+    (tmp_path / "other" / "notes").mkdir(parents=True)
+    code, _, err = run(capsys, "train", "--resume", str(tmp_path / "other"))
+    assert "is not a run folder of samuel train" in assert_usage_error(code, err)
     stopped = tmp_path / "stopped"  # a run stopped within generation 0 left its config
     stopped.mkdir()
     (stopped / "config.toml").write_text('domain = "reach"\n')
@@ -328,3 +335,24 @@ def test_checkpoint_that_is_a_folder(capsys, tmp_path):
     code, _, err = run(capsys, "train", "--resume", str(tmp_path), "--workers", "1")
     line = assert_usage_error(code, err)
     assert "is a folder, not a file" in line and "checkpoint.json/checkpoint.json" not in line
+
+
+def test_resume_writes_a_deleted_config_again_and_eval_says_a_run_has_no_plan_yet(
+        capsys, tmp_path):
+    out = tmp_path / "run"
+    assert main(["train", "reach", "--generations", "2", "--population", "4", "--episodes",
+                 "2", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    (out / "config.toml").unlink()
+    code, _, err = run(capsys, "train", "--resume", str(out), "--generations", "3",
+                       "--quiet")
+    assert code == 0 and f"{out / 'config.toml'} is gone; the run goes on" in err
+    assert 'domain = "reach"' in (out / "config.toml").read_text()
+    assert main(["eval", str(out), "--episodes", "2"]) == 0  # a run folder again
+    (out / "best.plan").unlink()
+    code, _, err = run(capsys, "eval", str(out))
+    assert f"the run in {out} has no best.plan yet (samuel train --resume {out} " \
+        "continues it)" in assert_usage_error(code, err)
+    (out / "checkpoint.json").unlink()
+    code, _, err = run(capsys, "eval", str(out))
+    assert "(it stopped in generation 0: samuel train --config" in \
+        assert_usage_error(code, err)

@@ -268,6 +268,7 @@ def test_a_number_of_5000_digits_is_one_message(tmp_path):
     ("min_age", -1, "min_age takes a whole number in 0 .. 1000000"),
     ("min_age", 1.5, "setting min_age: expected a whole number, got 1.5"),
     ("clustering", 1, "setting clustering: expected true or false, got 1"),
+    ("max_rules", 1, "setting delete_trigger=64 must not exceed max_rules=1"),
 ])
 def test_a_learning_setting_out_of_range_says_what_it_takes(key, value, words):
     with pytest.raises(ConfigError) as err:

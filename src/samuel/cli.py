@@ -144,6 +144,13 @@ def _domain_and_plan(args: argparse.Namespace) -> tuple[Domain, str, dict[str, A
     known = args.domain in domains.names() or args.domain.startswith(domains.GYM_PREFIX)
     is_run = target.is_dir() and (target / "config.toml").is_file()
     if is_run and (args.plan is None or not known or os.sep in args.domain):
+        if args.plan is None and not (target / "best.plan").is_file():
+            go_on = f"samuel train --resume {target} continues it" \
+                if (target / "checkpoint.json").is_file() else \
+                f"it stopped in generation 0: samuel train --config " \
+                f"{target / 'config.toml'} starts it again"
+            raise SamuelError(f"the run in {target} has no best.plan yet ({go_on}); or "
+                              f"give a plan: samuel {args.command} {target} PLAN")
         return _run_folder(target, args.plan, options)
     if target.is_dir() and not known:
         raise SamuelError(f"{target} is a folder without a config.toml: give DOMAIN PLAN, "

@@ -157,7 +157,9 @@ class LearnSettings:
                     raise ConfigError(f"setting {f.name}={number_text(value)} is out of range: "
                                       f"{f.name} takes {_accepted(want, lo, hi)}")
         if self.delete_trigger > self.max_rules:
-            raise ConfigError("setting delete_trigger must not exceed max_rules")
+            raise ConfigError(f"setting delete_trigger={self.delete_trigger} must not exceed "
+                              f"max_rules={self.max_rules} (DELETE acts when a plan has more "
+                              f"than delete_trigger rules): lower delete_trigger too")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> LearnSettings:

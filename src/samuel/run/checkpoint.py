@@ -301,6 +301,14 @@ def load_checkpoint(path: str | PathLike[str], backend: Any = None,
             hint = (f": {path.parent} keeps only the plan and settings of its run (samuel "
                     f"reproduce keeps no checkpoints); samuel train --config {config} "
                     f"makes the same run again")
+        elif not path.parent.is_dir():
+            hint = f": there is no folder {path.parent}"
+        elif not any(path.parent.iterdir()):
+            hint = f": {path.parent} is an empty folder, not a run's"
+        else:
+            hint = (f": {path.parent} is not a run folder of samuel train (it has no "
+                    f"{FILENAME}, config.toml or log.csv of a run)") \
+                if not (path.parent / "config.toml").is_file() else hint
         raise CheckpointError(f"no checkpoint at {path}{hint}") from None
     except OSError as e:
         raise CheckpointError(f"cannot read checkpoint {path}: {e.strerror or e}") from None

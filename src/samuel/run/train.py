@@ -125,17 +125,23 @@ def train(domain: Domain, settings: LearnSettings, seed_plan: Plan | None = None
     return learner
 
 
+def _named(domain: Domain) -> bool:
+    """Whether ``domain``'s name makes its class (a config file can name it), not a class
+    used from Python directly."""
+    from samuel import domains
+
+    try:
+        return domains.domain_class(domain.name) is type(domain)
+    except SamuelError:
+        return False
+
+
 def _config_of(domain: Domain, settings: LearnSettings, seed_plan: Plan | None,
                start: Plan, out: Path) -> RunConfig | None:
     """The config.toml of a run begun from Python, or None where no file can make it
     again: a domain class its name does not make (one used from Python directly, not
     installed), or a seed plan that would not load again (a plan file refuses it)."""
-    from samuel import domains
-
-    try:
-        if domains.domain_class(domain.name) is not type(domain):
-            return None
-    except SamuelError:
+    if not _named(domain):
         return None
     seeded = seed_plan is not None and bool(seed_plan.rules)
     if seeded:  # the seed as the population has it (ids given), before learning
@@ -173,6 +179,8 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
         g = learner.generation
         saved = out / "config.toml"
         try:
+            if not saved.exists() and _named(learner.domain):  # train writes one for
+                raise SamuelError(f"{saved} is gone")  # every domain its name makes
             file = read_config(saved) if saved.exists() else None
             apart = differences(file, learner.domain.name, learner.domain.options) if file \
                 else {}
