@@ -328,3 +328,5 @@ def test_the_command_line_prints_a_spec_warning_as_one_line(tmp_path, capsys):
     assert code == 0, err
     assert err.splitlines() == [f"samuel: warning: {path}: sensor angle: bins is ignored: "
                                 f"values gives the grid"]
+    assert main(["domains", ENV, "--sensors", str(path)]) == 0  # each call, not once
+    assert capsys.readouterr().err == err

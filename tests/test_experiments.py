@@ -397,7 +397,9 @@ def test_ctrl_c_of_a_pooled_reproduce_keeps_the_ended_runs_and_stops_its_workers
                                              capture_output=True, text=True).stdout.split()
                    if "spawn_main" in Path(f"/proc/{w}/cmdline").read_text()]
         assert len(workers) == 2
-        proc.send_signal(signal.SIGINT)
+        for _ in range(3):  # a second and third Ctrl-C, as the stop ends: ignored
+            proc.send_signal(signal.SIGINT)
+            time.sleep(0.05)
         _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:

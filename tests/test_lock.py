@@ -192,3 +192,51 @@ def test_the_lock_holder_removes_what_a_killed_writer_left(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir() if p.name.endswith(".tmp")) == \
         [".mine.abcdefgh.tmp", ".notes.tmp", "mine.tmp"]
     capsys.readouterr()
+
+
+def test_replace_keeps_what_is_not_a_samuel_runs_and_the_seed_it_reads(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "checkpoint.json").write_text('{"epoch": 3}')  # another program's
+    (out / "log.csv").write_text("epoch,loss\n")
+    assert main(["train", "reach", "--out", str(out), "--replace", *TRAIN]) == 2
+    assert "has a checkpoint.json that is not a samuel run's" in capsys.readouterr().err
+    assert (out / "log.csv").read_text() == "epoch,loss\n"
+    mine = tmp_path / "mine"
+    assert main(["train", "reach", "--out", str(mine), *TRAIN]) == 0
+    assert main(["train", "reach", "--out", str(mine), "--replace", "--init-rules",
+                 str(mine / "best.plan"), *TRAIN]) == 2
+    assert "is one of the files --replace removes" in capsys.readouterr().err
+    assert (mine / "best.plan").is_file()
+
+
+def test_train_refuses_a_reproduce_folder(tmp_path, capsys):
+    for where, name in (("table", "table1.json"), ("run", "result.json")):
+        out = tmp_path / where
+        out.mkdir()
+        (out / name).write_text("{}")
+        (out / "best.plan").write_text("# the table's\n")
+        assert main(["train", "reach", "--out", str(out), *TRAIN]) == 2
+        assert f"holds a samuel reproduce's results (it has {name})" in \
+            capsys.readouterr().err
+        assert (out / "best.plan").read_text() == "# the table's\n"
+
+
+def test_the_checkpoint_is_written_before_the_log_row(tmp_path, monkeypatch):
+    """A stop between the two leaves the log a row short of the checkpoint, which resume
+    rewrites the log from, never a row ahead (a stop message counted one more)."""
+    from samuel.run import train as train_module
+
+    real = train_module.RunWriter.on_generation
+
+    def stop_at_1(self, learner, record):
+        if record["generation"] == 1:
+            raise KeyboardInterrupt
+        real(self, learner, record)
+
+    monkeypatch.setattr(train_module.RunWriter, "on_generation", stop_at_1)
+    out = tmp_path / "run"
+    assert main(["train", "reach", "--out", str(out), "--generations", "3", *TRAIN[2:]]) \
+        == 130
+    assert '"generation": 2' in (out / "checkpoint.json").read_text()  # 0 and 1 done
+    assert len((out / "log.csv").read_text().splitlines()) == 2  # header, generation 0

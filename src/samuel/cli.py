@@ -569,11 +569,33 @@ def _run_extent(out: Path) -> str:
     return f"{last} done, of 0 .. {total}" if done <= total else f"finished: {last}"
 
 
+def _refuse_reproduce_folder(out: Path) -> None:
+    """A reproduce's table folder or one of its run folders is not a place to train: its
+    ``best.plan`` and ``config.toml`` would be written over (``reproduce`` refuses a train
+    run's folder the same way)."""
+    held = [name for name in ("table1.json", "table2.json", "result.json")
+            if (out / name).is_file()]
+    if not held and (out / "runs").is_dir() and any((out / "runs").glob("*/result.json")):
+        held = ["runs/*/result.json"]
+    if held:
+        raise SamuelError(f"--out {out} holds a samuel reproduce's results (it has "
+                          f"{held[0]}): its best.plan would be written over; give another "
+                          f"--out")
+
+
 def _holds_run(out: Path, replace: bool) -> bool:
     """Whether ``out`` holds a run; refused (a SamuelError saying how to go on) unless
     ``replace``: a run's finished generations are not discarded unasked."""
     if not (out / "checkpoint.json").exists():
         return False
+    try:
+        with open(out / "checkpoint.json", "rb") as f:
+            head = f.read(200)
+    except OSError:
+        head = b""
+    if b'"samuel-checkpoint"' not in head:  # another program's: nothing of it is removed
+        raise SamuelError(f"{out} has a checkpoint.json that is not a samuel run's: give "
+                          f"another --out")
     if not replace:
         extent = _run_extent(out)
         go_on = "--generations N extends it" if extent.startswith("finished") else \
@@ -619,6 +641,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     elif not cfg.adaptive and domain.initial_plan_path() is not None:
         seed_plan = load_plan(domain.initial_plan_path(), domain,
                               initial_mean=domain.initial_mean())
+    _refuse_reproduce_folder(out)
+    if args.replace and cfg.init_rules and \
+            Path(cfg.init_rules).resolve().parent == out.resolve() and \
+            Path(cfg.init_rules).name in RUN_FILES:
+        raise SamuelError(f"--init-rules {cfg.init_rules} is one of the files --replace "
+                          f"removes from {out}: copy it elsewhere and give that")
     with hold_run(out):  # before any file is written: one run per folder
         held = _holds_run(out, args.replace)  # first: the one message
         _RUNNING[:] = [out]  # what a stop says is kept
@@ -893,6 +921,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             summary = experiment.reproduce(protocol, out, backend, verbose=not args.quiet,
                                            note=said)
         except (KeyboardInterrupt, _Terminated) as stop:
+            _ending()
             _close(backend, stopping=True)  # the running runs lost, the rest kept
             with _no_second_interrupt(backend.name in ("pool", "serial")):
                 if isinstance(stop, KeyboardInterrupt):
@@ -1078,12 +1107,17 @@ def _warning_printer(shown: Any) -> Any:
     return show
 
 
-def _ending(argv: list[str] | None) -> None:
-    """The program (``main()`` of the command line, ``argv`` None) ends after a stop:
-    further Ctrl-Cs (a key held, ``timeout -s INT``'s second to the process group) are
-    ignored, or one arriving during the interpreter's exit killed it (status -2, not
-    130). ``main([...])`` from Python leaves the handlers as they were."""
-    if argv is None and threading.current_thread() is threading.main_thread():
+_PROGRAM: list[bool] = [False]
+"""Whether ``main`` runs as the program (``argv`` None: the command line), not called
+from Python with its arguments."""
+
+
+def _ending() -> None:
+    """The program ends after a stop: further Ctrl-Cs (a key held, ``timeout -s INT``'s
+    second to the process group) are ignored, or one arriving during the interpreter's
+    exit killed it (status -2, not 130). ``main([...])`` from Python leaves the handlers
+    as they were."""
+    if _PROGRAM[0] and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -1096,12 +1130,15 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "sensors", None):  # --sensors FILE is --set sensors=FILE
         args.options.append(f"sensors={args.sensors}")
     old_term = signal.signal(signal.SIGTERM, _on_sigterm)
+    _PROGRAM[0] = argv is None
     shown = warnings.showwarning
     warnings.showwarning = _warning_printer(shown)
     try:
-        return COMMANDS[args.command](args)
+        with warnings.catch_warnings():  # samuel's own each call, not once a process
+            warnings.simplefilter("always", SamuelWarning)
+            return COMMANDS[args.command](args)
     except _Terminated:
-        _ending(argv)
+        _ending()
         print(_stopped("terminated"), file=sys.stderr)
         return 128 + signal.SIGTERM
     except BrokenPipeError:  # the reader went away (samuel domains | head): no message
@@ -1127,7 +1164,7 @@ def main(argv: list[str] | None = None) -> int:
               "workers need less)", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        _ending(argv)
+        _ending()
         print(_stopped("interrupted"), file=sys.stderr)
         return 130
     finally:

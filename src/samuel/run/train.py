@@ -117,7 +117,9 @@ def train(domain: Domain, settings: LearnSettings, seed_plan: Plan | None = None
             config = _config_of(domain, settings, seed_plan, population[0], out)
         if config is not None:
             write_config(out, config)
-        obs = [RunWriter(out), Checkpointer(out / CHECKPOINT), *observers]
+        # the checkpoint first: a stop between the two leaves the log a row short of it
+        # (resume rewrites the log from the checkpoint), never a row ahead
+        obs = [Checkpointer(out / CHECKPOINT), RunWriter(out), *observers]
         learner = Learner(domain, settings, population, backend=backend, observers=obs)
         learner.run()
         if learner.best_plan is not None:
@@ -218,7 +220,7 @@ def resume(out: Path, generations: int | None = None, backend: Any = None,
                                  options=learner.domain.options)
             write_config(out, replace(cfg, learn=learner.settings))
         write_settings(out, learner.domain, learner.settings)
-        learner.observers = [RunWriter(out, learner.history), Checkpointer(out / CHECKPOINT),
+        learner.observers = [Checkpointer(out / CHECKPOINT), RunWriter(out, learner.history),
                              *observers]
         if learner.best_plan is not None:
             save_plan(learner.best_plan, out / "best.plan", learner.domain)
