@@ -556,7 +556,8 @@ as the command line does not import numpy before it must)."""
 
 def _run_extent(out: Path) -> str:
     """How far the run in ``out`` got, from its log and settings: "generations 0 .. 19
-    of 40 done" (cheap: the checkpoint may be megabytes)."""
+    done, of 0 .. 40", "finished: generations 0 .. 40" (cheap: the checkpoint may be
+    megabytes; the log is never a row ahead of it)."""
     try:
         with open(out / "log.csv", encoding="utf-8") as f:
             done = max(sum(1 for line in f if line.strip()) - 1, 0)
@@ -593,7 +594,9 @@ def _holds_run(out: Path, replace: bool) -> bool:
             head = f.read(200)
     except OSError:
         head = b""
-    if b'"samuel-checkpoint"' not in head:  # another program's: nothing of it is removed
+    if b'"samuel-checkpoint"' not in head and not (out / "settings.json").is_file():
+        # another program's (a damaged one of samuel's has the run's settings.json beside
+        # it): nothing of it is removed
         raise SamuelError(f"{out} has a checkpoint.json that is not a samuel run's: give "
                           f"another --out")
     if not replace:
