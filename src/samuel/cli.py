@@ -548,12 +548,6 @@ def _summary(out: Path, learner, seeded: bool) -> None:
     print(summary(out / "best.plan", learner))
 
 
-RUN_FILES = ("checkpoint.json", "log.csv", "best.plan", "config.toml", "settings.json",
-             "init_rules.plan")
-"""The files ``samuel train`` writes into a run folder (``samuel.run.train``; named here,
-as the command line does not import numpy before it must)."""
-
-
 def _run_extent(out: Path) -> str:
     """How far the run in ``out`` got, from its log and settings: "generations 0 .. 19
     done, of 0 .. 40", "finished: generations 0 .. 40" (cheap: the checkpoint may be
@@ -614,6 +608,7 @@ def _discard_run(out: Path) -> list[str]:
     run stopped in its generation 0 leaves no mix of two runs); the other files left
     there (a plot, a pruned plan), by name."""
     from samuel.run.lock import LOCK_NAME
+    from samuel.run.train import RUN_FILES
 
     for name in RUN_FILES:
         (out / name).unlink(missing_ok=True)
@@ -628,7 +623,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from samuel.lang.parse import load_plan
     from samuel.run.backends import make_backend
     from samuel.run.progress import make_progress
-    from samuel.run.train import train
+    from samuel.run.train import RUN_FILES, train
 
     if args.resume:
         return _resume(args)

@@ -28,8 +28,6 @@ import numpy as np
 from samuel.errors import DomainError, did_you_mean, number_text
 from samuel.lang.sensors import Control, Sensor
 
-_num = number_text
-
 
 @dataclass(frozen=True)
 class Option:
@@ -47,8 +45,8 @@ class Option:
     def bounds_text(self) -> str:
         """The accepted values as a message says them: ``5 .. 25``, ``above 0, up to
         20000``, ``at most 3``, ``only 1``; "" for none."""
-        lo = None if self.lo is None else _num(self.lo)
-        hi = None if self.hi is None else _num(self.hi)
+        lo = None if self.lo is None else number_text(self.lo)
+        hi = None if self.hi is None else number_text(self.hi)
         if lo is None:
             return "" if hi is None else f"at most {hi}"
         if self.above:
@@ -105,7 +103,7 @@ class Option:
                               f"takes {self.accepted()}")
         if self.lo is not None and (value <= self.lo if self.above else value < self.lo) \
                 or self.hi is not None and value > self.hi:
-            raise DomainError(f"option {key}={_num(value)} is out of range: {key} takes "
+            raise DomainError(f"option {key}={number_text(value)} is out of range: {key} takes "
                               f"{self.accepted()}")
         return value
 
@@ -168,8 +166,8 @@ class Domain:
             out[key] = cls.OPTIONS[key].parse(key, raw)
         for lo, hi in cls.ORDERED:
             if out[lo] > out[hi]:
-                raise DomainError(f"{cls.name}: {lo}={_num(out[lo])} must not exceed "
-                                  f"{hi}={_num(out[hi])} (they are the ends of a range; "
+                raise DomainError(f"{cls.name}: {lo}={number_text(out[lo])} must not exceed "
+                                  f"{hi}={number_text(out[hi])} (they are the ends of a range; "
                                   f"equal ends give one fixed value)")
         return out
 

@@ -93,6 +93,10 @@ SEED_PLAN = "init_rules.plan"
 """Where ``train`` keeps the plan a run from Python was seeded with (its config.toml's
 ``init_rules``), so that ``samuel train --config`` makes the same run."""
 
+RUN_FILES = (CHECKPOINT, "log.csv", "best.plan", "config.toml", "settings.json", SEED_PLAN)
+"""The files ``train`` writes into a run folder (``samuel train --replace`` removes them
+before the new run writes)."""
+
 
 def train(domain: Domain, settings: LearnSettings, seed_plan: Plan | None = None,
           out: Path | None = None, backend: Any = None,
